@@ -1,0 +1,150 @@
+"""Zenoh key expressions, built and parsed in this one place.
+
+Layout (DESIGN.md, "Data flow")::
+
+    rc/<field>/clock                              Clock          reliable
+    rc/<field>/truth                              Truth          may drop
+    rc/<field>/referee                            RefereeEvent   reliable
+    rc/<field>/robot/<team>/<n>/perception        Perception     may drop in realtime
+    rc/<field>/robot/<team>/<n>/cmd               Command        reliable
+    rc/<field>/team/<team>/<n>/world              TeamWorld      may drop
+    rc/<field>/ctl/<name>                         queryables (reset, pause, step, stats)
+    rc/<field>/alive/<role>/<id...>               liveliness tokens
+
+"Reliable" keys are published with congestion control BLOCK: a lockstep run
+must never lose a clock tick or a command.  The others use DROP: a newer
+truth, perception or team-world message supersedes an old one, and a slow
+monitor must not stall the field.  (In lockstep mode the field server sends
+perceptions with BLOCK too, because the agents answer them.)
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+ROOT = "rc"
+_SEGMENT = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
+_TEAM = re.compile(r"^[a-z][a-z0-9_]{0,15}$")
+
+#: Keys whose messages must not be dropped (congestion control BLOCK).
+RELIABLE_KINDS = frozenset({"clock", "cmd", "referee"})
+
+
+class KeyExprError(ValueError):
+    """A key expression or one of its segments is malformed."""
+
+
+def _seg(name: str, value: str) -> str:
+    if not isinstance(value, str) or not _SEGMENT.match(value):
+        raise KeyExprError(f"{name} {value!r} is not a valid key segment ([A-Za-z0-9_-], 1..64 chars)")
+    return value
+
+
+def _team(team: str) -> str:
+    if not isinstance(team, str) or not _TEAM.match(team):
+        raise KeyExprError(f"team {team!r} is not a team name ([a-z][a-z0-9_]*, up to 16 chars)")
+    return team
+
+
+def _number(n: int) -> str:
+    if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= 99:
+        raise KeyExprError(f"robot number {n!r} must be an integer 1..99")
+    return str(n)
+
+
+@dataclass(frozen=True)
+class KeyInfo:
+    """A parsed key: ``kind`` is clock, truth, referee, perception, cmd, world, ctl or alive."""
+
+    field: str
+    kind: str
+    team: str | None = None
+    number: int | None = None
+    rest: tuple[str, ...] = ()
+
+
+class Keys:
+    """Key expressions of one field instance (the ``<field>`` segment)."""
+
+    def __init__(self, field: str):
+        self.field = _seg("field", field)
+        self._base = f"{ROOT}/{self.field}"
+
+    # single keys
+    def clock(self) -> str:
+        return f"{self._base}/clock"
+
+    def truth(self) -> str:
+        return f"{self._base}/truth"
+
+    def referee(self) -> str:
+        return f"{self._base}/referee"
+
+    def perception(self, team: str, number: int) -> str:
+        return f"{self._base}/robot/{_team(team)}/{_number(number)}/perception"
+
+    def command(self, team: str, number: int) -> str:
+        return f"{self._base}/robot/{_team(team)}/{_number(number)}/cmd"
+
+    def team_world(self, team: str, number: int) -> str:
+        return f"{self._base}/team/{_team(team)}/{_number(number)}/world"
+
+    def ctl(self, name: str) -> str:
+        return f"{self._base}/ctl/{_seg('ctl name', name)}"
+
+    def alive(self, role: str, *ids: str) -> str:
+        parts = [_seg("role", role)] + [_seg("id", str(i)) for i in ids]
+        return f"{self._base}/alive/" + "/".join(parts)
+
+    # wildcards
+    def all_commands(self) -> str:
+        return f"{self._base}/robot/*/*/cmd"
+
+    def all_perceptions(self) -> str:
+        return f"{self._base}/robot/*/*/perception"
+
+    def team_worlds(self, team: str) -> str:
+        return f"{self._base}/team/{_team(team)}/*/world"
+
+    def all_alive(self, role: str | None = None) -> str:
+        return f"{self._base}/alive/{_seg('role', role)}/**" if role else f"{self._base}/alive/**"
+
+    def all_ctl(self) -> str:
+        return f"{self._base}/ctl/**"
+
+    def agent_alive(self, team: str, number: int) -> str:
+        """Liveliness token of a robot agent: the field server registers it for lockstep."""
+        return self.alive("agent", _team(team), _number(number))
+
+
+def parse(key: str) -> KeyInfo:
+    """Parse a concrete key into its parts; raise :class:`KeyExprError` if it is not one of ours."""
+    parts = str(key).split("/")
+    if len(parts) < 3 or parts[0] != ROOT:
+        raise KeyExprError(f"{key!r} is not under {ROOT}/<field>/")
+    field = _seg("field", parts[1])
+    kind, rest = parts[2], parts[3:]
+    if kind in ("clock", "truth", "referee") and not rest:
+        return KeyInfo(field, kind)
+    if kind in ("robot", "team") and len(rest) == 3:
+        team, num, leaf = rest
+        _team(team)
+        if not num.isdigit():
+            raise KeyExprError(f"{key!r}: robot number {num!r} is not a number")
+        expected = {"robot": ("perception", "cmd"), "team": ("world",)}[kind]
+        if leaf not in expected:
+            raise KeyExprError(f"{key!r}: unknown leaf {leaf!r} (expected {'/'.join(expected)})")
+        return KeyInfo(field, leaf, team, int(num))
+    if kind == "ctl" and len(rest) >= 1:
+        return KeyInfo(field, "ctl", rest=tuple(rest))
+    if kind == "alive" and len(rest) >= 1:
+        if rest[0] == "agent" and len(rest) == 3 and rest[2].isdigit():
+            return KeyInfo(field, "alive", rest[1], int(rest[2]), tuple(rest))
+        return KeyInfo(field, "alive", rest=tuple(rest))
+    raise KeyExprError(f"{key!r} is not a known key layout")
+
+
+def is_reliable(kind: str) -> bool:
+    """True for the kinds published with congestion control BLOCK."""
+    return kind in RELIABLE_KINDS

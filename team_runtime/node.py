@@ -1,0 +1,170 @@
+"""The process-level node base: bus, liveliness, signals, logging, an inbox.
+
+Every process (field server, agent, router, ping, recorder) is a :class:`Node`::
+
+    with Node("agent", field="demo", role="agent", ids=("blue", "1"), bus_config=cfg) as node:
+        node.subscribe_inbox(node.keys.perception("blue", 1))
+        node.announce()                      # liveliness token after the subscriptions
+        while not node.stopping.is_set():
+            item = node.next(timeout=0.1)    # (key, payload) or None
+            ...
+
+* ``bus_config`` with mode ``router`` hosts the Zenoh router in this process's
+  own session (the embedded default of the field server; ``--host-router``
+  lets two plain nodes talk without one);
+* SIGINT and SIGTERM set :attr:`Node.stopping`; leaving the ``with`` block
+  (normally, by exception or by signal) undeclares the token and closes the
+  session, because zenoh-python can hang at exit otherwise;
+* :meth:`Node.decode` turns a payload into a message or ``None``, logging the
+  :class:`~team_runtime.codec.DecodeError` and counting it per key, so that a
+  malformed message never stops the process.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import signal
+import threading
+from collections import Counter
+from typing import Any, Callable
+
+from . import codec
+from .bus import Bus, BusConfig, Closable, ZenohBus
+from .keys import Keys
+
+LOG_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
+
+
+def setup_logging(level: str = "INFO") -> None:
+    """Configure the standard ``logging`` module once per process."""
+    logging.basicConfig(level=getattr(logging, str(level).upper(), logging.INFO), format=LOG_FORMAT)
+
+
+class Node:
+    """A process's connection to the team: see the module docstring."""
+
+    def __init__(
+        self,
+        name: str,
+        *,
+        field: str,
+        role: str,
+        ids: tuple[str, ...] = (),
+        bus_config: BusConfig | None = None,
+        bus: Bus | None = None,
+        install_signals: bool = True,
+        inbox_size: int = 0,
+    ):
+        self.name = name
+        self.keys = Keys(field)
+        self.role = role
+        self.ids = tuple(str(i) for i in ids)
+        self.log = logging.getLogger(f"team_runtime.{name}")
+        self.stopping = threading.Event()
+        self.rejected: Counter = Counter()  #: malformed messages per key
+        self.inbox: queue.Queue = queue.Queue(maxsize=inbox_size)
+        self._bus_config = bus_config or BusConfig.client_of()
+        self._bus = bus
+        self._own_bus = bus is None
+        self._token: Closable | None = None
+        self._install_signals = install_signals
+        self._old_handlers: dict[int, Any] = {}
+        self._closed = False
+
+    # lifecycle ------------------------------------------------------------
+
+    def open(self) -> "Node":
+        if self._install_signals and threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old_handlers[sig] = signal.signal(sig, self._on_signal)
+        if self._bus is None:
+            self._bus = ZenohBus(self._bus_config)
+        self.log.debug("bus open (%s)", self._bus_config.mode if self._own_bus else "given")
+        return self
+
+    def _on_signal(self, signum: int, _frame: Any) -> None:
+        self.log.info("%s received, stopping", signal.Signals(signum).name)
+        self.stopping.set()
+
+    def announce(self) -> None:
+        """Declare this node's liveliness token ``rc/<field>/alive/<role>/<ids...>``."""
+        if self._token is None:
+            self._token = self.bus.declare_token(self.keys.alive(self.role, *self.ids))
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        if self._token is not None:
+            self._token.close()
+            self._token = None
+        if self._own_bus and self._bus is not None:
+            self._bus.close()
+        for sig, old in self._old_handlers.items():
+            try:
+                signal.signal(sig, old)
+            except (ValueError, TypeError):
+                pass
+        self.log.debug("closed")
+
+    def __enter__(self) -> "Node":
+        return self.open()
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    @property
+    def bus(self) -> Bus:
+        if self._bus is None:
+            raise RuntimeError(f"node {self.name} is not open")
+        return self._bus
+
+    # messages -------------------------------------------------------------
+
+    def subscribe_inbox(self, keyexpr: str) -> Closable:
+        """Queue every sample on ``keyexpr`` as ``(key, payload)`` for :meth:`next`."""
+        put = self.inbox.put
+
+        def cb(key: str, payload: bytes) -> None:
+            put((key, payload))
+
+        return self.bus.subscribe(keyexpr, cb)
+
+    def next(self, timeout: float | None = None) -> tuple[str, bytes] | None:
+        """The next inbox item, or ``None`` after ``timeout`` seconds."""
+        try:
+            return self.inbox.get(timeout=timeout) if timeout != 0 else self.inbox.get_nowait()
+        except queue.Empty:
+            return None
+
+    def drain(self) -> list[tuple[str, bytes]]:
+        """Everything queued right now, oldest first."""
+        out = []
+        while True:
+            try:
+                out.append(self.inbox.get_nowait())
+            except queue.Empty:
+                return out
+
+    def decode(self, key: str, payload: bytes, expect: type) -> Any | None:
+        """Decode and validate, or log, count and return ``None``."""
+        try:
+            return codec.decode(payload, expect)
+        except codec.DecodeError as exc:
+            self.rejected[key] += 1
+            n = self.rejected[key]
+            if n <= 5 or n % 100 == 0:  # do not flood the log with one bad sender
+                self.log.warning("rejected message on %s (%d so far): %s", key, n, exc)
+            return None
+
+    def wait_until(self, predicate: Callable[[], bool], timeout: float, poll: float = 0.01) -> bool:
+        """Poll ``predicate`` until true, the timeout, or a stop signal."""
+        import time
+
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if self.stopping.is_set() or time.monotonic() > deadline:
+                return False
+            time.sleep(poll)
+        return True
