@@ -141,6 +141,15 @@ class BusConfig:
         return conf
 
 
+def free_port(host: str = DEFAULT_HOST) -> int:
+    """A TCP port that is free on ``host`` right now (for tests and side-by-side runs)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
 def add_bus_arguments(parser: Any, *, default_mode: str = "client") -> None:
     """The bus options every process subcommand shares."""
     g = parser.add_argument_group("bus")

@@ -97,6 +97,10 @@ class Keys:
         parts = [_seg("role", role)] + [_seg("id", str(i)) for i in ids]
         return f"{self._base}/alive/" + "/".join(parts)
 
+    def ping(self, leaf: str) -> str:
+        """Keys of the ``team-runtime ping`` smoke test (``req`` and ``rep``)."""
+        return f"{self._base}/ping/{_seg('ping leaf', leaf)}"
+
     # wildcards
     def all_commands(self) -> str:
         return f"{self._base}/robot/*/*/cmd"
@@ -136,6 +140,8 @@ def parse(key: str) -> KeyInfo:
         if leaf not in expected:
             raise KeyExprError(f"{key!r}: unknown leaf {leaf!r} (expected {'/'.join(expected)})")
         return KeyInfo(field, leaf, team, int(num))
+    if kind == "ping" and len(rest) == 1:
+        return KeyInfo(field, "ping", rest=tuple(rest))
     if kind == "ctl" and len(rest) >= 1:
         return KeyInfo(field, "ctl", rest=tuple(rest))
     if kind == "alive" and len(rest) >= 1:

@@ -1,0 +1,176 @@
+"""Codec: every message round-trips; bad payloads raise only DecodeError, naming message and field."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import msgpack
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from team_runtime import codec
+from team_runtime import messages as M
+
+STRUCTS = {c.__name__: c for c in (M.Pose2D, M.CameraObject, M.BallEstimate, M.SeenRobot, M.RobotTruth)}
+ENUMS = {"GameState": M.GameState, "ObjectKind": M.ObjectKind, "Kick": M.Kick}
+teams = st.from_regex(r"^[a-z][a-z0-9_]{0,15}$", fullmatch=True)
+
+
+def strategy_for(cls: type) -> st.SearchStrategy:
+    """A hypothesis strategy drawing valid instances of a message class from its field metadata."""
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        ann = f.type if isinstance(f.type, str) else f.type.__name__
+        optional = ann.endswith(" | None")
+        base = ann.removesuffix(" | None")
+        if base == "float":
+            lo, hi = f.metadata["range"]
+            s = st.floats(min_value=lo, max_value=hi, allow_nan=False, allow_infinity=False)
+        elif base == "int":
+            lo, hi = f.metadata["range"]
+            s = st.integers(min_value=lo, max_value=hi)
+        elif base == "bool":
+            s = st.booleans()
+        elif base == "str":
+            if f.name == "team":
+                s = teams
+            elif f.name == "kind":
+                s = st.sampled_from(sorted(M.REFEREE_KINDS))
+            else:
+                s = st.text(max_size=20)
+        elif base in ENUMS:
+            s = st.sampled_from(list(ENUMS[base]))
+        elif base in STRUCTS:
+            s = strategy_for(STRUCTS[base])
+        elif base.startswith("tuple["):
+            inner = STRUCTS[base[6:-6]]
+            s = st.lists(strategy_for(inner), max_size=6).map(tuple)
+        else:
+            raise AssertionError(f"no strategy for {cls.__name__}.{f.name}: {ann}")
+        kwargs[f.name] = st.one_of(st.none(), s) if optional else s
+    return st.builds(cls, **kwargs)
+
+
+ALL = list(M.MESSAGE_TYPES.values())
+
+
+@pytest.mark.parametrize("cls", ALL, ids=lambda c: c.__name__)
+@settings(max_examples=60, deadline=None)
+@given(data=st.data())
+def test_every_message_round_trips(cls, data):
+    msg = data.draw(strategy_for(cls))
+    wire = codec.encode(msg)
+    assert wire[0] == codec.SCHEMA_VERSION
+    back = codec.decode(wire)
+    assert back == msg and type(back) is cls
+    # the generated decoder and the readable reference decoder agree
+    assert codec.REFERENCE_DECODERS[cls](msgpack.unpackb(wire[2:])) == msg
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.binary(max_size=200))
+def test_random_bytes_raise_only_decode_error(blob):
+    try:
+        codec.decode(blob)
+    except codec.DecodeError:
+        pass
+
+
+wire_values = st.recursive(
+    st.none() | st.booleans() | st.integers(-(2**63), 2**63 - 1) | st.floats() | st.text(max_size=8) | st.binary(max_size=8),
+    lambda inner: st.lists(inner, max_size=12) | st.dictionaries(st.text(max_size=5), inner, max_size=5),
+    max_leaves=40,
+)
+
+
+@settings(max_examples=400, deadline=None)
+@given(code=st.sampled_from(sorted(M.MESSAGE_TYPES)), body=wire_values)
+def test_wrong_typed_bodies_raise_only_decode_error(code, body):
+    payload = bytes((codec.SCHEMA_VERSION, code)) + msgpack.packb(body, use_bin_type=True)
+    try:
+        codec.decode(payload)
+    except codec.DecodeError as exc:
+        assert exc.message == M.MESSAGE_TYPES[code].__name__
+
+
+def _perception(**over):
+    base = dict(
+        tick=3, sim_time=0.1, team="blue", number=2, head_pan=0.0, head_nod=0.3,
+        odom_dx=0.0, odom_dy=0.0, odom_dtheta=0.0, pose=M.Pose2D(0.0, 0.0, 0.0),
+        objects=(M.CameraObject(M.ObjectKind.BALL, 0.5, 0.5, 0.01),),
+    )
+    base.update(over)
+    return M.Perception(**base)
+
+
+def _mutate(msg, path, value):
+    body = msgpack.unpackb(codec.encode(msg)[2:])
+    node = body
+    for i in path[:-1]:
+        node = node[i]
+    if value is _DELETE:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+    return codec.encode(msg)[:2] + msgpack.packb(body)
+
+
+_DELETE = object()
+
+
+@pytest.mark.parametrize(
+    "path,value,field,words",
+    [
+        ((1,), "soon", "sim_time", "expected a number"),
+        ((3,), 99, "number", "out of range"),
+        ((9, 2), math.nan, "pose.theta", "non-finite"),
+        ((9, 0), math.inf, "pose.x", "non-finite"),
+        ((10, 0, 1), 1.5, "objects[0].u", "out of range"),
+        ((10, 0, 0), "cat", "objects[0].kind", "not one of"),
+        ((10, 0, 4), 1, "objects[0].clipped", "boolean"),
+        ((2,), "Blue Team", "team", "team name"),
+        ((10,), _DELETE, "objects", "missing field"),
+    ],
+)
+def test_decode_errors_name_message_and_field(path, value, field, words):
+    with pytest.raises(codec.DecodeError) as err:
+        codec.decode(_mutate(_perception(), path, value))
+    assert err.value.message == "Perception"
+    assert err.value.field == field
+    assert words in str(err.value)
+
+
+def test_header_errors():
+    good = codec.encode(_perception())
+    with pytest.raises(codec.DecodeError, match="unknown schema version 9"):
+        codec.decode(b"\x09" + good[1:])
+    with pytest.raises(codec.DecodeError, match="unknown message type code 200"):
+        codec.decode(good[:1] + b"\xc8" + good[2:])
+    with pytest.raises(codec.DecodeError, match="shorter than"):
+        codec.decode(b"\x01")
+    with pytest.raises(codec.DecodeError, match="got a Perception instead") as err:
+        codec.decode(good, expect=M.Command)
+    assert err.value.message == "Command"
+
+
+def test_out_of_range_command_rejected():
+    cmd = M.Command(tick=1, team="red", number=1, forward=0.1, strafe=0.0, turn=0.0, head_pan=0.0, head_nod=0.0)
+    body = msgpack.unpackb(codec.encode(cmd)[2:])
+    body[3] = 1e6  # forward, m/s
+    with pytest.raises(codec.DecodeError, match=r"Command\.forward: .*out of range"):
+        codec.decode(codec.encode(cmd)[:2] + msgpack.packb(body))
+
+
+def test_ints_accepted_for_floats_and_converted():
+    cmd = M.Command(tick=1, team="red", number=1, forward=0.1, strafe=0.0, turn=0.0, head_pan=0.0, head_nod=0.0)
+    body = msgpack.unpackb(codec.encode(cmd)[2:])
+    body[4] = 0  # strafe as a msgpack int
+    back = codec.decode(codec.encode(cmd)[:2] + msgpack.packb(body))
+    assert back.strafe == 0.0 and type(back.strafe) is float
+
+
+def test_encode_refuses_non_messages():
+    with pytest.raises(TypeError):
+        codec.encode(M.Pose2D(0.0, 0.0, 0.0))
