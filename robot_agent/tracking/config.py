@@ -1,0 +1,111 @@
+"""Tracker configuration loaded from ``tracker.toml`` shipped in this package."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, fields, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from team_runtime.specs import CameraSpec
+
+MODES = ("joint", "per_axis")
+
+
+class TrackerConfigError(ValueError):
+    """A tracker configuration that cannot be used; names the file and key."""
+
+
+_MAY_BE_ZERO = ("odom_trans_sigma_frac", "odom_rot_sigma_frac", "range_sigma_floor", "head_angle_sigma")
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Noise and timing of the ball tracker (see ``tracker.toml`` for sources)."""
+
+    mode: str = "joint"
+    accel_sigma: float = 0.5  #: m/s^2, white-noise acceleration of the CV model
+    odom_trans_sigma_frac: float = 0.05  #: odometry translation noise per metre
+    odom_rot_sigma_frac: float = 0.05  #: odometry rotation noise per radian
+    centroid_sigma_px: float = 1.0  #: px, image-centroid noise of a percept
+    head_angle_sigma: float = 0.0035  #: rad, head joint angle noise
+    range_sigma_floor: float = 0.01  #: m
+    max_range: float = 12.0  #: m
+    init_velocity_sigma: float = 1.5  #: m/s
+    lost_timeout: float = 2.0  #: s
+    gate_chi2: float = 13.8  #: normalized innovation squared gate (2 dof)
+    reinit_after: int = 3  #: consecutive gated measurements before re-initializing
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise TrackerConfigError(f"mode must be one of {MODES}, got {self.mode!r}")
+        for f in fields(self):
+            if f.name == "mode":
+                continue
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise TrackerConfigError(f"{f.name} must be a finite number, got {value!r}")
+            if value <= 0 and f.name not in _MAY_BE_ZERO:
+                raise TrackerConfigError(f"{f.name} must be > 0, got {value!r}")
+            if value < 0:
+                raise TrackerConfigError(f"{f.name} must be >= 0, got {value!r}")
+
+    def angular_sigmas(self, camera: CameraSpec) -> tuple[float, float]:
+        """``(azimuth, elevation)`` 1-sigma angular noise of a percept on ``camera``, rad.
+
+        A centroid error of one pixel is ``fov / resolution`` radians near the
+        image centre; the head joint noise adds in quadrature.
+        """
+        az = math.hypot(self.centroid_sigma_px * camera.hfov / camera.width_px, self.head_angle_sigma)
+        el = math.hypot(self.centroid_sigma_px * camera.vfov / camera.height_px, self.head_angle_sigma)
+        return az, el
+
+    def with_(self, **changes: Any) -> "TrackerConfig":
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+
+_KEYS = {
+    "mode": ("mode",),
+    "accel_sigma": ("process", "accel_sigma_m_s2"),
+    "odom_trans_sigma_frac": ("process", "odom_trans_sigma_frac"),
+    "odom_rot_sigma_frac": ("process", "odom_rot_sigma_frac"),
+    "centroid_sigma_px": ("measurement", "centroid_sigma_px"),
+    "head_angle_sigma": ("measurement", "head_angle_sigma_rad"),
+    "range_sigma_floor": ("measurement", "range_sigma_floor_m"),
+    "max_range": ("measurement", "max_range_m"),
+    "init_velocity_sigma": ("init", "velocity_sigma_m_s"),
+    "lost_timeout": ("track", "lost_timeout_s"),
+    "gate_chi2": ("track", "gate_chi2"),
+    "reinit_after": ("track", "reinit_after"),
+}
+
+
+def load_tracker_config(path: str | Path | None = None) -> TrackerConfig:
+    """Load the shipped ``tracker.toml`` or a user file with the same keys."""
+    if path is None:
+        res = resources.files("robot_agent.tracking") / "tracker.toml"
+        text, source = res.read_text(encoding="utf-8"), "robot_agent/tracking/tracker.toml"
+    else:
+        p = Path(path)
+        if not p.is_file():
+            raise TrackerConfigError(f"tracker config {p} does not exist")
+        text, source = p.read_text(encoding="utf-8"), str(p)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise TrackerConfigError(f"{source}: not valid TOML: {exc}") from None
+    values: dict[str, Any] = {}
+    for name, keys in _KEYS.items():
+        node: Any = data
+        for k in keys:
+            if not isinstance(node, dict) or k not in node:
+                raise TrackerConfigError(f"{source}: missing key {'.'.join(keys)!r}")
+            node = node[k]
+        values[name] = node
+    try:
+        return TrackerConfig(**values)
+    except TrackerConfigError as exc:
+        raise TrackerConfigError(f"{source}: {exc}") from None

@@ -1,0 +1,482 @@
+"""Extended Kalman ball tracker on filterpy (paper 2 §3.1).
+
+Paper 2 §3.1, as we read the garbled extraction:
+
+* **State model** (per axis): ``[x_t, xdot_t] = [x_{t-1} + xdot_{t-1} dt, xdot_{t-1}] + eps_t``,
+  a constant-velocity model; the same for y.  "we have developed EKF models for
+  X and Y axis separately".
+* **Measurement model** (per axis): ``z_t = [1 0] x_t + delta_t``.
+* **Prediction model** (odometry compensation), printed as a 4x4 homogeneous
+  matrix whose last two rows/columns came out as zeros and ones:
+  ``[x_t, y_t] = R(-dtheta) [x_{t-1}, y_{t-1}] - [dx, dy]``: rotate the ball by
+  minus the robot's rotation, translate by minus its translation.  The paper's
+  matrix subtracts the translation after the rotation, i.e. with ``(dx, dy)``
+  in the *new* robot frame.  Our :class:`team_runtime.messages.Perception`
+  gives odometry in the frame of the *previous* perception, so we subtract
+  first and rotate after, ``p_t = R(-dtheta) (p_{t-1} - d)``; the two are the
+  same transform written in the two frames (``d_new = R(-dtheta) d_old``).
+  The velocity, a ground velocity expressed in robot axes, rotates with the
+  frame: ``v_t = R(-dtheta) v_{t-1}``.
+* "The update cycle of EKF is performed every 30 Frame": we read this as
+  "at 30 frames per second", one predict/update per camera frame (the NAO
+  camera runs at 30 Hz); a frame without the ball predicts only.
+* "When the ball is not seen by the robot then the robot executes the search
+  for ball behavior": the tracker reports ``lost`` after ``lost_timeout``.
+
+Two filters implement this:
+
+* :class:`PerAxisFilter`: the paper's two independent 2-state filters
+  ``[x, vx]`` and ``[y, vy]``, each a filterpy ``ExtendedKalmanFilter`` with
+  the linear ``h(x) = x[0]`` (for a linear ``h`` the EKF equations are exactly
+  the Kalman filter's).  The measurement is the inverse-projected Cartesian
+  point; its variance per axis is the diagonal of the polar noise mapped to
+  Cartesian (the cross term is dropped: the axes are independent by
+  construction).  The odometry rotation couples the axes; the per-axis filters
+  rotate their means exactly and their covariances with the cross-covariance
+  dropped (``P_x' = c^2 P_x + s^2 P_y``).
+* :class:`JointPolarEKF`: one 4-state filter ``[x, y, vx, vy]`` whose
+  measurement is polar, ``z = (range, bearing) = (sqrt(x^2 + y^2),
+  atan2(y, x))``, with range and bearing noise independent; this non-linear
+  ``h`` is what makes it an *extended* Kalman filter.  The range noise follows
+  from the elevation-angle noise by the ground-plane geometry
+  (:func:`robot_agent.tracking.projection.range_sigma`), so near balls are
+  measured well and far balls poorly in range but well in bearing, which the
+  per-axis filters cannot express.
+
+Process noise: white-noise acceleration ``accel_sigma`` per axis (discrete
+``Q = sigma^2 [[dt^4/4, dt^3/2], [dt^3/2, dt^2]]``) plus odometry noise on the
+position, proportional to the distance travelled and to the angle turned times
+the ball's range.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+
+from team_runtime.messages import BallEstimate, ObjectKind, Perception, Pose2D
+from team_runtime.specs import CameraSpec
+
+from .config import TrackerConfig, load_tracker_config
+from .projection import ProjectionError, ground_point, polar_to_cartesian_cov, range_sigma
+
+
+class TrackerError(ValueError):
+    """Bad input to the tracker; names the quantity."""
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _rot(theta: float) -> np.ndarray:
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+@dataclass(frozen=True, slots=True)
+class BallObservation:
+    """One ball measurement in the robot frame, Cartesian and polar, with its noise."""
+
+    x: float  #: m
+    y: float  #: m
+    range: float  #: m
+    bearing: float  #: rad
+    sigma_range: float  #: m
+    sigma_bearing: float  #: rad
+
+    def cartesian_cov(self) -> np.ndarray:
+        """2x2 covariance of (x, y), m^2."""
+        return polar_to_cartesian_cov(self.range, self.bearing, self.sigma_range, self.sigma_bearing)
+
+
+@dataclass(frozen=True, slots=True)
+class TrackedBall:
+    """A frozen ball estimate in the robot frame (x forward, y left).
+
+    ``cov`` is the 4x4 covariance of ``(x, y, vx, vy)`` as nested tuples (m^2,
+    m^2/s, m^2/s^2).  ``age`` is the time since the ball was last measured, s;
+    ``lost`` is True once ``age`` exceeds the configured timeout; ``seen`` is
+    True when the step that produced this estimate used a measurement.
+    """
+
+    x: float
+    y: float
+    vx: float
+    vy: float
+    cov: tuple[tuple[float, float, float, float], ...]
+    age: float
+    lost: bool
+    seen: bool
+
+    @property
+    def range(self) -> float:
+        return math.hypot(self.x, self.y)
+
+    @property
+    def bearing(self) -> float:
+        return math.atan2(self.y, self.x)
+
+    def position_cov(self) -> np.ndarray:
+        c = self.cov
+        return np.array([[c[0][0], c[0][1]], [c[1][0], c[1][1]]])
+
+    def to_field(self, pose: Pose2D) -> BallEstimate:
+        """The estimate in the field frame given the robot's field pose."""
+        return to_field(self, pose)
+
+
+def to_field(ball: TrackedBall, pose: Pose2D) -> BallEstimate:
+    """Rotate and translate a robot-frame estimate into the field frame (covariance rotated too)."""
+    rot = _rot(pose.theta)
+    p = rot @ np.array([ball.x, ball.y]) + np.array([pose.x, pose.y])
+    v = rot @ np.array([ball.vx, ball.vy])
+    c = rot @ ball.position_cov() @ rot.T
+    return BallEstimate(
+        x=float(p[0]),
+        y=float(p[1]),
+        vx=float(v[0]),
+        vy=float(v[1]),
+        cov_xx=max(0.0, float(c[0, 0])),
+        cov_xy=float(c[0, 1]),
+        cov_yy=max(0.0, float(c[1, 1])),
+        age=float(ball.age),
+    )
+
+
+def _q_axis(dt: float, sigma_a: float) -> np.ndarray:
+    return sigma_a**2 * np.array([[dt**4 / 4.0, dt**3 / 2.0], [dt**3 / 2.0, dt**2]])
+
+
+class BallFilter(Protocol):
+    """What the tracker needs from a filter: init, predict, gate, update, state."""
+
+    def initialize(self, obs: BallObservation) -> None: ...
+
+    def predict(self, dt: float, dx: float, dy: float, dtheta: float) -> None: ...
+
+    def nis(self, obs: BallObservation) -> float: ...
+
+    def update(self, obs: BallObservation) -> None: ...
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+class _FilterBase:
+    def __init__(self, config: TrackerConfig):
+        self.config = config
+
+    def _odom_pos_var(self, dx: float, dy: float, dtheta: float, rng: float) -> float:
+        c = self.config
+        return (c.odom_trans_sigma_frac * math.hypot(dx, dy)) ** 2 + (c.odom_rot_sigma_frac * abs(dtheta) * rng) ** 2
+
+
+class JointPolarEKF(_FilterBase):
+    """One 4-state EKF ``[x, y, vx, vy]`` with a polar measurement (range, bearing).
+
+    See the module docstring for the model.  State order ``x, y, vx, vy``.
+    """
+
+    def __init__(self, config: TrackerConfig):
+        super().__init__(config)
+        self.ekf = ExtendedKalmanFilter(dim_x=4, dim_z=2)
+        self.ekf.B = np.zeros((4, 2))
+
+    @staticmethod
+    def hx(x: np.ndarray) -> np.ndarray:
+        px, py = float(x[0]), float(x[1])
+        return np.array([math.hypot(px, py), math.atan2(py, px)])
+
+    @staticmethod
+    def h_jacobian(x: np.ndarray) -> np.ndarray:
+        px, py = float(x[0]), float(x[1])
+        r2 = max(px * px + py * py, 1e-6)
+        r = math.sqrt(r2)
+        return np.array([[px / r, py / r, 0.0, 0.0], [-py / r2, px / r2, 0.0, 0.0]])
+
+    @staticmethod
+    def residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        d = np.asarray(a, float) - np.asarray(b, float)
+        d[1] = _wrap(float(d[1]))
+        return d
+
+    @staticmethod
+    def _z(obs: BallObservation) -> tuple[np.ndarray, np.ndarray]:
+        return np.array([obs.range, obs.bearing]), np.diag([obs.sigma_range**2, obs.sigma_bearing**2])
+
+    def initialize(self, obs: BallObservation) -> None:
+        self.ekf.x = np.array([obs.x, obs.y, 0.0, 0.0])
+        p = np.zeros((4, 4))
+        p[:2, :2] = obs.cartesian_cov()
+        p[2, 2] = p[3, 3] = self.config.init_velocity_sigma**2
+        self.ekf.P = p
+
+    def predict(self, dt: float, dx: float, dy: float, dtheta: float) -> None:
+        r = _rot(-dtheta)
+        f = np.zeros((4, 4))
+        f[:2, :2] = r
+        f[:2, 2:] = r * dt
+        f[2:, 2:] = r
+        b = np.zeros((4, 2))
+        b[:2, :] = -r
+        q1 = _q_axis(dt, self.config.accel_sigma)
+        q = np.zeros((4, 4))
+        q[np.ix_([0, 2], [0, 2])] = q1
+        q[np.ix_([1, 3], [1, 3])] = q1
+        rng = math.hypot(float(self.ekf.x[0]), float(self.ekf.x[1]))
+        q[0, 0] += self._odom_pos_var(dx, dy, dtheta, rng)
+        q[1, 1] += self._odom_pos_var(dx, dy, dtheta, rng)
+        self.ekf.F, self.ekf.B, self.ekf.Q = f, b, q
+        self.ekf.predict(u=np.array([dx, dy]))
+
+    def nis(self, obs: BallObservation) -> float:
+        z, rm = self._z(obs)
+        h = self.h_jacobian(self.ekf.x)
+        s = h @ self.ekf.P @ h.T + rm
+        y = self.residual(z, self.hx(self.ekf.x))
+        return float(y @ np.linalg.solve(s, y))
+
+    def update(self, obs: BallObservation) -> None:
+        z, rm = self._z(obs)
+        self.ekf.update(z, self.h_jacobian, self.hx, R=rm, residual=self.residual)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.array(self.ekf.x, float).reshape(4), np.array(self.ekf.P, float)
+
+
+class PerAxisFilter(_FilterBase):
+    """Paper 2's two separate 2-state filters ``[x, vx]`` and ``[y, vy]`` (§3.1).
+
+    Each is a filterpy ``ExtendedKalmanFilter`` with ``h(x) = [1 0] x``.
+    """
+
+    H = np.array([[1.0, 0.0]])
+
+    def __init__(self, config: TrackerConfig):
+        super().__init__(config)
+        self.fx = ExtendedKalmanFilter(dim_x=2, dim_z=1)
+        self.fy = ExtendedKalmanFilter(dim_x=2, dim_z=1)
+
+    @staticmethod
+    def hx(x: np.ndarray) -> np.ndarray:
+        return np.array([float(x[0])])
+
+    @classmethod
+    def h_jacobian(cls, x: np.ndarray) -> np.ndarray:
+        return cls.H
+
+    def initialize(self, obs: BallObservation) -> None:
+        c = obs.cartesian_cov()
+        vs = self.config.init_velocity_sigma**2
+        self.fx.x = np.array([obs.x, 0.0])
+        self.fy.x = np.array([obs.y, 0.0])
+        self.fx.P = np.diag([c[0, 0], vs])
+        self.fy.P = np.diag([c[1, 1], vs])
+
+    def predict(self, dt: float, dx: float, dy: float, dtheta: float) -> None:
+        f = np.array([[1.0, dt], [0.0, 1.0]])
+        q = _q_axis(dt, self.config.accel_sigma)
+        for flt in (self.fx, self.fy):
+            flt.F, flt.Q = f, q
+            flt.predict()
+        # Odometry compensation (paper 2 prediction model), applied to both
+        # axes' means exactly and to their covariances without cross terms.
+        r = _rot(-dtheta)
+        c, s = r[0, 0], r[1, 0]
+        pos = r @ np.array([self.fx.x[0] - dx, self.fy.x[0] - dy])
+        vel = r @ np.array([self.fx.x[1], self.fy.x[1]])
+        px, py = self.fx.P.copy(), self.fy.P.copy()
+        odom = self._odom_pos_var(dx, dy, dtheta, float(math.hypot(pos[0], pos[1])))
+        self.fx.P = c * c * px + s * s * py
+        self.fy.P = s * s * px + c * c * py
+        self.fx.P[0, 0] += odom
+        self.fy.P[0, 0] += odom
+        self.fx.x = np.array([pos[0], vel[0]])
+        self.fy.x = np.array([pos[1], vel[1]])
+
+    def _rs(self, obs: BallObservation) -> tuple[float, float]:
+        c = obs.cartesian_cov()
+        return float(c[0, 0]), float(c[1, 1])
+
+    def nis(self, obs: BallObservation) -> float:
+        rx, ry = self._rs(obs)
+        sx = self.fx.P[0, 0] + rx
+        sy = self.fy.P[0, 0] + ry
+        return float((obs.x - self.fx.x[0]) ** 2 / sx + (obs.y - self.fy.x[0]) ** 2 / sy)
+
+    def update(self, obs: BallObservation) -> None:
+        rx, ry = self._rs(obs)
+        self.fx.update(np.array([obs.x]), self.h_jacobian, self.hx, R=np.array([[rx]]))
+        self.fy.update(np.array([obs.y]), self.h_jacobian, self.hx, R=np.array([[ry]]))
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        mean = np.array([self.fx.x[0], self.fy.x[0], self.fx.x[1], self.fy.x[1]], float)
+        cov = np.zeros((4, 4))
+        cov[np.ix_([0, 2], [0, 2])] = self.fx.P
+        cov[np.ix_([1, 3], [1, 3])] = self.fy.P
+        return mean, cov
+
+
+def make_filter(mode: str, config: TrackerConfig) -> BallFilter:
+    if mode == "joint":
+        return JointPolarEKF(config)
+    if mode == "per_axis":
+        return PerAxisFilter(config)
+    raise TrackerError(f"tracker mode must be 'joint' or 'per_axis', got {mode!r}")
+
+
+class BallTracker:
+    """Typed ball tracker: percepts and odometry in, frozen :class:`TrackedBall` out.
+
+    Hides filterpy's mutable matrices.  One :meth:`step` per camera frame:
+    predict with the elapsed time and the robot's odometry, then update with
+    the observation if the ball was seen (predict only otherwise).
+    """
+
+    def __init__(
+        self,
+        camera: CameraSpec,
+        *,
+        ball_radius: float,
+        config: TrackerConfig | None = None,
+        mode: str | None = None,
+    ):
+        if not (math.isfinite(ball_radius) and 0.0 <= ball_radius < camera.height):
+            raise TrackerError(f"ball_radius must lie in [0, camera height {camera.height} m), got {ball_radius!r}")
+        self.camera = camera
+        self.ball_radius = float(ball_radius)
+        self.config = config if config is not None else load_tracker_config()
+        self.mode = mode if mode is not None else self.config.mode
+        self._azimuth_sigma, self._elevation_sigma = self.config.angular_sigmas(camera)
+        self._filter = make_filter(self.mode, self.config)
+        self._initialized = False
+        self._age = 0.0
+        self._gated = 0
+        self._last_time: float | None = None
+        self._estimate: TrackedBall | None = None
+
+    # -- observations -------------------------------------------------------
+    def observation_from_point(self, x: float, y: float) -> BallObservation:
+        """A measurement at robot-frame ``(x, y)`` with the configured polar noise."""
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise TrackerError(f"observation point must be finite, got ({x!r}, {y!r})")
+        rng = math.hypot(x, y)
+        drop = self.camera.height - self.ball_radius
+        return BallObservation(
+            float(x),
+            float(y),
+            rng,
+            math.atan2(y, x),
+            range_sigma(rng, drop, self._elevation_sigma, self.config.range_sigma_floor),
+            self._azimuth_sigma,
+        )
+
+    def observe(self, u: float, v: float, head_pan: float, head_nod: float) -> BallObservation | None:
+        """Inverse-project a ball centroid ``(u, v)`` to a measurement, or None if it misses the ground."""
+        try:
+            gp = ground_point(
+                u, v, head_pan, head_nod, self.camera, target_height=self.ball_radius, max_range=self.config.max_range
+            )
+        except ProjectionError as exc:
+            raise TrackerError(str(exc)) from None
+        if gp is None:
+            return None
+        return self.observation_from_point(gp.x, gp.y)
+
+    # -- filtering ----------------------------------------------------------
+    def reset(self) -> None:
+        self._filter = make_filter(self.mode, self.config)
+        self._initialized = False
+        self._age = 0.0
+        self._gated = 0
+        self._last_time = None
+        self._estimate = None
+
+    @property
+    def estimate(self) -> TrackedBall | None:
+        """The latest estimate, or None before the ball was ever seen."""
+        return self._estimate
+
+    def step(
+        self,
+        dt: float,
+        odometry: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        observation: BallObservation | None = None,
+    ) -> TrackedBall | None:
+        """Advance by ``dt`` seconds with odometry ``(dx, dy, dtheta)`` (previous robot frame).
+
+        Returns the new estimate (None while the ball has never been seen).
+        """
+        if not math.isfinite(dt) or dt < 0:
+            raise TrackerError(f"dt must be a finite time >= 0 s, got {dt!r}")
+        if len(odometry) != 3 or not all(math.isfinite(o) for o in odometry):
+            raise TrackerError(f"odometry must be three finite numbers (dx, dy, dtheta), got {odometry!r}")
+        dx, dy, dth = (float(o) for o in odometry)
+        seen = False
+        if self._initialized:
+            if dt > 0 or dx or dy or dth:
+                self._filter.predict(dt, dx, dy, dth)
+            self._age += dt
+            lost = self._age > self.config.lost_timeout
+            if observation is not None:
+                if lost:
+                    self._filter.initialize(observation)
+                    self._gated = 0
+                    seen = True
+                elif self._filter.nis(observation) > self.config.gate_chi2:
+                    self._gated += 1
+                    if self._gated >= self.config.reinit_after:
+                        self._filter.initialize(observation)
+                        self._gated = 0
+                        seen = True
+                else:
+                    self._filter.update(observation)
+                    self._gated = 0
+                    seen = True
+        elif observation is not None:
+            self._filter.initialize(observation)
+            self._initialized = True
+            seen = True
+        if not self._initialized:
+            return None
+        if seen:
+            self._age = 0.0
+        mean, cov = self._filter.state()
+        cov = 0.5 * (cov + cov.T)
+        self._estimate = TrackedBall(
+            x=float(mean[0]),
+            y=float(mean[1]),
+            vx=float(mean[2]),
+            vy=float(mean[3]),
+            cov=tuple(tuple(float(v) for v in row) for row in cov),  # type: ignore[arg-type]
+            age=self._age,
+            lost=self._age > self.config.lost_timeout,
+            seen=seen,
+        )
+        return self._estimate
+
+    def update(self, perception: Perception) -> TrackedBall | None:
+        """One step from a :class:`Perception`: its odometry, head angles and biggest ball object.
+
+        The elapsed time is the difference of ``sim_time`` to the previous
+        perception (one camera frame for the first one).
+        """
+        if self._last_time is None:
+            dt = 1.0 / self.camera.frame_rate_hz
+        else:
+            dt = perception.sim_time - self._last_time
+            if dt < 0:
+                raise TrackerError(
+                    f"perception sim_time went backwards ({perception.sim_time} s < {self._last_time} s)"
+                )
+        self._last_time = perception.sim_time
+        balls = [o for o in perception.objects if o.kind == ObjectKind.BALL]
+        obs = None
+        if balls:
+            best = max(balls, key=lambda o: o.area)
+            obs = self.observe(best.u, best.v, perception.head_pan, perception.head_nod)
+        return self.step(dt, (perception.odom_dx, perception.odom_dy, perception.odom_dtheta), obs)
