@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from tracking_sim import rolling_ball_frames, run  # noqa: E402
+from test_tracking_sim import rolling_ball_frames, run  # noqa: E402
 
 from robot_agent.tracking import (  # noqa: E402
     BallTracker,

@@ -1,4 +1,4 @@
-"""Simulated camera sequences for the tracker tests (not a test module itself).
+"""Simulated camera sequences for the tracker tests, and a check of the simulation itself.
 
 A ball rolls on the ground with the constant deceleration of DESIGN.md
 (0.35 m/s^2, B-Human ballSpecification.cfg) while the robot walks and turns;
@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pytest
 
 from robot_agent.tracking import image_point
 
@@ -102,3 +103,17 @@ def run(tracker, frames):
         est.append((e.x, e.y) if e is not None else (math.nan, math.nan))
         ests.append(e)
     return np.array(truth), np.array(raw), np.array(est), ests
+
+
+def test_simulated_ball_decelerates_and_stops():
+    from team_runtime.specs import load_robot
+
+    cam = load_robot("nao").camera
+    frames = rolling_ball_frames(
+        np.random.default_rng(0), cam, ball_radius=0.05, seconds=4.0, vel0=(0.7, 0.0), robot_v=0.0, robot_w=0.0
+    )
+    xs = np.array([f.truth_robot[0] for f in frames])
+    # v^2 / (2 a) = 0.49 / 0.7 = 0.7 m of rolling, then at rest
+    assert xs[-1] - xs[0] == pytest.approx(0.7**2 / (2 * BALL_DECEL_M_S2), abs=0.01)
+    assert xs[-1] == pytest.approx(xs[-10])
+    assert all(f.uv is not None for f in frames)
