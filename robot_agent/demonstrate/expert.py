@@ -1,0 +1,305 @@
+"""Scripted expert demonstrator: a potential-field ball seeker on perceived data only.
+
+Paper 1 §4.2 trains ball seeking by joystick: "Trained trajectories followed
+no analytical rule.  They were simply paths that a person used to reach the
+ball from the different locations in Fig. 9 while avoiding obstacles in the
+way", and §4.2 (Fig. 10a): "the robot was trained to approximate the ball from
+the right to protect it from its rival (black robot) and head into free space".
+For reproducible training the issue asks for a scripted stand-in with its own
+potential-field planner (paper 1 cites [40] for potential fields) that
+
+* approaches the ball from the side away from the nearest rival, and
+* steers around robots,
+
+reading only what the robot perceives: the perception's camera objects, its
+head angles and odometry, and its own pose estimate — never ground truth.
+
+Planner (robot frame, x forward, y left; this project's design):
+
+1. Perceived objects: the ball from the ground-plane inverse projection of its
+   centroid at the plane z = ball radius; robots from
+   :func:`robot_agent.vision.robot_from_image`.  A short memory, moved with the
+   odometry, keeps objects that left the image (the head follows the ball, so
+   a robot being passed soon leaves the field of view).
+2. Approach side: let b be the ball and r the rival nearest to the ball
+   (within ``rival_consider_m``).  With n the left normal of b̂, the side is
+   s = −sign(b̂ × r) (ties: the right, as in Fig. 10a), and the attraction
+   point is a = b + s·min(offset_max, gain·|b|)·n, which slides onto the ball
+   as the robot closes in: the robot curves round the side away from the rival.
+3. Field: F = â + Σ_o w_o·m_o·(−ô + s_o·f_t·rot90(ô)), with the bounded
+   repulsion m_o = k·((g0 − g)/g0)² for a surface gap g = |o| − 2r < g0, a
+   tangential part that slides past the obstacle on the side s_o away from the
+   target line, and w_o = 0 for robots farther than the ball or behind us.
+4. Command: heading error α = atan2(F_y, F_x); turn = clamp(k_turn·α);
+   forward = v·max(0, cos α)·clamp(|b|/slow_radius, min_fraction, 1), zero
+   beyond ``turn_in_place``; strafe = clamp(k_strafe·strafe_max·sin α).
+   The head follows the ball (:class:`robot_agent.vision.ActiveVision`); with
+   no ball in view or memory the robot runs the search motion, except that
+   with a robot right ahead (the ball may be hidden behind it) it steps
+   sideways instead of turning ("peek").
+
+The expert is deterministic: the same perception sequence gives the same commands.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from team_runtime.messages import Command, ObjectKind, Perception
+from team_runtime.specs import PitchSpec, RobotSpec, load_pitch, load_robot
+
+from ..vision import (
+    ActiveVision,
+    VisionConfig,
+    image_to_plane,
+    load_vision_config,
+    point_to_image,
+    range_from_area,
+    read_toml,
+    robot_from_image,
+)
+
+__all__ = ["ExpertConfig", "load_expert_config", "ScriptedExpert", "Percept"]
+
+
+@dataclass(frozen=True)
+class ExpertConfig:
+    """``[expert]`` of ``demonstrate.toml``; m, rad, s, fractions of walk limits."""
+
+    speed_fraction: float
+    min_forward_fraction: float
+    slow_radius: float
+    reach: float
+    turn_gain: float
+    turn_in_place: float
+    strafe_gain: float
+    side_offset_max: float
+    side_offset_gain: float
+    rival_consider: float
+    repulse_influence: float
+    repulse_gain: float
+    tangential_fraction: float
+    robot_radius: float
+    memory: float
+    max_robot_range: float
+    associate: float
+    peek_bearing: float
+    peek_range: float
+    peek_strafe_fraction: float
+
+
+def load_expert_config(path: str | Path | None = None) -> ExpertConfig:
+    e = read_toml(path, "robot_agent.demonstrate", "demonstrate.toml").sub("expert")
+    return ExpertConfig(
+        speed_fraction=e.number("speed_fraction", 0.0, 1.0),
+        min_forward_fraction=e.number("min_forward_fraction", 0.0, 1.0),
+        slow_radius=e.positive("slow_radius_m"),
+        reach=e.positive("reach_m"),
+        turn_gain=e.positive("turn_gain"),
+        turn_in_place=e.angle("turn_in_place_deg", 0.0, 180.0),
+        strafe_gain=e.number("strafe_gain", 0.0, 10.0),
+        side_offset_max=e.number("side_offset_max_m", 0.0, 10.0),
+        side_offset_gain=e.number("side_offset_gain", 0.0, 10.0),
+        rival_consider=e.positive("rival_consider_m"),
+        repulse_influence=e.positive("repulse_influence_m"),
+        repulse_gain=e.number("repulse_gain", 0.0, 100.0),
+        tangential_fraction=e.number("tangential_fraction", 0.0, 10.0),
+        robot_radius=e.positive("robot_radius_m"),
+        memory=e.positive("memory_s"),
+        max_robot_range=e.positive("max_robot_range_m"),
+        associate=e.positive("associate_m"),
+        peek_bearing=e.angle("peek_bearing_deg", 0.0, 180.0),
+        peek_range=e.positive("peek_range_m"),
+        peek_strafe_fraction=e.number("peek_strafe_fraction", 0.0, 1.0),
+    )
+
+
+@dataclass(frozen=True)
+class Percept:
+    """A remembered perceived object in the current robot frame (m); ``seen`` its sim time, s."""
+
+    kind: ObjectKind
+    x: float
+    y: float
+    seen: float
+
+
+def _clamp(v: float, lim: float) -> float:
+    return min(max(v, -lim), lim)
+
+
+class ScriptedExpert:
+    """The scripted ball-seeking demonstrator (see the module docstring).
+
+    Requires: each :class:`~team_runtime.messages.Perception` of its robot, in
+    order.  Provides: :meth:`command` → :class:`~team_runtime.messages.Command`
+    within the robot's walk limits, head pan/nod from the head tracker.
+    """
+
+    def __init__(
+        self,
+        robot: RobotSpec | str = "aibo-ers7",
+        pitch: PitchSpec | str = "four-legged",
+        cfg: ExpertConfig | None = None,
+        vision_cfg: VisionConfig | None = None,
+    ):
+        self.robot = robot if isinstance(robot, RobotSpec) else load_robot(robot)
+        self.pitch = pitch if isinstance(pitch, PitchSpec) else load_pitch(pitch)
+        self.cfg = cfg or load_expert_config()
+        self.vision_cfg = vision_cfg or load_vision_config()
+        self.vision = ActiveVision(self.robot, self.vision_cfg, self.pitch.ball_radius)
+        self.memory: list[Percept] = []
+        self.behaviour = "seek_ball"  #: what the expert is doing: seek_ball, search, reached
+        self.side = -1.0  #: approach side of the last command (+1 left, −1 right)
+        self._last_time: float | None = None
+
+    def reset(self) -> None:
+        """Forget the memory (a new episode)."""
+        self.memory.clear()
+        self.vision.search.stop()
+        self._last_time = None
+
+    # ------------------------------------------------------------------ perception
+
+    def _ball_from(self, p: Perception) -> tuple[float, float] | None:
+        balls = [o for o in p.objects if o.kind is ObjectKind.BALL]
+        if not balls:
+            return None
+        o = max(balls, key=lambda b: b.area)
+        cam = self.robot.camera
+        r = self.pitch.ball_radius
+        xy = image_to_plane(o.u, o.v, p.head_pan, p.head_nod, cam, r)
+        if xy is None or math.hypot(*xy) > self.vision_cfg.max_plane_range:
+            d = range_from_area(o.area, math.sqrt(math.pi) * r, math.sqrt(math.pi) * r, cam)
+            if d is None:
+                return None
+            pan = p.head_pan + math.atan((0.5 - o.u) * 2.0 * math.tan(cam.hfov / 2.0))
+            xy = (d * math.cos(pan), d * math.sin(pan))
+        return xy
+
+    def _in_view(self, x: float, y: float, z: float, p: Perception) -> bool:
+        uv = point_to_image(x, y, z, p.head_pan, p.head_nod, self.robot.camera)
+        return uv is not None and 0.0 <= uv[0] <= 1.0 and 0.0 <= uv[1] <= 1.0
+
+    def perceive(self, p: Perception) -> None:
+        """Move the memory with the odometry, then fold in this frame's objects."""
+        if self._last_time is not None and p.sim_time < self._last_time:
+            raise ValueError(f"perception sim_time went backwards ({p.sim_time} s after {self._last_time} s): call reset()")
+        self._last_time = p.sim_time
+        c, s = math.cos(p.odom_dtheta), math.sin(p.odom_dtheta)
+        moved = []
+        for m in self.memory:
+            dx, dy = m.x - p.odom_dx, m.y - p.odom_dy
+            moved.append(Percept(m.kind, c * dx + s * dy, -s * dx + c * dy, m.seen))
+        zr = self.vision_cfg.robot_centroid_height_fraction * self.robot.body.height
+        fresh: list[Percept] = []
+        ball = self._ball_from(p)
+        if ball is not None:
+            fresh.append(Percept(ObjectKind.BALL, ball[0], ball[1], p.sim_time))
+        for o in p.objects:
+            if o.kind in (ObjectKind.MATE, ObjectKind.RIVAL):
+                xy = robot_from_image(o, p.head_pan, p.head_nod, self.robot, self.vision_cfg)
+                if xy is not None and math.hypot(*xy) <= self.cfg.max_robot_range:
+                    fresh.append(Percept(o.kind, xy[0], xy[1], p.sim_time))
+        keep = []
+        for m in moved:
+            if p.sim_time - m.seen > self.cfg.memory:
+                continue
+            if m.kind is ObjectKind.BALL:
+                # the ball is unique: a fresh sighting replaces it; an unseen ball that
+                # should be in view is kept (it may be hidden behind a robot)
+                if ball is not None:
+                    continue
+            else:
+                if self._in_view(m.x, m.y, zr, p):
+                    continue  # in view but not re-seen (or re-seen: fresh replaces it)
+                if any(f.kind is m.kind and math.hypot(f.x - m.x, f.y - m.y) < self.cfg.associate for f in fresh):
+                    continue
+            keep.append(m)
+        self.memory = keep + fresh
+
+    # ------------------------------------------------------------------ planning
+
+    def _field(self, ball: Percept) -> tuple[float, float]:
+        """The potential-field vector (robot frame, unit attraction plus repulsion)."""
+        c = self.cfg
+        bx, by = ball.x, ball.y
+        db = math.hypot(bx, by)
+        ux, uy = (bx / db, by / db) if db > 1e-9 else (1.0, 0.0)
+        nx, ny = -uy, ux  # left normal of the robot-ball line
+        robots = [m for m in self.memory if m.kind is not ObjectKind.BALL]
+        rivals = [m for m in robots if m.kind is ObjectKind.RIVAL and math.hypot(m.x - bx, m.y - by) < c.rival_consider]
+        side = -1.0
+        offset = 0.0
+        if rivals:
+            r = min(rivals, key=lambda m: (math.hypot(m.x - bx, m.y - by), m.x, m.y))
+            cross = ux * r.y - uy * r.x
+            side = -1.0 if cross >= 0.0 else 1.0
+            offset = min(c.side_offset_max, c.side_offset_gain * db)
+        self.side = side
+        ax, ay = bx + side * offset * nx, by + side * offset * ny
+        da = math.hypot(ax, ay)
+        fx, fy = (ax / da, ay / da) if da > 1e-9 else (ux, uy)
+        for o in robots:
+            do = math.hypot(o.x, o.y)
+            if do < 1e-9 or do > db + c.robot_radius or o.x < -c.robot_radius:
+                continue  # beyond the ball or behind us: not in the way
+            gap = max(do - 2.0 * c.robot_radius, 0.0)
+            if gap >= c.repulse_influence:
+                continue
+            m = c.repulse_gain * ((c.repulse_influence - gap) / c.repulse_influence) ** 2
+            ox, oy = o.x / do, o.y / do
+            cross = fx * oy - fy * ox  # obstacle left (+) or right (-) of the target direction
+            s_o = side if abs(cross) < 1e-6 else (-1.0 if cross > 0.0 else 1.0)
+            tx, ty = s_o * -oy, s_o * ox  # rot90(ô) times the side
+            fx += m * (-ox + c.tangential_fraction * tx)
+            fy += m * (-oy + c.tangential_fraction * ty)
+        return fx, fy
+
+    def plan(self, p: Perception) -> tuple[float, float, float]:
+        """(forward m/s, strafe m/s, turn rad/s) for the current memory; sets :attr:`behaviour`."""
+        c, w = self.cfg, self.robot.walk
+        balls = [m for m in self.memory if m.kind is ObjectKind.BALL]
+        if not balls:
+            self.behaviour = "search"
+            ahead = [
+                m
+                for m in self.memory
+                if m.x > 0.0 and abs(math.atan2(m.y, m.x)) < c.peek_bearing and math.hypot(m.x, m.y) < c.peek_range
+            ]
+            if ahead:
+                self.behaviour = "peek"
+                o = min(ahead, key=lambda m: (math.hypot(m.x, m.y), m.x, m.y))
+                side = 1.0 if o.y < 0.0 else -1.0  # step away from its bearing; ties to the right
+                return 0.0, side * c.peek_strafe_fraction * w.strafe_max, 0.0
+            return 0.0, 0.0, 0.0
+        ball = balls[-1]
+        db = math.hypot(ball.x, ball.y)
+        fx, fy = self._field(ball)
+        alpha = math.atan2(fy, fx)
+        cruise = c.speed_fraction * w.forward_max
+        self.behaviour = "reached" if db <= c.reach else "seek_ball"
+        turn = _clamp(c.turn_gain * alpha, w.turn_max)
+        if abs(alpha) > c.turn_in_place:
+            return 0.0, 0.0, turn
+        slow = min(max(db / c.slow_radius, c.min_forward_fraction), 1.0)
+        forward = min(cruise * max(0.0, math.cos(alpha)) * slow, w.forward_max)
+        strafe = _clamp(c.strafe_gain * w.strafe_max * math.sin(alpha), w.strafe_max)
+        return forward, strafe, turn
+
+    def command(self, p: Perception) -> Command:
+        """The expert's command answering perception ``p`` (same tick, team, number)."""
+        self.perceive(p)
+        forward, strafe, turn = self.plan(p)
+        balls = [m for m in self.memory if m.kind is ObjectKind.BALL]
+        est = (balls[-1].x, balls[-1].y) if balls else None
+        head = self.vision.step(p, ObjectKind.BALL, est, lost=est is None)
+        if head.turn is not None and est is None and self.behaviour == "search":
+            turn = head.turn
+        return Command(
+            p.tick, p.team, p.number, float(forward), float(strafe), float(turn), float(head.pan), float(head.nod), None
+        )
+
+    __call__ = command

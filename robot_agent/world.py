@@ -1,0 +1,633 @@
+"""World model of one agent: own pose, ball, mates and rivals (issue #5, part 2).
+
+Requires (per camera frame): the robot's :class:`~team_runtime.messages.Perception`
+(noisy self-localization ``pose``, odometry ``odom_dx/dy/dtheta``, camera
+objects, head angles, ``sim_time``) and optionally the ball tracker's
+robot-frame estimate (:class:`RobotBall`, or any object with the attributes
+``x, y, vx, vy, cov, age, lost``); asynchronously, the mates'
+:class:`~team_runtime.messages.TeamWorld` messages (:meth:`World.receive`).
+
+Provides: a :class:`WorldState` snapshot (field frame) after every
+:meth:`World.update`, and the agent's own TeamWorld message
+(:meth:`World.to_team_world`).
+
+Own pose
+    A three-state extended Kalman filter (x, y, θ) — the "noisy
+    self-localization fused with odometry" of the issue.  Prediction composes
+    the odometry step, given in the frame of the previous perception::
+
+        x' = x + cos θ·dx − sin θ·dy,   y' = y + sin θ·dx + cos θ·dy,   θ' = θ + dθ
+
+    with process noise growing with the step (``[pose]`` in ``world.toml``);
+    the correction treats ``Perception.pose`` as a direct measurement of the
+    state (H = I, heading innovation wrapped to (−π, π]).  Measurements whose
+    Mahalanobis distance exceeds a χ² gate are skipped; after
+    ``relocalize_after`` gated frames in a row the filter restarts on the
+    measurement (the robot was moved by a scenario reset or a penalty).
+
+Ball
+    The tracker's robot-frame estimate b (paper 2 §3.1) goes to the field frame
+    with the fused pose (t, θ): ``p = t + R(θ) b``, ``v = R(θ) v_b``, and
+    ``P = R C Rᵀ + P_tt + J σθ² Jᵀ`` with ``J = ∂(R(θ) b)/∂θ`` (cross
+    covariances between pose and ball neglected).  When the own ball is lost
+    the freshest mate ball (younger than ``mate_ball_max_age_s``) is used.
+
+Robots
+    Each camera object of kind mate/rival becomes a ground position with
+    :func:`robot_agent.vision.robot_from_image` and then a field position.
+    Sightings (own and from mates' messages) are associated per team with the
+    nearest track within ``associate_m`` and smoothed; tracks expire after
+    ``stale_after_s`` and are dropped earlier when they should be in the image
+    but are not seen for ``misses_to_drop`` frames.  A mate's own pose from its
+    message stands for that mate (sightings of it are not separate robots).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from team_runtime.messages import (
+    MAX_FIELD_COORD_M,
+    MAX_ROBOTS,
+    MAX_SPEED_M_S,
+    BallEstimate,
+    ObjectKind,
+    Perception,
+    Pose2D,
+    SeenRobot,
+    TeamWorld,
+)
+from team_runtime.specs import RobotSpec, load_robot
+
+from .vision import ConfigError, VisionConfig, load_vision_config, point_to_image, read_toml, robot_from_image
+
+__all__ = [
+    "WorldConfig",
+    "load_world_config",
+    "RobotBall",
+    "FieldBall",
+    "RobotEstimate",
+    "WorldState",
+    "PoseFilter",
+    "World",
+    "wrap_angle",
+    "to_field",
+    "to_robot",
+]
+
+_COV_MAX = 1e6  # codec range of BallEstimate covariances, m^2
+_AGE_MAX = 1e9  # codec range of BallEstimate.age, s
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped to (−π, π]."""
+    a = math.fmod(a + math.pi, 2.0 * math.pi)
+    if a <= 0.0:
+        a += 2.0 * math.pi
+    return a - math.pi
+
+
+def to_field(pose: Pose2D, x: float, y: float) -> tuple[float, float]:
+    """Field-frame position of robot-frame point (x, y) for a robot at ``pose``."""
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    return (pose.x + c * x - s * y, pose.y + s * x + c * y)
+
+
+def to_robot(pose: Pose2D, x: float, y: float) -> tuple[float, float]:
+    """Robot-frame position of field point (x, y) for a robot at ``pose``."""
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    dx, dy = x - pose.x, y - pose.y
+    return (c * dx + s * dy, -s * dx + c * dy)
+
+
+# --------------------------------------------------------------------------- config
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Numbers of ``world.toml``; lengths in m, angles in rad, times in s."""
+
+    loc_sigma_xy: float
+    loc_sigma_theta: float
+    odom_sigma_xy_floor: float
+    odom_sigma_xy_fraction: float
+    odom_sigma_theta_floor: float
+    odom_sigma_theta_fraction: float
+    odom_sigma_theta_per_m: float
+    gate_chi2: float
+    relocalize_after: int
+    mate_ball_max_age: float
+    associate: float
+    smoothing: float
+    stale_after: float
+    visible_margin: float
+    max_visible: float
+    misses_to_drop: int
+    share_max_age: float
+    same_robot: float
+    mate_stale_after: float
+    rivals: Mapping[str, str]
+    source: str
+
+
+def load_world_config(path: str | Path | None = None) -> WorldConfig:
+    """Load ``world.toml`` (the shipped one when ``path`` is None)."""
+    s = read_toml(path, "robot_agent", "world.toml")
+    p, b, r, t = s.sub("pose"), s.sub("ball"), s.sub("robots"), s.sub("team")
+    rivals_raw = t.raw("rivals")
+    if not isinstance(rivals_raw, dict) or not all(isinstance(v, str) for v in rivals_raw.values()):
+        raise ConfigError(f"{s.source}: team.rivals must be a table of team name = rival team name")
+    return WorldConfig(
+        loc_sigma_xy=p.positive("loc_sigma_xy_m"),
+        loc_sigma_theta=math.radians(p.positive("loc_sigma_theta_deg")),
+        odom_sigma_xy_floor=p.positive("odom_sigma_xy_floor_m"),
+        odom_sigma_xy_fraction=p.number("odom_sigma_xy_fraction", 0.0, 10.0),
+        odom_sigma_theta_floor=math.radians(p.positive("odom_sigma_theta_floor_deg")),
+        odom_sigma_theta_fraction=p.number("odom_sigma_theta_fraction", 0.0, 10.0),
+        odom_sigma_theta_per_m=math.radians(p.number("odom_sigma_theta_per_m_deg", 0.0, 360.0)),
+        gate_chi2=p.positive("gate_chi2"),
+        relocalize_after=p.integer("relocalize_after", 1, 10_000),
+        mate_ball_max_age=b.positive("mate_ball_max_age_s"),
+        associate=r.positive("associate_m"),
+        smoothing=r.number("smoothing", 0.0, 1.0),
+        stale_after=r.positive("stale_after_s"),
+        visible_margin=r.number("visible_margin", 0.0, 0.5),
+        max_visible=r.positive("max_visible_m"),
+        misses_to_drop=r.integer("misses_to_drop", 1, 10_000),
+        share_max_age=r.positive("share_max_age_s"),
+        same_robot=r.positive("same_robot_m"),
+        mate_stale_after=t.positive("mate_stale_after_s"),
+        rivals=dict(rivals_raw),
+        source=s.source,
+    )
+
+
+# --------------------------------------------------------------------------- representations
+
+
+def _finite(name: str, v: Any) -> float:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {v!r}") from None
+    if not math.isfinite(f):
+        raise ValueError(f"{name} must be finite, got {f}")
+    return f
+
+
+@dataclass(frozen=True)
+class RobotBall:
+    """The ball tracker's estimate in the robot frame (input of the world model).
+
+    ``x``, ``y`` in m (x forward, y left), ``vx``, ``vy`` in m/s (the ball's own
+    velocity, expressed in the robot frame), ``cov`` the 2×2 position
+    covariance in m², ``age`` the time since the ball was last seen in s, and
+    ``lost`` True when the tracker no longer trusts the estimate.
+    """
+
+    x: float
+    y: float
+    vx: float = 0.0
+    vy: float = 0.0
+    cov: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
+    age: float = 0.0
+    lost: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "vx", "vy", "age"):
+            object.__setattr__(self, name, _finite(f"RobotBall.{name}", getattr(self, name)))
+        try:
+            c = np.asarray(self.cov, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"RobotBall.cov must be a 2x2 matrix, got {self.cov!r}") from None
+        if c.shape != (2, 2) or not np.all(np.isfinite(c)):
+            raise ValueError(f"RobotBall.cov must be a finite 2x2 matrix, got shape {c.shape}")
+        if c[0, 0] < 0.0 or c[1, 1] < 0.0:
+            raise ValueError(f"RobotBall.cov must have non-negative variances, got {c.tolist()}")
+        c = (c + c.T) / 2.0
+        object.__setattr__(self, "cov", ((float(c[0, 0]), float(c[0, 1])), (float(c[1, 0]), float(c[1, 1]))))
+        if self.age < 0.0:
+            raise ValueError(f"RobotBall.age must be >= 0, got {self.age}")
+        object.__setattr__(self, "lost", bool(self.lost))
+
+    @classmethod
+    def from_any(cls, obj: Any) -> "RobotBall":
+        """Build from any object with ``x, y, vx, vy, cov, age, lost`` attributes (or a mapping)."""
+        if isinstance(obj, RobotBall):
+            return obj
+        get = obj.get if isinstance(obj, Mapping) else (lambda k, d=None: getattr(obj, k, d))
+        missing = [k for k in ("x", "y") if get(k, None) is None]
+        if missing:
+            raise ValueError(f"ball estimate lacks {', '.join(missing)}: {obj!r}")
+        return cls(
+            x=get("x"),
+            y=get("y"),
+            vx=get("vx", 0.0),
+            vy=get("vy", 0.0),
+            cov=get("cov", ((0.0, 0.0), (0.0, 0.0))),
+            age=get("age", 0.0),
+            lost=bool(get("lost", False)),
+        )
+
+
+@dataclass(frozen=True)
+class FieldBall:
+    """A ball estimate in the field frame: m, m/s, m², s; ``source`` is ``own`` or ``mate:<n>``."""
+
+    x: float
+    y: float
+    vx: float
+    vy: float
+    cov_xx: float
+    cov_xy: float
+    cov_yy: float
+    age: float
+    source: str
+
+
+@dataclass(frozen=True)
+class RobotEstimate:
+    """Where another robot is, field frame (m).
+
+    ``source`` is ``mate:<n>`` for a mate's own reported pose, ``own`` for a
+    track last confirmed by our camera and ``seen:<n>`` for one reported only
+    by mate n.  ``number`` is the shirt number when known, else 0; ``age`` is
+    the time since the last confirmation, s.
+    """
+
+    team: str
+    x: float
+    y: float
+    age: float
+    source: str
+    number: int = 0
+    theta: float | None = None  #: heading, rad, when known (a mate's pose)
+
+
+@dataclass(frozen=True)
+class WorldState:
+    """The world model's snapshot after one perception (field frame, SI units)."""
+
+    tick: int
+    sim_time: float  #: s
+    team: str
+    number: int
+    pose: Pose2D  #: fused own pose
+    pose_cov: tuple[tuple[float, float, float], ...]  #: 3x3 over (x, y, theta), m², m·rad, rad²
+    ball: FieldBall | None  #: best ball: own when seen, else the freshest mate's
+    own_ball: FieldBall | None  #: from our own tracker only (None when lost)
+    mates: tuple[RobotEstimate, ...]
+    rivals: tuple[RobotEstimate, ...]
+
+    def in_robot_frame(self, x: float, y: float) -> tuple[float, float]:
+        """Field point (x, y) in our robot frame (fused pose)."""
+        return to_robot(self.pose, x, y)
+
+    def ball_in_robot_frame(self) -> tuple[float, float] | None:
+        return None if self.ball is None else to_robot(self.pose, self.ball.x, self.ball.y)
+
+
+# --------------------------------------------------------------------------- pose filter
+
+
+class PoseFilter:
+    """EKF over (x, y, θ) fusing odometry and self-localization (see the module docstring)."""
+
+    def __init__(self, cfg: WorldConfig):
+        self.cfg = cfg
+        self.x: np.ndarray | None = None  # state (x, y, theta)
+        self.P = np.zeros((3, 3))
+        self.R = np.diag([cfg.loc_sigma_xy**2, cfg.loc_sigma_xy**2, cfg.loc_sigma_theta**2])
+        self.outliers = 0  #: consecutive gated measurements
+        self.relocalizations = 0
+
+    @property
+    def initialized(self) -> bool:
+        return self.x is not None
+
+    def reset(self, pose: Pose2D | None = None) -> None:
+        """Forget the estimate; restart on ``pose`` (with the measurement covariance) if given."""
+        self.outliers = 0
+        if pose is None:
+            self.x = None
+            self.P = np.zeros((3, 3))
+        else:
+            self.x = np.array([pose.x, pose.y, wrap_angle(pose.theta)])
+            self.P = self.R.copy()
+
+    def predict(self, dx: float, dy: float, dtheta: float) -> None:
+        if self.x is None:
+            return
+        c = self.cfg
+        th = self.x[2]
+        ct, st = math.cos(th), math.sin(th)
+        self.x = np.array([self.x[0] + ct * dx - st * dy, self.x[1] + st * dx + ct * dy, wrap_angle(th + dtheta)])
+        F = np.array([[1.0, 0.0, -st * dx - ct * dy], [0.0, 1.0, ct * dx - st * dy], [0.0, 0.0, 1.0]])
+        step = math.hypot(dx, dy)
+        s_xy = c.odom_sigma_xy_floor + c.odom_sigma_xy_fraction * step
+        s_th = c.odom_sigma_theta_floor + c.odom_sigma_theta_fraction * abs(dtheta) + c.odom_sigma_theta_per_m * step
+        G = np.array([[ct, -st], [st, ct]])
+        Q = np.zeros((3, 3))
+        Q[:2, :2] = G @ (np.eye(2) * s_xy**2) @ G.T
+        Q[2, 2] = s_th**2
+        self.P = F @ self.P @ F.T + Q
+
+    def update(self, pose: Pose2D) -> bool:
+        """Correct with a localization measurement; returns False when it was gated out."""
+        z = np.array([pose.x, pose.y, pose.theta])
+        if not np.all(np.isfinite(z)):
+            raise ValueError(f"localization pose must be finite, got {pose}")
+        if self.x is None:
+            self.reset(pose)
+            return True
+        y = z - self.x
+        y[2] = wrap_angle(y[2])
+        S = self.P + self.R
+        d2 = float(y @ np.linalg.solve(S, y))
+        if d2 > self.cfg.gate_chi2:
+            self.outliers += 1
+            if self.outliers >= self.cfg.relocalize_after:
+                self.reset(pose)
+                self.relocalizations += 1
+                return True
+            return False
+        self.outliers = 0
+        K = self.P @ np.linalg.inv(S)
+        self.x = self.x + K @ y
+        self.x[2] = wrap_angle(self.x[2])
+        self.P = (np.eye(3) - K) @ self.P
+        self.P = (self.P + self.P.T) / 2.0
+        return True
+
+    def pose(self) -> Pose2D:
+        if self.x is None:
+            raise RuntimeError("pose filter has no estimate yet: call update() with a localization pose first")
+        return Pose2D(float(self.x[0]), float(self.x[1]), float(self.x[2]))
+
+
+# --------------------------------------------------------------------------- robots
+
+
+@dataclass
+class _Track:
+    team: str
+    x: float
+    y: float
+    seen: float  # sim time of the last confirmation, s
+    own_seen: float  # sim time of the last own-camera confirmation (-inf: never)
+    reporter: int  # mate number that last reported it (0: only ourselves)
+    misses: int = 0
+
+
+@dataclass
+class _Mate:
+    msg: TeamWorld
+    received: float  # our sim time at receipt, s
+
+
+def _clamp(v: float, lo: float, hi: float) -> float:
+    return min(max(v, lo), hi)
+
+
+class World:
+    """One agent's world model (see the module docstring).
+
+    ``team``/``number`` name the agent; ``robot`` its robot model (name, path
+    or :class:`~team_runtime.specs.RobotSpec`); ``rival_team`` the other
+    team's name (default from ``world.toml``: blue plays red).
+    """
+
+    def __init__(
+        self,
+        team: str,
+        number: int,
+        robot: RobotSpec | str = "aibo-ers7",
+        cfg: WorldConfig | None = None,
+        vision_cfg: VisionConfig | None = None,
+        rival_team: str | None = None,
+    ):
+        self.team, self.number = team, int(number)
+        self.robot = robot if isinstance(robot, RobotSpec) else load_robot(robot)
+        self.cfg = cfg or load_world_config()
+        self.vision_cfg = vision_cfg or load_vision_config()
+        if rival_team is None:
+            if team not in self.cfg.rivals:
+                raise ValueError(f"no rival team known for team {team!r}: pass rival_team= or list it in [team].rivals of {self.cfg.source}")
+            rival_team = self.cfg.rivals[team]
+        if rival_team == team:
+            raise ValueError(f"rival team must differ from own team {team!r}")
+        self.rival_team = rival_team
+        self.pose_filter = PoseFilter(self.cfg)
+        self.now = 0.0  #: sim time of the latest perception, s
+        self.tick = 0
+        self._tracks: list[_Track] = []
+        self._mates: dict[int, _Mate] = {}
+        self._own_ball: FieldBall | None = None
+        self._state: WorldState | None = None
+        self.rejected = 0  #: TeamWorld messages refused (wrong team, own echo, out of order)
+
+    # -------------------------------------------------------------- inputs
+
+    def reset(self) -> None:
+        """Forget everything (a new episode)."""
+        self.pose_filter.reset()
+        self._tracks.clear()
+        self._mates.clear()
+        self._own_ball = None
+        self._state = None
+
+    def update(self, perception: Perception, ball: Any | None = None) -> WorldState:
+        """Fold in one perception and the tracker's robot-frame ball (or None); returns the snapshot."""
+        if perception.team != self.team or perception.number != self.number:
+            raise ValueError(
+                f"perception of {perception.team}/{perception.number} given to the world model of {self.team}/{self.number}"
+            )
+        if perception.sim_time < self.now and self._state is not None:
+            raise ValueError(f"perception sim_time {perception.sim_time} s is older than the previous {self.now} s")
+        self.now, self.tick = perception.sim_time, perception.tick
+        pf = self.pose_filter
+        pf.predict(perception.odom_dx, perception.odom_dy, perception.odom_dtheta)
+        pf.update(perception.pose)
+        pose = pf.pose()
+        self._own_ball = None
+        if ball is not None:
+            rb = RobotBall.from_any(ball)
+            if not rb.lost:
+                self._own_ball = self._ball_to_field(rb, pose)
+        self._see_robots(perception, pose)
+        self._expire()
+        self._state = self._snapshot(pose)
+        return self._state
+
+    def receive(self, msg: TeamWorld) -> bool:
+        """Take a mate's TeamWorld message; False (and counted) when it is refused."""
+        if not isinstance(msg, TeamWorld):
+            raise TypeError(f"World.receive expects a TeamWorld, got {type(msg).__name__}")
+        if msg.team != self.team or msg.number == self.number:
+            self.rejected += 1
+            return False
+        old = self._mates.get(msg.number)
+        if old is not None and msg.tick < old.msg.tick:
+            self.rejected += 1
+            return False
+        self._mates[msg.number] = _Mate(msg, self.now)
+        for r in msg.robots:
+            self._sighting(r.team, r.x, r.y, own=False, reporter=msg.number)
+        return True
+
+    # -------------------------------------------------------------- outputs
+
+    @property
+    def state(self) -> WorldState | None:
+        """The latest snapshot (None before the first perception)."""
+        return self._state
+
+    def to_team_world(self, tick: int, behaviour: str = "") -> TeamWorld:
+        """Our TeamWorld message: fused pose, own ball (if not lost), robots our camera sees."""
+        if self._state is None:
+            raise RuntimeError("no world state yet: call update() with a perception first")
+        lim = MAX_FIELD_COORD_M
+        p = self._state.pose
+        pose = Pose2D(_clamp(p.x, -lim, lim), _clamp(p.y, -lim, lim), wrap_angle(p.theta))
+        ball = None
+        b = self._own_ball
+        if b is not None:
+            ball = BallEstimate(
+                _clamp(b.x, -lim, lim),
+                _clamp(b.y, -lim, lim),
+                _clamp(b.vx, -MAX_SPEED_M_S, MAX_SPEED_M_S),
+                _clamp(b.vy, -MAX_SPEED_M_S, MAX_SPEED_M_S),
+                _clamp(b.cov_xx, 0.0, _COV_MAX),
+                _clamp(b.cov_xy, -_COV_MAX, _COV_MAX),
+                _clamp(b.cov_yy, 0.0, _COV_MAX),
+                _clamp(b.age, 0.0, _AGE_MAX),
+            )
+        seen = [t for t in self._tracks if self.now - t.own_seen <= self.cfg.share_max_age]
+        seen.sort(key=lambda t: (t.x - p.x) ** 2 + (t.y - p.y) ** 2)
+        robots = tuple(SeenRobot(t.team, _clamp(t.x, -lim, lim), _clamp(t.y, -lim, lim)) for t in seen[:MAX_ROBOTS])
+        return TeamWorld(int(tick), self.team, self.number, pose, ball, robots, behaviour)
+
+    # -------------------------------------------------------------- internals
+
+    def _ball_to_field(self, b: RobotBall, pose: Pose2D) -> FieldBall:
+        th = pose.theta
+        c, s = math.cos(th), math.sin(th)
+        R = np.array([[c, -s], [s, c]])
+        bx, by = pose.x + c * b.x - s * b.y, pose.y + s * b.x + c * b.y
+        v = R @ np.array([b.vx, b.vy])
+        J = np.array([-s * b.x - c * b.y, c * b.x - s * b.y])
+        P = self.pose_filter.P
+        C = R @ np.asarray(b.cov) @ R.T + P[:2, :2] + np.outer(J, J) * P[2, 2]
+        return FieldBall(bx, by, float(v[0]), float(v[1]), float(C[0, 0]), float(C[0, 1]), float(C[1, 1]), b.age, "own")
+
+    def _near_known_robot(self, x: float, y: float) -> bool:
+        """True when (x, y) is where we are or a mate says it is."""
+        lim = self.cfg.same_robot
+        if self.pose_filter.initialized:
+            p = self.pose_filter.pose()
+            if math.hypot(x - p.x, y - p.y) < lim:
+                return True
+        return any(math.hypot(x - m.msg.pose.x, y - m.msg.pose.y) < lim for m in self._mates.values())
+
+    def _sighting(self, team: str, x: float, y: float, own: bool, reporter: int) -> _Track | None:
+        if team == self.team and self._near_known_robot(x, y):
+            return None
+        best, best_d = None, self.cfg.associate
+        for t in self._tracks:
+            if t.team != team:
+                continue
+            d = math.hypot(t.x - x, t.y - y)
+            if d < best_d:
+                best, best_d = t, d
+        a = self.cfg.smoothing
+        if best is None:
+            best = _Track(team, x, y, self.now, self.now if own else -math.inf, 0 if own else reporter)
+            self._tracks.append(best)
+        else:
+            best.x += a * (x - best.x)
+            best.y += a * (y - best.y)
+            best.seen = self.now
+            if own:
+                best.own_seen, best.misses, best.reporter = self.now, 0, 0
+            elif self.now - best.own_seen > self.cfg.share_max_age:
+                best.reporter = reporter
+        return best
+
+    def _see_robots(self, perception: Perception, pose: Pose2D) -> None:
+        confirmed: set[int] = set()
+        for obj in perception.objects:
+            if obj.kind is ObjectKind.MATE:
+                team = self.team
+            elif obj.kind is ObjectKind.RIVAL:
+                team = self.rival_team
+            else:
+                continue
+            rel = robot_from_image(obj, perception.head_pan, perception.head_nod, self.robot, self.vision_cfg)
+            if rel is None:
+                continue
+            fx, fy = to_field(pose, *rel)
+            t = self._sighting(team, fx, fy, own=True, reporter=0)
+            if t is not None:
+                confirmed.add(id(t))
+        # negative information: tracks that should be in view but are not seen
+        cam = self.robot.camera
+        zc = self.vision_cfg.robot_centroid_height_fraction * self.robot.body.height
+        m = self.cfg.visible_margin
+        for t in self._tracks:
+            if id(t) in confirmed:
+                continue
+            rx, ry = to_robot(pose, t.x, t.y)
+            if math.hypot(rx, ry) > self.cfg.max_visible:
+                continue
+            uv = point_to_image(rx, ry, zc, perception.head_pan, perception.head_nod, cam)
+            if uv is not None and m <= uv[0] <= 1.0 - m and m <= uv[1] <= 1.0 - m:
+                t.misses += 1
+
+    def _expire(self) -> None:
+        c = self.cfg
+        self._tracks = [t for t in self._tracks if self.now - t.seen <= c.stale_after and t.misses < c.misses_to_drop]
+        for n in [n for n, m in self._mates.items() if self.now - m.received > c.mate_stale_after]:
+            del self._mates[n]
+
+    def _mate_ball(self) -> FieldBall | None:
+        best = None
+        for n, m in sorted(self._mates.items()):
+            b = m.msg.ball
+            if b is None:
+                continue
+            age = b.age + (self.now - m.received)
+            if age > self.cfg.mate_ball_max_age:
+                continue
+            if best is None or age < best.age:
+                best = FieldBall(b.x, b.y, b.vx, b.vy, b.cov_xx, b.cov_xy, b.cov_yy, age, f"mate:{n}")
+        return best
+
+    def _snapshot(self, pose: Pose2D) -> WorldState:
+        mates = [
+            RobotEstimate(self.team, m.msg.pose.x, m.msg.pose.y, self.now - m.received, f"mate:{n}", n, m.msg.pose.theta)
+            for n, m in sorted(self._mates.items())
+        ]
+        rivals = []
+        for t in self._tracks:
+            src = "own" if t.own_seen == t.seen or t.reporter == 0 else f"seen:{t.reporter}"
+            est = RobotEstimate(t.team, t.x, t.y, self.now - t.seen, src)
+            (mates if t.team == self.team else rivals).append(est)
+        own = self._own_ball
+        P = self.pose_filter.P
+        return WorldState(
+            tick=self.tick,
+            sim_time=self.now,
+            team=self.team,
+            number=self.number,
+            pose=pose,
+            pose_cov=tuple(tuple(float(v) for v in row) for row in P),
+            ball=own if own is not None else self._mate_ball(),
+            own_ball=own,
+            mates=tuple(mates),
+            rivals=tuple(rivals),
+        )
