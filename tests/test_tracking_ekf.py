@@ -125,6 +125,19 @@ def test_odometry_compensation_rotates_and_translates_the_ball():
         assert (e.x, e.y) == pytest.approx((0.0, -1.0), abs=1e-9), mode
 
 
+def test_lens_offset_tracker_for_robot():
+    spec = load_robot("aibo-ers7")
+    tracker = BallTracker.for_robot(spec, ball_radius=0.04)
+    assert tracker.camera_forward == pytest.approx(0.13)  # tracker.toml [camera_forward_m]
+    from robot_agent.tracking import image_point
+
+    for _ in range(30):
+        uv = image_point(1.0, -0.3, 0.04, -0.3, 0.4, spec.camera, camera_forward=0.13)
+        e = tracker.step(0.033, observation=tracker.observe(uv[0], uv[1], -0.3, 0.4))
+    # body-centre coordinates, not the lens's
+    assert (e.x, e.y) == pytest.approx((1.0, -0.3), abs=1e-6)
+
+
 def test_gate_reinitialises_after_a_jump():
     cam = load_robot("nao").camera
     tracker = BallTracker(cam, ball_radius=BALL_R)

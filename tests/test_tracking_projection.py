@@ -9,8 +9,8 @@ from robot_agent.tracking import ProjectionError, ground_point, image_point, ran
 from team_runtime.specs import load_robot
 
 
-@pytest.mark.parametrize("model", ["nao", "aibo-ers7"])
-def test_round_trip_recovers_ground_point(model):
+@pytest.mark.parametrize("model,fwd", [("nao", 0.0), ("nao", 0.05), ("aibo-ers7", 0.13)])
+def test_round_trip_recovers_ground_point(model, fwd):
     cam = load_robot(model).camera
     head = load_robot(model).head
     rng = np.random.default_rng(7)
@@ -19,14 +19,15 @@ def test_round_trip_recovers_ground_point(model):
         x, y = rng.uniform(0.2, 5.0), rng.uniform(-3.0, 3.0)
         pan = rng.uniform(head.pan_min, head.pan_max)
         nod = rng.uniform(max(head.nod_min, -0.3), head.nod_max)
-        uv = image_point(x, y, 0.05, pan, nod, cam)
+        uv = image_point(x, y, 0.05, pan, nod, cam, camera_forward=fwd)
         if uv is None or not (0 <= uv[0] <= 1 and 0 <= uv[1] <= 1):
             continue
-        gp = ground_point(uv[0], uv[1], pan, nod, cam, target_height=0.05)
+        gp = ground_point(uv[0], uv[1], pan, nod, cam, target_height=0.05, camera_forward=fwd)
         assert gp is not None
         assert gp.x == pytest.approx(x, abs=1e-9) and gp.y == pytest.approx(y, abs=1e-9)
-        assert gp.range == pytest.approx(math.hypot(x, y))
-        assert gp.bearing == pytest.approx(math.atan2(y, x))
+        # polar coordinates are the lens's own
+        assert gp.range == pytest.approx(math.hypot(x - fwd, y))
+        assert gp.bearing == pytest.approx(math.atan2(y, x - fwd))
         checked += 1
     assert checked > 50
 

@@ -59,7 +59,7 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from team_runtime.messages import BallEstimate, ObjectKind, Perception, Pose2D
-from team_runtime.specs import CameraSpec
+from team_runtime.specs import CameraSpec, RobotSpec
 
 from .config import TrackerConfig, load_tracker_config
 from .projection import ProjectionError, ground_point, polar_to_cartesian_cov, range_sigma
@@ -80,14 +80,20 @@ def _rot(theta: float) -> np.ndarray:
 
 @dataclass(frozen=True, slots=True)
 class BallObservation:
-    """One ball measurement in the robot frame, Cartesian and polar, with its noise."""
+    """One ball measurement in the robot frame, Cartesian and polar, with its noise.
+
+    ``x, y`` are relative to the body centre; ``range`` and ``bearing`` are
+    the sensor's own polar coordinates, seen from the lens at
+    ``(sensor_x, 0)``.
+    """
 
     x: float  #: m
     y: float  #: m
-    range: float  #: m
-    bearing: float  #: rad
+    range: float  #: m, from the lens
+    bearing: float  #: rad, from the lens
     sigma_range: float  #: m
     sigma_bearing: float  #: rad
+    sensor_x: float = 0.0  #: m, lens ahead of the body centre
 
     def cartesian_cov(self) -> np.ndarray:
         """2x2 covariance of (x, y), m^2."""
@@ -178,7 +184,9 @@ class _FilterBase:
 class JointPolarEKF(_FilterBase):
     """One 4-state EKF ``[x, y, vx, vy]`` with a polar measurement (range, bearing).
 
-    See the module docstring for the model.  State order ``x, y, vx, vy``.
+    See the module docstring for the model.  State order ``x, y, vx, vy``
+    (body-centre frame); the measurement is seen from the lens at
+    ``(sensor_x, 0)``: ``h(x) = (hypot(x - sensor_x, y), atan2(y, x - sensor_x))``.
     """
 
     def __init__(self, config: TrackerConfig):
@@ -187,13 +195,13 @@ class JointPolarEKF(_FilterBase):
         self.ekf.B = np.zeros((4, 2))
 
     @staticmethod
-    def hx(x: np.ndarray) -> np.ndarray:
-        px, py = float(x[0]), float(x[1])
+    def hx(x: np.ndarray, sensor_x: float = 0.0) -> np.ndarray:
+        px, py = float(x[0]) - sensor_x, float(x[1])
         return np.array([math.hypot(px, py), math.atan2(py, px)])
 
     @staticmethod
-    def h_jacobian(x: np.ndarray) -> np.ndarray:
-        px, py = float(x[0]), float(x[1])
+    def h_jacobian(x: np.ndarray, sensor_x: float = 0.0) -> np.ndarray:
+        px, py = float(x[0]) - sensor_x, float(x[1])
         r2 = max(px * px + py * py, 1e-6)
         r = math.sqrt(r2)
         return np.array([[px / r, py / r, 0.0, 0.0], [-py / r2, px / r2, 0.0, 0.0]])
@@ -227,7 +235,7 @@ class JointPolarEKF(_FilterBase):
         q = np.zeros((4, 4))
         q[np.ix_([0, 2], [0, 2])] = q1
         q[np.ix_([1, 3], [1, 3])] = q1
-        rng = math.hypot(float(self.ekf.x[0]), float(self.ekf.x[1]))
+        rng = math.hypot(float(self.ekf.x[0]), float(self.ekf.x[1]))  # from the body centre (the turn axis)
         q[0, 0] += self._odom_pos_var(dx, dy, dtheta, rng)
         q[1, 1] += self._odom_pos_var(dx, dy, dtheta, rng)
         self.ekf.F, self.ekf.B, self.ekf.Q = f, b, q
@@ -235,14 +243,16 @@ class JointPolarEKF(_FilterBase):
 
     def nis(self, obs: BallObservation) -> float:
         z, rm = self._z(obs)
-        h = self.h_jacobian(self.ekf.x)
+        h = self.h_jacobian(self.ekf.x, obs.sensor_x)
         s = h @ self.ekf.P @ h.T + rm
-        y = self.residual(z, self.hx(self.ekf.x))
+        y = self.residual(z, self.hx(self.ekf.x, obs.sensor_x))
         return float(y @ np.linalg.solve(s, y))
 
     def update(self, obs: BallObservation) -> None:
         z, rm = self._z(obs)
-        self.ekf.update(z, self.h_jacobian, self.hx, R=rm, residual=self.residual)
+        self.ekf.update(
+            z, self.h_jacobian, self.hx, R=rm, args=(obs.sensor_x,), hx_args=(obs.sensor_x,), residual=self.residual
+        )
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         return np.array(self.ekf.x, float).reshape(4), np.array(self.ekf.P, float)
@@ -344,10 +354,14 @@ class BallTracker:
         ball_radius: float,
         config: TrackerConfig | None = None,
         mode: str | None = None,
+        camera_forward: float = 0.0,
     ):
+        if not (math.isfinite(camera_forward) and abs(camera_forward) <= 1.0):
+            raise TrackerError(f"camera_forward must be a finite offset within 1 m, got {camera_forward!r}")
         if not (math.isfinite(ball_radius) and 0.0 <= ball_radius < camera.height):
             raise TrackerError(f"ball_radius must lie in [0, camera height {camera.height} m), got {ball_radius!r}")
         self.camera = camera
+        self.camera_forward = float(camera_forward)
         self.ball_radius = float(ball_radius)
         self.config = config if config is not None else load_tracker_config()
         self.mode = mode if mode is not None else self.config.mode
@@ -359,27 +373,41 @@ class BallTracker:
         self._last_time: float | None = None
         self._estimate: TrackedBall | None = None
 
+    @classmethod
+    def for_robot(
+        cls, robot: RobotSpec, *, ball_radius: float, config: TrackerConfig | None = None, mode: str | None = None
+    ) -> "BallTracker":
+        """A tracker for robot model ``robot`` (its camera, and its lens offset from the config)."""
+        config = config if config is not None else load_tracker_config()
+        return cls(
+            robot.camera, ball_radius=ball_radius, config=config, mode=mode,
+            camera_forward=config.camera_forward(robot.name),
+        )
+
     # -- observations -------------------------------------------------------
     def observation_from_point(self, x: float, y: float) -> BallObservation:
         """A measurement at robot-frame ``(x, y)`` with the configured polar noise."""
         if not (math.isfinite(x) and math.isfinite(y)):
             raise TrackerError(f"observation point must be finite, got ({x!r}, {y!r})")
-        rng = math.hypot(x, y)
+        c = self.camera_forward
+        rng = math.hypot(x - c, y)
         drop = self.camera.height - self.ball_radius
         return BallObservation(
             float(x),
             float(y),
             rng,
-            math.atan2(y, x),
+            math.atan2(y, x - c),
             range_sigma(rng, drop, self._elevation_sigma, self.config.range_sigma_floor),
             self._azimuth_sigma,
+            c,
         )
 
     def observe(self, u: float, v: float, head_pan: float, head_nod: float) -> BallObservation | None:
         """Inverse-project a ball centroid ``(u, v)`` to a measurement, or None if it misses the ground."""
         try:
             gp = ground_point(
-                u, v, head_pan, head_nod, self.camera, target_height=self.ball_radius, max_range=self.config.max_range
+                u, v, head_pan, head_nod, self.camera, target_height=self.ball_radius,
+                max_range=self.config.max_range, camera_forward=self.camera_forward,
             )
         except ProjectionError as exc:
             raise TrackerError(str(exc)) from None

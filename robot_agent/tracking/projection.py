@@ -11,9 +11,12 @@ the image of its centre).
 
 Conventions (DESIGN.md, ``team_runtime.messages``):
 
-* robot frame: x forward, y left, z up, origin on the ground below the camera;
-* camera frame: forward ``f``, left ``l``, up ``w``; the camera sits at
-  ``(0, 0, camera.height)`` and its orientation is ``Rz(pan) @ Ry(nod)``,
+* robot frame: x forward, y left, z up, origin on the ground below the body
+  centre;
+* camera frame: forward ``f``, left ``l``, up ``w``; the lens sits at
+  ``(camera_forward, 0, camera.height)`` (ahead of the body centre along the
+  body axis; the pan does not move it, as in the field server's
+  ``field_server/camera.py``) and its orientation is ``Rz(pan) @ Ry(nod)``,
   ``nod`` positive = looking down, ``pan`` positive = looking left;
 * normalized image coordinates: ``u`` in [0, 1] left to right, ``v`` in
   [0, 1] top to bottom; a pinhole with focal lengths
@@ -42,12 +45,12 @@ class ProjectionError(ValueError):
 
 @dataclass(frozen=True, slots=True)
 class GroundPoint:
-    """A ground-plane point in the robot frame, also in polar form."""
+    """A ground-plane point in the robot frame, also in polar form as seen from the lens."""
 
-    x: float  #: m, forward
+    x: float  #: m, forward of the body centre
     y: float  #: m, left
-    range: float  #: m, sqrt(x^2 + y^2)
-    bearing: float  #: rad, atan2(y, x), left positive
+    range: float  #: m, horizontal distance from the lens
+    bearing: float  #: rad, from the lens, left positive
     elevation: float  #: rad, depression angle of the viewing ray below the horizon
 
 
@@ -76,16 +79,23 @@ def camera_rotation(head_pan: float, head_nod: float) -> np.ndarray:
 
 
 def image_point(
-    x: float, y: float, z: float, head_pan: float, head_nod: float, camera: CameraSpec
+    x: float,
+    y: float,
+    z: float,
+    head_pan: float,
+    head_nod: float,
+    camera: CameraSpec,
+    *,
+    camera_forward: float = 0.0,
 ) -> tuple[float, float] | None:
     """Forward pinhole projection of a robot-frame point to normalized ``(u, v)``.
 
     Returns ``None`` when the point lies behind the camera.  The result may lie
     outside [0, 1] (outside the field of view); callers decide what is visible.
     """
-    _check_finite(x=x, y=y, z=z, head_pan=head_pan, head_nod=head_nod)
+    _check_finite(x=x, y=y, z=z, head_pan=head_pan, head_nod=head_nod, camera_forward=camera_forward)
     rot = camera_rotation(head_pan, head_nod)
-    p = rot.T @ np.array([x, y, z - camera.height])
+    p = rot.T @ np.array([x - camera_forward, y, z - camera.height])
     f, l, w = p
     if f <= 1e-9:
         return None
@@ -93,7 +103,7 @@ def image_point(
     return 0.5 - fu * l / f, 0.5 - fv * w / f
 
 
-def viewing_ray(u: float, v: float, head_pan: float, head_nod: float, camera: CameraSpec) -> np.ndarray:
+def viewing_ray(u: float, v: float, head_pan: float, head_nod: float, camera: CameraSpec) -> np.ndarray:  # noqa: D401
     """Unit direction, in the robot frame, of the ray through image point ``(u, v)``."""
     _check_finite(u=u, v=v, head_pan=head_pan, head_nod=head_nod)
     fu, fv = focal_lengths(camera)
@@ -111,12 +121,15 @@ def ground_point(
     *,
     target_height: float = 0.0,
     max_range: float = math.inf,
+    camera_forward: float = 0.0,
 ) -> GroundPoint | None:
     """Intersect the viewing ray through ``(u, v)`` with the plane ``z = target_height``.
 
     For a ball pass ``target_height = ball_radius`` (its centre).  Returns
     ``None`` when the ray does not descend to the plane (at or above the
-    horizon) or the intersection lies beyond ``max_range``.
+    horizon) or the intersection lies beyond ``max_range`` from the lens.
+    ``x, y`` are relative to the body centre; ``range``, ``bearing`` and
+    ``elevation`` are seen from the lens (the sensor's own polar coordinates).
     """
     if not 0.0 <= target_height < camera.height:
         raise ProjectionError(
@@ -127,11 +140,11 @@ def ground_point(
     if ray[2] >= -1e-9:
         return None
     t = drop / -ray[2]
-    x, y = float(t * ray[0]), float(t * ray[1])
-    rng = math.hypot(x, y)
+    lx, ly = float(t * ray[0]), float(t * ray[1])
+    rng = math.hypot(lx, ly)
     if rng > max_range:
         return None
-    return GroundPoint(x, y, rng, math.atan2(y, x), math.atan2(drop, rng))
+    return GroundPoint(lx + camera_forward, ly, rng, math.atan2(ly, lx), math.atan2(drop, rng))
 
 
 def range_sigma(range_m: float, drop: float, elevation_sigma: float, floor: float = 0.0) -> float:
