@@ -10,7 +10,8 @@ search-ball head/body motion").
 
 Camera model (shared with the field server's projection, DESIGN.md):
 
-* a pinhole camera at the robot origin, ``camera.height`` above the ground,
+* a pinhole camera ``camera_forward`` ahead of the body centre along the body
+  axis and ``camera.height`` above the ground (the field server's geometry),
   on a head with two angles: ``pan`` (yaw, left positive) and ``nod`` (the
   camera pitch, *down* positive);
 * image coordinates ``u`` (0 = left edge, 1 = right edge) and ``v`` (0 = top,
@@ -164,13 +165,23 @@ class VisionConfig:
     turn_fraction: float  #: of the walk's turn_max
     turn_delay: float  #: s
     focus: Mapping[str, ObjectKind]  #: behaviour id -> object kind
+    camera_forward: Mapping[str, float]  #: robot model name -> lens ahead of the body centre, m
     source: str
+
+    def camera_forward_for(self, robot: RobotSpec) -> float:
+        """The lens offset (m) of ``robot``: its spec's ``camera.forward`` if present, else this table, else 0."""
+        own = getattr(robot.camera, "forward", None)
+        if own is not None:
+            return float(own)
+        return self.camera_forward.get(robot.name, 0.0)
 
 
 def load_vision_config(path: str | Path | None = None) -> VisionConfig:
     """Load ``vision.toml`` (the shipped one when ``path`` is None)."""
     s = read_toml(path, "robot_agent", "vision.toml")
     cm, tr, se, fo = s.sub("camera_model"), s.sub("tracking"), s.sub("search"), s.sub("focus")
+    cf = s.sub("camera_forward_m")
+    forward = {name: cf.number(name, -1.0, 1.0) for name in cf.data}
     focus = {}
     for behaviour in fo.data:
         name = fo.string(behaviour)
@@ -192,6 +203,7 @@ def load_vision_config(path: str | Path | None = None) -> VisionConfig:
         turn_fraction=se.number("turn_fraction", 0.0, 1.0),
         turn_delay=se.number("turn_delay_s", 0.0, 1e6),
         focus=focus,
+        camera_forward=forward,
         source=s.source,
     )
 
@@ -229,6 +241,7 @@ def image_to_plane(
     head_nod: float,
     camera: CameraSpec,
     plane_height: float = 0.0,
+    camera_forward: float = 0.0,
 ) -> tuple[float, float] | None:
     """Robot-frame (x, y) where the ray through (u, v) meets the plane z = ``plane_height``.
 
@@ -244,18 +257,18 @@ def image_to_plane(
     t = dz / rz
     if t <= 0.0:
         return None
-    return (t * rx, t * ry)
+    return (camera_forward + t * rx, t * ry)
 
 
 def point_to_image(
-    x: float, y: float, z: float, head_pan: float, head_nod: float, camera: CameraSpec
+    x: float, y: float, z: float, head_pan: float, head_nod: float, camera: CameraSpec, camera_forward: float = 0.0
 ) -> tuple[float, float] | None:
     """Normalized image position (u, v) of robot-frame point (x, y, z); None behind the camera.
 
     The inverse of :func:`image_ray`.  The result may lie outside [0, 1]
     (outside the field of view); callers check.
     """
-    px, py, pz = x, y, z - camera.height
+    px, py, pz = x - camera_forward, y, z - camera.height
     cp, sp = math.cos(head_pan), math.sin(head_pan)
     qx, qy = cp * px + sp * py, -sp * px + cp * py  # undo the pan
     cn, sn = math.cos(head_nod), math.sin(head_nod)
@@ -294,8 +307,9 @@ def robot_from_image(obj: CameraObject, head_pan: float, head_nod: float, robot:
         raise ValueError(f"robot_from_image needs a mate or rival, got {obj.kind.value}")
     body = robot.body
     zc = cfg.robot_centroid_height_fraction * body.height
-    p = image_to_plane(obj.u, obj.v, head_pan, head_nod, robot.camera, zc)
-    if p is not None and math.hypot(*p) <= cfg.max_plane_range:
+    fwd = cfg.camera_forward_for(robot)
+    p = image_to_plane(obj.u, obj.v, head_pan, head_nod, robot.camera, zc, fwd)
+    if p is not None and math.hypot(p[0] - fwd, p[1]) <= cfg.max_plane_range:
         return p
     width = cfg.robot_cross_section_fraction * (body.length + body.width) / 2.0
     d = range_from_area(obj.area, width, body.height, robot.camera)
@@ -306,7 +320,7 @@ def robot_from_image(obj: CameraObject, head_pan: float, head_nod: float, robot:
     if horiz < 1e-9:
         return None
     d_ground = d * horiz / math.sqrt(rx * rx + ry * ry + rz * rz)
-    return (d_ground * rx / horiz, d_ground * ry / horiz)
+    return (fwd + d_ground * rx / horiz, d_ground * ry / horiz)
 
 
 # --------------------------------------------------------------------------- pointing
@@ -317,11 +331,14 @@ def clamp_head(pan: float, nod: float, head: HeadSpec) -> tuple[float, float]:
     return (min(max(pan, head.pan_min), head.pan_max), min(max(nod, head.nod_min), head.nod_max))
 
 
-def head_angles_for_point(x: float, y: float, z: float, camera: CameraSpec) -> tuple[float, float]:
+def head_angles_for_point(
+    x: float, y: float, z: float, camera: CameraSpec, camera_forward: float = 0.0
+) -> tuple[float, float]:
     """Unclamped (pan, nod) that put robot-frame point (x, y, z) at the image centre."""
     if not all(math.isfinite(c) for c in (x, y, z)):
         raise ValueError(f"target point ({x}, {y}, {z}) must be finite")
-    return (math.atan2(y, x), math.atan2(camera.height - z, math.hypot(x, y)))
+    dx = x - camera_forward
+    return (math.atan2(y, dx), math.atan2(camera.height - z, math.hypot(dx, y)))
 
 
 def head_angles_for_image(u: float, v: float, head_pan: float, head_nod: float, camera: CameraSpec) -> tuple[float, float]:
@@ -420,6 +437,7 @@ class ActiveVision:
         self.cfg = cfg or load_vision_config()
         self.ball_radius = ball_radius
         self.search = SearchBall(robot, self.cfg)
+        self.camera_forward = self.cfg.camera_forward_for(robot)
         self.last_bearing = 0.0  #: robot-frame bearing of the focus object when last seen, rad
 
     def focus_for(self, behaviour: str) -> ObjectKind:
@@ -463,7 +481,7 @@ class ActiveVision:
             return self._command(pan0 + g * (pan_t - pan0), nod0 + g * (nod_t - nod0), None, "image")
         if estimate is not None and not lost:
             x, y = estimate
-            pan_t, nod_t = head_angles_for_point(x, y, self.target_height(focus), cam)
+            pan_t, nod_t = head_angles_for_point(x, y, self.target_height(focus), cam, self.camera_forward)
             self.last_bearing = pan_t
             self.search.stop()
             return self._command(pan0 + g * (pan_t - pan0), nod0 + g * (nod_t - nod0), None, "estimate")

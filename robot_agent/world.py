@@ -423,6 +423,7 @@ class World:
             raise ValueError(f"rival team must differ from own team {team!r}")
         self.rival_team = rival_team
         self.pose_filter = PoseFilter(self.cfg)
+        self._fwd = self.vision_cfg.camera_forward_for(self.robot)
         self.now = 0.0  #: sim time of the latest perception, s
         self.tick = 0
         self._tracks: list[_Track] = []
@@ -584,7 +585,7 @@ class World:
             rx, ry = to_robot(pose, t.x, t.y)
             if math.hypot(rx, ry) > self.cfg.max_visible:
                 continue
-            uv = point_to_image(rx, ry, zc, perception.head_pan, perception.head_nod, cam)
+            uv = point_to_image(rx, ry, zc, perception.head_pan, perception.head_nod, cam, self._fwd)
             if uv is not None and m <= uv[0] <= 1.0 - m and m <= uv[1] <= 1.0 - m:
                 t.misses += 1
 

@@ -85,6 +85,7 @@ class ExpertConfig:
     memory: float
     max_robot_range: float
     associate: float
+    visible_margin: float
     peek_bearing: float
     peek_range: float
     peek_strafe_fraction: float
@@ -110,6 +111,7 @@ def load_expert_config(path: str | Path | None = None) -> ExpertConfig:
         memory=e.positive("memory_s"),
         max_robot_range=e.positive("max_robot_range_m"),
         associate=e.positive("associate_m"),
+        visible_margin=e.number("visible_margin", 0.0, 0.5),
         peek_bearing=e.angle("peek_bearing_deg", 0.0, 180.0),
         peek_range=e.positive("peek_range_m"),
         peek_strafe_fraction=e.number("peek_strafe_fraction", 0.0, 1.0),
@@ -170,18 +172,20 @@ class ScriptedExpert:
         o = max(balls, key=lambda b: b.area)
         cam = self.robot.camera
         r = self.pitch.ball_radius
-        xy = image_to_plane(o.u, o.v, p.head_pan, p.head_nod, cam, r)
-        if xy is None or math.hypot(*xy) > self.vision_cfg.max_plane_range:
+        fwd = self.vision.camera_forward
+        xy = image_to_plane(o.u, o.v, p.head_pan, p.head_nod, cam, r, fwd)
+        if xy is None or math.hypot(xy[0] - fwd, xy[1]) > self.vision_cfg.max_plane_range:
             d = range_from_area(o.area, math.sqrt(math.pi) * r, math.sqrt(math.pi) * r, cam)
             if d is None:
                 return None
             pan = p.head_pan + math.atan((0.5 - o.u) * 2.0 * math.tan(cam.hfov / 2.0))
-            xy = (d * math.cos(pan), d * math.sin(pan))
+            xy = (fwd + d * math.cos(pan), d * math.sin(pan))
         return xy
 
     def _in_view(self, x: float, y: float, z: float, p: Perception) -> bool:
-        uv = point_to_image(x, y, z, p.head_pan, p.head_nod, self.robot.camera)
-        return uv is not None and 0.0 <= uv[0] <= 1.0 and 0.0 <= uv[1] <= 1.0
+        uv = point_to_image(x, y, z, p.head_pan, p.head_nod, self.robot.camera, self.vision.camera_forward)
+        m = self.cfg.visible_margin
+        return uv is not None and m <= uv[0] <= 1.0 - m and m <= uv[1] <= 1.0 - m
 
     def perceive(self, p: Perception) -> None:
         """Move the memory with the odometry, then fold in this frame's objects."""

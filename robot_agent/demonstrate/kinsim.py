@@ -75,10 +75,12 @@ class KinSim:
         rng: np.random.Generator,
         noise: KinNoise = KinNoise(),
         robot_radius: float | None = None,
+        camera_forward: float = 0.0,
     ):
         self.spec, self.pitch, self.rng, self.noise = robot, pitch, rng, noise
         self.dt = 1.0 / robot.camera.frame_rate_hz
         self.radius = robot.body.length / 2.0 if robot_radius is None else robot_radius
+        self.camera_forward = camera_forward  #: lens ahead of the body centre, m
         self.robots: list[KinRobot] = []
         self.ball = np.zeros(2)
         self.ball_v = np.zeros(2)
@@ -117,7 +119,8 @@ class KinSim:
         items = []  # (distance, kind, rx, ry, z, half width, half height, area at unit scale)
         rb = self.pitch.ball_radius
         bx, by = rel(*self.ball)
-        items.append((math.hypot(bx, by), ObjectKind.BALL, bx, by, rb, rb, rb, math.pi * rb * rb))
+        f = self.camera_forward
+        items.append((math.hypot(bx - f, by), ObjectKind.BALL, bx, by, rb, rb, rb, math.pi * rb * rb))
         body = self.spec.body
         w_app = (body.length + body.width) / 2.0
         for o in self.robots:
@@ -125,15 +128,15 @@ class KinSim:
                 continue
             ox, oy = rel(o.x, o.y)
             kind = ObjectKind.MATE if o.team == me.team else ObjectKind.RIVAL
-            items.append((math.hypot(ox, oy), kind, ox, oy, body.height / 2.0, w_app / 2.0, body.height / 2.0, w_app * body.height))
+            items.append((math.hypot(ox - f, oy), kind, ox, oy, body.height / 2.0, w_app / 2.0, body.height / 2.0, w_app * body.height))
         items.sort(key=lambda t: t[0])
         out = []
         shadows: list[tuple[float, float, float]] = []  # (bearing, half angular width, distance) of nearer robots
         for d, kind, rx, ry, z, hw, hh, a_unit in items:
             if d < 1e-6:
                 continue
-            uv = point_to_image(rx, ry, z, me.pan, me.nod, cam)
-            bearing = math.atan2(ry, rx)
+            uv = point_to_image(rx, ry, z, me.pan, me.nod, cam, self.camera_forward)
+            bearing = math.atan2(ry, rx - f)
             ang = math.atan2(hw, d)
             covered = 0.0
             for b2, a2, _ in shadows:
