@@ -186,7 +186,8 @@ class RobotBall:
 
     ``x``, ``y`` in m (x forward, y left), ``vx``, ``vy`` in m/s (the ball's own
     velocity, expressed in the robot frame), ``cov`` the 2×2 position
-    covariance in m², ``age`` the time since the ball was last seen in s, and
+    covariance in m² (a 4×4 covariance of (x, y, vx, vy), as the tracker's
+    ``TrackedBall`` carries, is accepted and its position block kept), ``age`` the time since the ball was last seen in s, and
     ``lost`` True when the tracker no longer trusts the estimate.
     """
 
@@ -205,8 +206,10 @@ class RobotBall:
             c = np.asarray(self.cov, dtype=float)
         except (TypeError, ValueError):
             raise ValueError(f"RobotBall.cov must be a 2x2 matrix, got {self.cov!r}") from None
+        if c.shape == (4, 4):  # a tracker's (x, y, vx, vy) covariance: keep the position block
+            c = c[:2, :2]
         if c.shape != (2, 2) or not np.all(np.isfinite(c)):
-            raise ValueError(f"RobotBall.cov must be a finite 2x2 matrix, got shape {c.shape}")
+            raise ValueError(f"RobotBall.cov must be a finite 2x2 (or 4x4 state) matrix, got shape {c.shape}")
         if c[0, 0] < 0.0 or c[1, 1] < 0.0:
             raise ValueError(f"RobotBall.cov must have non-negative variances, got {c.tolist()}")
         c = (c + c.T) / 2.0

@@ -57,12 +57,23 @@ def test_ball_input_is_duck_typed_and_validated():
     assert w.update(still(0.0), tracked).own_ball is not None
     assert w.update(still(0.1), {"x": 0.5, "y": 0.2, "lost": False}).own_ball is not None
     assert w.update(still(0.2), RobotBall(0.5, 0.2, lost=True)).own_ball is None
+    state_cov = np.diag([0.01, 0.02, 0.5, 0.5])  # a tracker's 4x4 (x, y, vx, vy) covariance
+    assert RobotBall(0.5, 0.2, cov=state_cov).cov == ((0.01, 0.0), (0.0, 0.02))
     with pytest.raises(ValueError, match="cov"):
         RobotBall(0.5, 0.2, cov=((1.0, 0.0),))
     with pytest.raises(ValueError, match="finite"):
         RobotBall(float("nan"), 0.2)
     with pytest.raises(ValueError, match="lacks y"):
         RobotBall.from_any({"x": 1.0})
+
+
+def test_the_ball_trackers_estimate_is_accepted_as_it_is():
+    from robot_agent.tracking.ekf import TrackedBall
+
+    cov = tuple(tuple(0.01 if i == j else 0.0 for j in range(4)) for i in range(4))
+    tb = TrackedBall(1.0, 0.5, 0.1, 0.0, cov, 0.2, False, True)
+    s = World("blue", 1, AIBO).update(still(0.0, Pose2D(1.0, 0.0, 0.0)), tb)
+    assert (s.own_ball.x, s.own_ball.y, s.own_ball.age) == pytest.approx((2.0, 0.5, 0.2))
 
 
 def test_a_rival_seen_by_the_camera_lands_near_its_true_position():

@@ -36,7 +36,7 @@ Planner (robot frame, x forward, y left; this project's design):
    The head follows the ball (:class:`robot_agent.vision.ActiveVision`); with
    no ball in view or memory the robot runs the search motion, except that
    with a robot right ahead (the ball may be hidden behind it) it steps
-   sideways instead of turning ("peek").
+   sideways instead of turning, looking past that robot ("peek").
 
 The expert is deterministic: the same perception sequence gives the same commands.
 """
@@ -89,6 +89,7 @@ class ExpertConfig:
     peek_bearing: float
     peek_range: float
     peek_strafe_fraction: float
+    peek_beyond: float
 
 
 def load_expert_config(path: str | Path | None = None) -> ExpertConfig:
@@ -115,6 +116,7 @@ def load_expert_config(path: str | Path | None = None) -> ExpertConfig:
         peek_bearing=e.angle("peek_bearing_deg", 0.0, 180.0),
         peek_range=e.positive("peek_range_m"),
         peek_strafe_fraction=e.number("peek_strafe_fraction", 0.0, 1.0),
+        peek_beyond=e.positive("peek_beyond_m"),
     )
 
 
@@ -155,6 +157,7 @@ class ScriptedExpert:
         self.memory: list[Percept] = []
         self.behaviour = "seek_ball"  #: what the expert is doing: seek_ball, search, reached
         self.side = -1.0  #: approach side of the last command (+1 left, −1 right)
+        self._peek_at: tuple[float, float] | None = None
         self._last_time: float | None = None
 
     def reset(self) -> None:
@@ -273,10 +276,14 @@ class ScriptedExpert:
                 for m in self.memory
                 if m.x > 0.0 and abs(math.atan2(m.y, m.x)) < c.peek_bearing and math.hypot(m.x, m.y) < c.peek_range
             ]
+            self._peek_at = None
             if ahead:
                 self.behaviour = "peek"
                 o = min(ahead, key=lambda m: (math.hypot(m.x, m.y), m.x, m.y))
                 side = 1.0 if o.y < 0.0 else -1.0  # step away from its bearing; ties to the right
+                d = math.hypot(o.x, o.y)
+                beyond = (d + c.peek_beyond) / d  # look where a hidden ball would reappear
+                self._peek_at = (o.x * beyond, o.y * beyond)
                 return 0.0, side * c.peek_strafe_fraction * w.strafe_max, 0.0
             return 0.0, 0.0, 0.0
         ball = balls[-1]
@@ -299,7 +306,10 @@ class ScriptedExpert:
         forward, strafe, turn = self.plan(p)
         balls = [m for m in self.memory if m.kind is ObjectKind.BALL]
         est = (balls[-1].x, balls[-1].y) if balls else None
-        head = self.vision.step(p, ObjectKind.BALL, est, lost=est is None)
+        if est is None and self.behaviour == "peek":
+            head = self.vision.step(p, ObjectKind.BALL, self._peek_at)
+        else:
+            head = self.vision.step(p, ObjectKind.BALL, est, lost=est is None)
         if head.turn is not None and est is None and self.behaviour == "search":
             turn = head.turn
         return Command(
