@@ -1,0 +1,406 @@
+"""A behaviour's feature layout: which objects its case instance uses (paper 1 §3.1, §4.1).
+
+§3.1: "each behavior may require a different input instance ... The expert
+only needs to decide which behavior to implement ..., which features and
+outputs are relevant".  A :class:`BehaviourLayout` is that decision, read
+from ``config/behaviours.toml`` or built in code:
+
+* ``slots`` — the objects, each a :class:`SlotSpec` (name, kind, optional
+  exact ``tag`` or ``role``).  Paper §4.1's seek-ball: a ball and up to 3
+  robots, each mate or rival; we give mates and rivals their own slots
+  (``mate1..3``, ``rival1..3``) so that the presence index of Eq. 1 tells a
+  mate from a rival (paper §4.3: "one rival and one mate" needs more cases
+  than "two rivals" because the actions differ), with ``max_robots = 3``
+  capping the robots kept.  Slots of one kind fill nearest first (largest
+  image area; ties by ``u``, then ``v``).
+* per slot, 4 features: ``<slot>.x``, ``<slot>.y``, ``<slot>.area``,
+  ``<slot>.clipped``; then ``head.pan``, ``head.nod`` when ``head`` is set;
+  then ``scalar.<name>`` for each declared scalar.
+* the presence index (Eq. 1): bit ``i`` of the mask is set when slot ``i``
+  is present.
+
+:meth:`BehaviourLayout.instance_from_camera` turns a list of
+``team_runtime.messages.CameraObject`` plus the measured head angles
+(radians) into the behaviour's :class:`~robot_agent.cbr.case.InputInstance`,
+normalizing pan and nod over the robot's head range
+(``team_runtime.specs.load_robot(...).head``) and each area by the kind's
+maximum expected area (§3.1: "All features are normalized with respect to
+their maximum expected values").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from .case import OBJECT_KINDS, CaseError, InputInstance, SceneObject
+from .config import ConfigError, Reader, read_toml
+
+SLOT_FEATURES = ("x", "y", "area", "clipped")  #: features per object slot (§3.1)
+ROBOT_KINDS = ("mate", "rival")
+#: measured head angles may overshoot the joint range by sensor noise; beyond this it is an error, rad
+HEAD_RANGE_SLACK_RAD = math.radians(1.0)
+OUTPUTS = ("motion", "behaviour")
+
+
+@dataclass(frozen=True)
+class SlotSpec:
+    """One object slot of a behaviour's instance."""
+
+    name: str
+    kind: str  #: ball, mate, rival, goal, beacon
+    tag: str = ""  #: exact camera tag required (goals, beacons), or empty
+    role: str = ""  #: a role resolved to a tag when the instance is built (e.g. "opponent")
+
+    def __post_init__(self) -> None:
+        if not self.name or "." in self.name:
+            raise ConfigError(f"slot name {self.name!r} must be non-empty and contain no '.'")
+        if self.kind not in OBJECT_KINDS:
+            raise ConfigError(f"slot {self.name!r}: kind {self.kind!r} must be one of {', '.join(OBJECT_KINDS)}")
+        if self.tag and self.role:
+            raise ConfigError(f"slot {self.name!r}: give a tag or a role, not both")
+
+
+@dataclass(frozen=True)
+class BehaviourLayout:
+    """The feature layout of one behaviour (see the module docstring)."""
+
+    name: str
+    slots: tuple[SlotSpec, ...]
+    head: bool = True
+    scalars: tuple[str, ...] = ()
+    max_robots: int | None = None  #: keep at most this many mates+rivals (nearest first)
+    target: str | None = None  #: slot kind or slot name the potential field attracts to (Eq. 2)
+    obstacles: tuple[str, ...] = ()  #: kinds that repel in the potential field and count for safety (Eq. 4)
+    reactive: bool = True  #: null-motion cases are removable (§3.3)
+    output: str = "motion"  #: "motion" or "behaviour"
+    discretization: str | None = "coarse"  #: preset name, or None for raw normalized features
+    area_max: tuple[tuple[str, float], ...] = ()  #: kind -> max expected image area (default 1)
+    weights: tuple[tuple[str, float], ...] = ()  #: feature type or name -> weight (default 1)
+    description: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        for attr in ("area_max", "weights"):
+            v = getattr(self, attr)
+            if isinstance(v, Mapping):
+                v = tuple(v.items())
+            object.__setattr__(self, attr, tuple(sorted((str(k), float(x)) for k, x in v)))
+        object.__setattr__(self, "slots", tuple(self.slots))
+        object.__setattr__(self, "scalars", tuple(self.scalars))
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        if not self.name:
+            raise ConfigError("behaviour name must be non-empty")
+        names = [s.name for s in self.slots]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"behaviour {self.name!r}: duplicate slot names")
+        if len(self.slots) > 62:
+            raise ConfigError(f"behaviour {self.name!r}: at most 62 slots (presence mask is an int64)")
+        if self.output not in OUTPUTS:
+            raise ConfigError(f"behaviour {self.name!r}: output {self.output!r} must be motion or behaviour")
+        if self.max_robots is not None and self.max_robots < 0:
+            raise ConfigError(f"behaviour {self.name!r}: max_robots must be >= 0")
+        for k, v in self.area_max:
+            if k not in OBJECT_KINDS or not (0.0 < v <= 1.0):
+                raise ConfigError(f"behaviour {self.name!r}: area_max {k!r} = {v} must be a kind with 0 < value <= 1")
+        for k, v in self.weights:
+            if not (v >= 0.0 and math.isfinite(v)):
+                raise ConfigError(f"behaviour {self.name!r}: weight {k!r} = {v} must be >= 0")
+        if self.n_features == 0:
+            raise ConfigError(f"behaviour {self.name!r} has no features")
+        if not self.weight_vector.sum() > 0:
+            raise ConfigError(f"behaviour {self.name!r}: weights sum to zero")
+        if self.target is not None and self.target not in names and self.target not in OBJECT_KINDS:
+            raise ConfigError(f"behaviour {self.name!r}: target {self.target!r} is neither a slot nor a kind")
+        for k in self.obstacles:
+            if k not in OBJECT_KINDS:
+                raise ConfigError(f"behaviour {self.name!r}: obstacle kind {k!r} unknown")
+
+    # -- derived layout -------------------------------------------------------------------
+
+    @cached_property
+    def feature_names(self) -> tuple[str, ...]:
+        names = [f"{s.name}.{f}" for s in self.slots for f in SLOT_FEATURES]
+        if self.head:
+            names += ["head.pan", "head.nod"]
+        names += [f"scalar.{n}" for n in self.scalars]
+        return tuple(names)
+
+    @cached_property
+    def feature_types(self) -> tuple[str, ...]:
+        types = [f for _ in self.slots for f in SLOT_FEATURES]
+        if self.head:
+            types += ["pan", "nod"]
+        types += ["scalar"] * len(self.scalars)
+        return tuple(types)
+
+    @property
+    def n_features(self) -> int:
+        return len(self.feature_names)
+
+    @property
+    def n_slots(self) -> int:
+        return len(self.slots)
+
+    @cached_property
+    def weight_vector(self) -> np.ndarray:
+        """Per-feature weights of the Manhattan distance (by name, else by type, else 1)."""
+        w = dict(self.weights)
+        v = np.array([w.get(n, w.get(t, 1.0)) for n, t in zip(self.feature_names, self.feature_types)])
+        v.setflags(write=False)
+        return v
+
+    @cached_property
+    def column_slot(self) -> np.ndarray:
+        """Slot index per column, -1 for head and scalar columns."""
+        v = np.array([i for i in range(len(self.slots)) for _ in SLOT_FEATURES] + [-1] * (self.n_features - 4 * len(self.slots)))
+        v.setflags(write=False)
+        return v
+
+    def slot_index(self, name: str) -> int:
+        for i, s in enumerate(self.slots):
+            if s.name == name:
+                return i
+        raise CaseError(f"behaviour {self.name!r} has no slot {name!r}; slots: {', '.join(s.name for s in self.slots)}")
+
+    def present_columns(self, mask: int) -> np.ndarray:
+        """Column indices that carry values for presence ``mask`` (present slots, head, scalars)."""
+        cache = self.__dict__.setdefault("_present_cols", {})
+        cols = cache.get(mask)
+        if cols is None:
+            cs = self.column_slot
+            keep = cs < 0
+            for i in range(len(self.slots)):
+                if mask >> i & 1:
+                    keep |= cs == i
+            cols = np.flatnonzero(keep)
+            cols.setflags(write=False)
+            cache[mask] = cols
+        return cols
+
+    def mask_slots(self, mask: int) -> tuple[str, ...]:
+        return tuple(s.name for i, s in enumerate(self.slots) if mask >> i & 1)
+
+    def mask_string(self, mask: int) -> str:
+        """The Eq. 1 index string, slot 0 first (e.g. ``1000100`` for ball + rival1)."""
+        return "".join("1" if mask >> i & 1 else "0" for i in range(len(self.slots)))
+
+    def area_norm(self, kind: str) -> float:
+        return dict(self.area_max).get(kind, 1.0)
+
+    # -- instances <-> vectors ---------------------------------------------------------------
+
+    @cached_property
+    def _slot_lookup(self) -> dict[str, tuple[int, str]]:
+        return {s.name: (i, s.kind) for i, s in enumerate(self.slots)}
+
+    def vector(self, instance: InputInstance) -> tuple[np.ndarray, int]:
+        """Raw normalized feature vector (NaN for absent objects) and presence mask (Eq. 1)."""
+        nan = math.nan
+        x = [nan] * self.n_features
+        mask = 0
+        lookup = self._slot_lookup
+        for slot, obj in instance.objects:
+            hit = lookup.get(slot)
+            if hit is None:
+                self.slot_index(slot)  # raises with the list of slots
+            i, kind = hit
+            if obj.kind != kind:
+                raise CaseError(f"slot {slot!r} of {self.name!r} holds kind {kind!r}, got {obj.kind!r}")
+            j = 4 * i
+            x[j] = obj.x
+            x[j + 1] = obj.y
+            x[j + 2] = obj.area
+            x[j + 3] = 1.0 if obj.clipped else 0.0
+            mask |= 1 << i
+        j = 4 * len(self.slots)
+        if self.head:
+            x[j] = instance.pan
+            x[j + 1] = instance.nod
+            j += 2
+        if self.scalars or instance.scalars:
+            given = dict(instance.scalars)
+            for n in self.scalars:
+                if n not in given:
+                    raise CaseError(f"behaviour {self.name!r} needs scalar {n!r}; instance has {', '.join(given) or 'none'}")
+                x[j] = given[n]
+                j += 1
+            extra = set(given) - set(self.scalars)
+            if extra:
+                raise CaseError(f"behaviour {self.name!r} has no scalar {sorted(extra)[0]!r}")
+        return np.array(x), mask
+
+    def matrix(self, instances: Iterable[InputInstance]) -> tuple[np.ndarray, np.ndarray]:
+        rows, masks = [], []
+        for inst in instances:
+            v, m = self.vector(inst)
+            rows.append(v)
+            masks.append(m)
+        X = np.array(rows, dtype=np.float64).reshape(len(rows), self.n_features)
+        return X, np.array(masks, dtype=np.int64)
+
+    def instance_from_vector(self, x: Sequence[float]) -> InputInstance:
+        """Inverse of :meth:`vector` (raw values; NaN slots are absent)."""
+        x = np.asarray(x, dtype=np.float64)
+        objs = []
+        for i, s in enumerate(self.slots):
+            v = x[4 * i : 4 * i + 4]
+            if not np.isnan(v[0]):
+                objs.append((s.name, SceneObject(s.kind, float(v[0]), float(v[1]), float(v[2]), bool(v[3] >= 0.5), s.tag)))
+        j = 4 * len(self.slots)
+        pan = nod = 0.5
+        if self.head:
+            pan, nod = float(x[j]), float(x[j + 1])
+            j += 2
+        scal = tuple((n, float(x[j + k])) for k, n in enumerate(self.scalars))
+        return InputInstance(tuple(objs), pan, nod, scal)
+
+    def instance_from_camera(
+        self,
+        objects: Iterable[Any],
+        head_pan: float,
+        head_nod: float,
+        head: Any,
+        roles: Mapping[str, str] | None = None,
+        scalars: Mapping[str, float] | None = None,
+    ) -> InputInstance:
+        """Build this behaviour's input instance from one camera frame.
+
+        ``objects``: ``team_runtime.messages.CameraObject`` (or anything with
+        ``kind``, ``u``, ``v``, ``area``, ``clipped``, ``tag``); ``head_pan``
+        and ``head_nod`` in radians as in ``Perception``; ``head`` a
+        ``team_runtime.specs.HeadSpec`` (``pan_min``, ``pan_max``,
+        ``nod_min``, ``nod_max`` in rad); ``roles`` resolves slot roles to
+        tags (e.g. ``{"opponent": "goal_yellow"}``).  Objects the behaviour
+        does not use are ignored; robots beyond ``max_robots`` and objects
+        beyond a kind's slot count are dropped, farthest (smallest) first.
+        """
+        roles = dict(roles or {})
+        pan_n = _normalize_angle("head pan", head_pan, head.pan_min, head.pan_max)
+        nod_n = _normalize_angle("head nod", head_nod, head.nod_min, head.nod_max)
+        # resolve each slot's tag filter
+        want: list[tuple[SlotSpec, str]] = []
+        for s in self.slots:
+            tag = s.tag
+            if s.role:
+                if s.role not in roles:
+                    raise CaseError(f"behaviour {self.name!r} slot {s.name!r} needs role {s.role!r} in roles")
+                tag = roles[s.role]
+            want.append((s, tag))
+        used_kinds = {s.kind for s in self.slots}
+        seen = []
+        for k, o in enumerate(objects):
+            kind = getattr(o.kind, "value", o.kind)
+            if kind not in OBJECT_KINDS:
+                raise CaseError(f"camera object {k}: unknown kind {kind!r}")
+            if kind in used_kinds:
+                seen.append((kind, o))
+
+        def order(item):
+            return (-float(item[1].area), float(item[1].u), float(item[1].v))
+
+        if self.max_robots is not None:
+            robots = sorted((it for it in seen if it[0] in ROBOT_KINDS), key=order)
+            keep = {id(it[1]) for it in robots[: self.max_robots]}
+            seen = [it for it in seen if it[0] not in ROBOT_KINDS or id(it[1]) in keep]
+        seen.sort(key=order)
+        taken: set[int] = set()
+        objs = []
+        for s, tag in want:
+            for kind, o in seen:
+                if kind != s.kind or id(o) in taken or (tag and getattr(o, "tag", "") != tag):
+                    continue
+                taken.add(id(o))
+                area = min(1.0, float(o.area) / self.area_norm(kind))
+                objs.append((s.name, SceneObject(kind, float(o.u), float(o.v), area, bool(o.clipped), getattr(o, "tag", "") or "")))
+                break
+        return InputInstance(tuple(objs), pan_n, nod_n, tuple((scalars or {}).items()))
+
+    # -- persistence --------------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "description": self.description,
+            "slots": [{k: v for k, v in (("name", s.name), ("kind", s.kind), ("tag", s.tag), ("role", s.role)) if v} for s in self.slots],
+            "head": self.head,
+            "scalars": list(self.scalars),
+            "max_robots": self.max_robots,
+            "target": self.target,
+            "obstacles": list(self.obstacles),
+            "reactive": self.reactive,
+            "output": self.output,
+            "discretization": self.discretization,
+            "area_max": dict(self.area_max),
+            "weights": dict(self.weights),
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], source: str = "behaviour") -> "BehaviourLayout":
+        r = Reader(dict(d), source)
+        slots_raw = r.raw("slots")
+        if not isinstance(slots_raw, list):
+            raise ConfigError(f"{source}: slots must be a list of tables")
+        slots = []
+        for i, s in enumerate(slots_raw):
+            if not isinstance(s, Mapping):
+                raise ConfigError(f"{source}: slots[{i}] must be a table")
+            sr = Reader(dict(s), f"{source} slots[{i}]")
+            slots.append(SlotSpec(sr.string("name"), sr.string("kind"), sr.string("tag", ""), sr.string("role", "")))
+        mr = r.raw("max_robots", None)
+        disc = r.raw("discretization", "coarse")
+        if disc is not None and not isinstance(disc, str):
+            raise ConfigError(f"{source}: discretization must be a preset name")
+        if disc in ("", "none"):
+            disc = None
+        target = r.raw("target", None)
+        return cls(
+            name=r.string("name"),
+            slots=tuple(slots),
+            head=r.boolean("head", True),
+            scalars=tuple(r.raw("scalars", [])),
+            max_robots=None if mr is None else r.integer("max_robots", lo=0),
+            target=None if target is None else r.string("target"),
+            obstacles=tuple(r.raw("obstacles", [])),
+            reactive=r.boolean("reactive", True),
+            output=r.string("output", "motion", choices=OUTPUTS),
+            discretization=disc,
+            area_max=tuple(dict(r.raw("area_max", {})).items()),
+            weights=tuple(dict(r.raw("weights", {})).items()),
+            description=r.string("description", ""),
+        )
+
+
+def _normalize_angle(what: str, value: float, lo: float, hi: float) -> float:
+    v = float(value)
+    if not math.isfinite(v):
+        raise CaseError(f"{what} = {value} is not finite")
+    if v < lo - HEAD_RANGE_SLACK_RAD or v > hi + HEAD_RANGE_SLACK_RAD:
+        raise CaseError(
+            f"{what} = {math.degrees(v):.1f} deg is outside the head range "
+            f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg"
+        )
+    return min(1.0, max(0.0, (v - lo) / (hi - lo)))
+
+
+def load_behaviours(path: str | Path | None = None) -> dict[str, BehaviourLayout]:
+    """All behaviour layouts of ``behaviours.toml`` (the shipped one by default)."""
+    data, source = read_toml(path, "behaviours.toml")
+    out = {}
+    for name, table in data.items():
+        if not isinstance(table, dict):
+            raise ConfigError(f"{source}: [{name}] must be a table")
+        out[name] = BehaviourLayout.from_dict({"name": name, **table}, f"{source} [{name}]")
+    return out
+
+
+def behaviour(name: str, path: str | Path | None = None) -> BehaviourLayout:
+    """One shipped (or file-defined) behaviour layout by name, e.g. ``seek_ball``."""
+    all_ = load_behaviours(path)
+    if name not in all_:
+        raise ConfigError(f"no behaviour {name!r}; defined: {', '.join(sorted(all_))}")
+    return all_[name]
