@@ -64,6 +64,9 @@ class EfficiencyTerms:
         return (self.smoothness + self.safety + self.directness) / 3.0
 
 
+_EXP_UNDERFLOW = 745.0  #: exp(-x) is 0.0 in float64 beyond this
+
+
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -95,9 +98,11 @@ def directness(target_size: float | None, target_angle: float | None, cfg: Effic
         return 0.0
     s = _check("target size", target_size, 0.0, 1.0)
     align = 1.0 - abs(_wrap(_check("target angle", target_angle, -1e6, 1e6))) / math.pi
-    if s <= 0.0 or align <= 0.0:
+    denom = s * align
+    if denom <= 0.0:
         return 0.0
-    return math.exp(-cfg.directness_gain * (1.0 - s) / (s * align))
+    x = cfg.directness_gain * (1.0 - s) / denom
+    return math.exp(-x) if x < _EXP_UNDERFLOW else 0.0
 
 
 def eta(

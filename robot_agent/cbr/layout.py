@@ -114,8 +114,8 @@ class BehaviourLayout:
             raise ConfigError(f"behaviour {self.name!r} has no features")
         if not self.weight_vector.sum() > 0:
             raise ConfigError(f"behaviour {self.name!r}: weights sum to zero")
-        if self.target is not None and self.target not in names and self.target not in OBJECT_KINDS:
-            raise ConfigError(f"behaviour {self.name!r}: target {self.target!r} is neither a slot nor a kind")
+        if self.target is not None and self.target not in names and self.target not in {s.kind for s in self.slots}:
+            raise ConfigError(f"behaviour {self.name!r}: target {self.target!r} is neither a slot nor a slot kind")
         for k in self.obstacles:
             if k not in OBJECT_KINDS:
                 raise ConfigError(f"behaviour {self.name!r}: obstacle kind {k!r} unknown")
