@@ -21,6 +21,7 @@ solution is the output with the largest activation.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -163,12 +164,32 @@ class MlpAdapter:
         return ad
 
     # ------------------------------------------------------------ storage
-    def save(self, path: str | Path) -> None:
-        """Save weights and topology (torch format) to ``path``."""
+    def to_json(self) -> dict:
+        """Weights and topology as JSON-ready data (float64 values round-trip exactly)."""
         meta = {"format": FORMAT, "level": self.level, "topology": list(self.topology)}
         if self.report is not None:
-            meta["report"] = self.report.__dict__
-        torch.save({"meta": meta, "state_dict": self.net.state_dict()}, str(path))
+            meta["report"] = dict(self.report.__dict__)
+        meta["state_dict"] = {k: v.detach().cpu().numpy().tolist() for k, v in self.net.state_dict().items()}
+        return meta
+
+    def save(self, path: str | Path) -> None:
+        """Save weights and topology to ``path`` (JSON, so it ships as package data like the cases)."""
+        Path(path).write_text(json.dumps(self.to_json(), separators=(",", ":")), encoding="utf-8")
+
+    @classmethod
+    def from_json(cls, meta: dict, source: str = "<mlp>") -> "MlpAdapter":
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+            got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+            raise NaoConfigError(f"{source}: not a saved NAO MLP (format {got!r}, want {FORMAT!r})")
+        try:
+            rep = meta.get("report")
+            ad = cls(meta["level"], *meta["topology"], report=TrainReport(**rep) if rep else None)
+            state = {k: torch.tensor(v, dtype=torch.float64) for k, v in meta["state_dict"].items()}
+            ad.net.load_state_dict(state)
+        except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+            raise NaoConfigError(f"{source}: bad MLP weights: {exc}") from None
+        ad.net.eval()
+        return ad
 
     @classmethod
     def load(cls, path: str | Path) -> "MlpAdapter":
@@ -176,17 +197,10 @@ class MlpAdapter:
         if not p.is_file():
             raise NaoConfigError(f"MLP weights {p} do not exist")
         try:
-            blob = torch.load(str(p), map_location="cpu", weights_only=True)
-        except Exception as exc:  # torch raises many kinds for a bad file
-            raise NaoConfigError(f"{p}: not a saved NAO MLP: {exc}") from None
-        meta = blob.get("meta", {}) if isinstance(blob, dict) else {}
-        if meta.get("format") != FORMAT:
-            raise NaoConfigError(f"{p}: not a saved NAO MLP (format {meta.get('format')!r}, want {FORMAT!r})")
-        rep = meta.get("report")
-        ad = cls(meta["level"], *meta["topology"], report=TrainReport(**rep) if rep else None)
-        ad.net.load_state_dict(blob["state_dict"])
-        ad.net.eval()
-        return ad
+            meta = json.loads(p.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as exc:
+            raise NaoConfigError(f"{p}: not valid JSON: {exc}") from None
+        return cls.from_json(meta, str(p))
 
 
 def train_adapters(

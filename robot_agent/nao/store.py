@@ -2,7 +2,7 @@
 
 ``save_memory("m/nao.json", memory, mlps)`` writes the cases to
 ``m/nao.json`` (JSON, format ``nao-case-memory/1``) and each level's
-weights to ``m/nao.<level>.pt`` (torch), and names those files in the JSON.
+weights to ``m/nao.<level>.mlp.json`` (JSON, read back into torch), and names those files in the JSON.
 :func:`load_memory` reads them back; the weights are only loaded (and torch
 only imported) when ``with_mlps`` is True and the memory has any.
 """
@@ -36,7 +36,7 @@ def save_memory(
     written = []
     names = {}
     for level, net in (mlps or {}).items():
-        wp = p.with_name(f"{p.stem}.{level}.pt")
+        wp = p.with_name(f"{p.stem}.{level}.mlp.json")
         net.save(wp)
         names[level] = wp.name
         written.append(wp)
