@@ -1,0 +1,107 @@
+"""Benchmark: the field server alone, 5 v 5 NAOs on the SPL field, all ten cameras on.
+
+In-process, lockstep with no agents: every tick a scripted controller (each
+robot walks at the ball, turning towards it, head tracking it, kicking when it
+can) gives ten commands; the simulation steps, and the field server's outputs
+for the tick are built: ten perceptions (camera projection of every object in
+every camera), the truth, the referee events.  Only the simulation's calls are
+timed (the scripted controller stands in for the agents, which run in other
+processes).
+
+Reported: simulated seconds per wall second with cameras, and the baseline
+measured in the same run on the same scripted match: physics, robot models,
+referee and truth alone (no camera frames).  Target (DESIGN.md): >= 50 x real
+time with cameras.  The last line is JSON.
+
+    .venv/bin/python bench/field.py [--seconds 60] [--seed 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+from team_runtime.messages import Command, Kick
+
+from field_server.sim import FieldSimulation
+
+TARGET_X_REALTIME = 50.0  #: DESIGN.md, "Targets": field server alone, 5 v 5, cameras on
+
+
+def scripted(sim: FieldSimulation) -> dict:
+    """Walk at the ball, face it, track it with the head, kick straight when in reach."""
+    tr = sim.truth()
+    bx, by = tr.ball_x, tr.ball_y
+    cmds = {}
+    for r in tr.robots:
+        p = r.pose
+        dx, dy = bx - p.x, by - p.y
+        bearing = math.atan2(dy, dx) - p.theta
+        bearing = (bearing + math.pi) % (2 * math.pi) - math.pi
+        dist = math.hypot(dx, dy)
+        fwd = 0.25 if abs(bearing) < 0.6 else 0.05
+        nod = max(-0.6, min(0.5, math.atan2(0.45, max(dist, 0.1))))
+        pan = max(-2.0, min(2.0, bearing))
+        kick = Kick.STRAIGHT if sim.ball_in_reach((r.team, r.number)) else None
+        cmds[(r.team, r.number)] = Command(tr.tick, r.team, r.number, fwd, 0.0, 2.0 * bearing, pan, nod, kick)
+    return cmds
+
+
+def run(seconds: float, seed: int, cameras: bool) -> tuple[float, float, int]:
+    """Play ``seconds`` of the scripted match; return (simulated s, timed wall s, camera objects)."""
+    robots = [(t, n, "nao") for t in ("blue", "red") for n in range(1, 6)]
+    sim = FieldSimulation("spl", robots=robots, seed=seed)
+    ticks = int(round(seconds * sim.frame_rate))
+    wall = 0.0
+    objects = 0
+    for _ in range(ticks):
+        cmds = scripted(sim)
+        t0 = time.perf_counter()
+        if cameras:
+            objects += sum(len(p.objects) for p in sim.perceptions().values())
+        sim.truth()
+        sim.events()
+        sim.step(cmds)
+        wall += time.perf_counter() - t0
+    return sim.sim_time, wall, objects
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per configuration (default 60)")
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args(argv)
+    run(2.0, args.seed, True)  # warm-up: imports, caches
+    sim_b, wall_b, _ = run(args.seconds, args.seed, False)
+    sim_c, wall_c, objs = run(args.seconds, args.seed, True)
+    x_base = sim_b / wall_b
+    x_cam = sim_c / wall_c
+    ticks = sim_c * 30.0
+    print(f"5 v 5 NAO, SPL field, {args.seconds:g} simulated s, lockstep in-process, scripted commands")
+    print(f"  physics + robots + referee + truth (baseline): {x_base:8.1f} x real time  ({wall_b / sim_b * 1e3:6.2f} ms per simulated s)")
+    print(f"  ... plus 10 camera frames per tick           : {x_cam:8.1f} x real time  ({wall_c / sim_c * 1e3:6.2f} ms per simulated s)")
+    print(f"  cameras cost {((wall_c - wall_b) / ticks) * 1e6:.0f} us per tick for 10 robots; {objs / ticks:.1f} camera objects per tick")
+    print(f"  with cameras / baseline = {x_cam / x_base:.2f}; target >= {TARGET_X_REALTIME:g} x real time: {'met' if x_cam >= TARGET_X_REALTIME else 'NOT met'}")
+    print(
+        json.dumps(
+            {
+                "bench": "field",
+                "robots": 10,
+                "simulated_s": round(sim_c, 3),
+                "x_realtime_cameras": round(x_cam, 2),
+                "x_realtime_baseline_no_cameras": round(x_base, 2),
+                "ratio_cameras_to_baseline": round(x_cam / x_base, 3),
+                "camera_objects_per_tick": round(objs / ticks, 2),
+                "target_x_realtime": TARGET_X_REALTIME,
+                "target_met": x_cam >= TARGET_X_REALTIME,
+            }
+        )
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

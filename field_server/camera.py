@@ -1,0 +1,351 @@
+"""Pinhole camera projection of object geometry, vectorised (issue item 4).
+
+No image is rendered.  Every frame, every robot's camera projects the
+geometry of every object (ball, the other robots, the two goals, the beacons)
+at once with numpy, as (viewers x objects) arrays.
+
+Camera pose (paper 1 §3.1 uses the head's PAN and NOD; our messages' nod is
+the camera pitch, down positive): the lens sits ``camera_forward`` ahead of
+the body centre along the body axis, at the model's camera height, looking
+along yaw ``theta + pan`` and pitched down by ``nod``.  With ``a`` forward,
+``b`` left and ``dz`` up relative to the lens in the yawed frame::
+
+    depth X = a cos(nod) - dz sin(nod)      up Z = a sin(nod) + dz cos(nod)
+    u = 1/2 - (b / X) / (2 tan(hfov / 2))   v = 1/2 - (Z / X) / (2 tan(vfov / 2))
+
+so ``u`` grows to the right and ``v`` downwards, both in [0, 1] inside the
+frame (the convention of :class:`team_runtime.messages.CameraObject`).
+
+Object silhouettes:
+
+* **ball** (sphere of radius r, resting on the ground): centre projected as
+  above, image radius ``rho = r / sqrt(X^2 - r^2)`` in tangent units, the
+  exact pinhole image of a sphere on the optical axis (``tan(asin(r / d))``)
+  and a close approximation off it.  Its area is the ellipse
+  ``pi * (rho kx) * (rho ky)``; on the axis that is
+  ``pi r^2 / (d^2 - r^2) / (4 tan(hfov/2) tan(vfov/2))`` of the image.
+* **robots, goals** (boxes) and **beacons** (vertical cylinders): the two
+  silhouette edges perpendicular to the line of sight (half-width
+  ``(L |sin b| + W |cos b|) / 2`` for a box seen at angle ``b`` to its axis,
+  the tangent half-width ``r d / sqrt(d^2 - r^2)`` for a cylinder) at the
+  bottom and top heights give four image points; their bounding box is the
+  object's image (fill 1; the ball's bounding box has fill pi/4).
+
+Visible part and flags: the bounding box is cut to the frame; an object with
+nothing left, behind the lens, or smaller than ``min_area_px`` is omitted.
+Occlusion: objects of the ``occluders`` classes that are nearer (horizontal
+distance of the centres) hide the overlapping part of farther objects' boxes;
+the visible area and centroid are the exact area and centroid of the box
+minus the union of the overlapping boxes (see :meth:`CameraRig._occlude`).  A wholly hidden object is omitted; ``clipped`` is
+set when part of the object is outside the frame or hidden.  ``(u, v)`` is
+the centroid of the visible part, ``area`` its fraction of the image.  Then
+Gaussian pixel noise on the centroid, relative noise on the area and a
+per-object miss probability.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+from typing import Sequence
+
+import numpy as np
+
+from .config import CameraConfig
+from .pitch import Landmark
+from .robots import RobotEntry
+
+# object classes (columns of the object table) and output kinds
+C_BALL, C_ROBOT, C_GOAL, C_BEACON = 0, 1, 2, 3
+K_BALL, K_MATE, K_RIVAL, K_GOAL, K_BEACON = 0, 1, 2, 3, 4  #: sort order of perception objects
+KIND_NAMES = ("ball", "mate", "rival", "goal", "beacon")
+_CLASS_NAMES = {"ball": C_BALL, "robot": C_ROBOT, "goal": C_GOAL, "beacon": C_BEACON}
+_TINY = 1e-12
+_SG = np.array([1.0, 1.0, -1.0, -1.0])[:, None, None]  #: left/right silhouette edge of the four points
+
+
+class Seen(NamedTuple):
+    """One detected object of one frame (before it becomes a CameraObject)."""
+
+    kind: int  #: K_* code
+    u: float
+    v: float
+    area: float
+    clipped: bool
+    tag: str
+    distance: float  #: horizontal distance from the lens, m
+    index: int  #: object column: 0 ball, 1..N robots, then landmarks
+
+
+@dataclass(frozen=True)
+class Frame:
+    """All detections of one frame, sorted by viewer, kind, distance, object; as parallel lists.
+
+    Viewer ``i``'s detections are rows ``starts[i] .. starts[i + 1] - 1``.
+    """
+
+    starts: list[int]
+    kind: list[int]
+    u: list[float]
+    v: list[float]
+    area: list[float]
+    clipped: list[bool]
+    tag: list[str]
+    distance: list[float]
+    index: list[int]
+
+    def of(self, i: int) -> list[Seen]:
+        a, b = self.starts[i], self.starts[i + 1]
+        return [
+            Seen(self.kind[r], self.u[r], self.v[r], self.area[r], self.clipped[r], self.tag[r], self.distance[r], self.index[r])
+            for r in range(a, b)
+        ]
+
+
+class CameraRig:
+    """All robots' cameras over one pitch's objects.
+
+    ``entries`` are the robots (viewers and robot objects, same order);
+    ``landmarks`` the static objects; ``ball_radius`` the pitch's ball.
+    Object columns: 0 the ball, 1..N the robots, then the landmarks.
+    """
+
+    def __init__(self, entries: Sequence[RobotEntry], landmarks: Sequence[Landmark], ball_radius: float, cfg: CameraConfig):
+        n, k = len(entries), len(landmarks)
+        self.n, self.k, self.m = n, k, 1 + n + k
+        self.cfg = cfg
+        cams = [e.spec.camera for e in entries]
+        self.ku = np.array([0.5 / math.tan(c.hfov / 2.0) for c in cams])
+        self.kv = np.array([0.5 / math.tan(c.vfov / 2.0) for c in cams])
+        self.wpx = np.array([float(c.width_px) for c in cams])
+        self.hpx = np.array([float(c.height_px) for c in cams])
+        self.min_area = np.maximum(cfg.min_area_px, _TINY) / (self.wpx * self.hpx)  #: per viewer, image fraction
+        self.cam_h = np.array([c.height for c in cams])
+        self.cam_fwd = np.array([e.params.camera_forward for e in entries])
+        self.team = np.array([0 if e.team == "blue" else 1 for e in entries])
+        self.attack_side = np.where(self.team == 0, 1, -1)
+        self.r_ball = float(ball_radius)
+        self.cls = np.array([C_BALL] + [C_ROBOT] * n + [C_GOAL if l.kind == "goal" else C_BEACON for l in landmarks])
+        self.obj_team = np.array([-1] + list(self.team) + [-1] * k)
+        self.side = np.array([0] * (1 + n) + [l.side for l in landmarks])
+        # tag table: 0 "", landmark tags, then the two goal tags relative to the viewer
+        self._tag_names = [""] + [l.tag for l in landmarks] + ["goal_opponent", "goal_own"]
+        self._tag_of = np.array([0] * (1 + n) + list(range(1, 1 + k)))
+        self._t_opp, self._t_own = 1 + k, 2 + k
+        is_box = np.array([False] + [True] * n + [l.shape == "box" for l in landmarks])
+        self.length = np.array([0.0] + [e.spec.body.length for e in entries] + [l.length if l.shape == "box" else 0.0 for l in landmarks])
+        self.width = np.array([0.0] + [e.spec.body.width for e in entries] + [l.width if l.shape == "box" else 0.0 for l in landmarks])
+        self.cyl = np.nonzero(~is_box)[0][1:]  # cylinder columns (not the ball)
+        self.cyl_r = np.array([landmarks[c - 1 - n].radius for c in self.cyl])
+        r = self.r_ball
+        z0 = np.array([r] + [0.0] * n + [l.z0 for l in landmarks])
+        z1 = np.array([r] + [e.spec.body.height for e in entries] + [l.z1 for l in landmarks])
+        self.zq = np.stack((z0, z1, z0, z1))  #: heights of the four silhouette points (4, M)
+        self.zmid = 0.5 * (z0 + z1)
+        self._ox = np.zeros(self.m)
+        self._oy = np.zeros(self.m)
+        self._ox[1 + n :] = [l.x for l in landmarks]
+        self._oy[1 + n :] = [l.y for l in landmarks]
+        self._hx = np.ones(self.m)  # headings of the objects (landmarks: along x)
+        self._hy = np.zeros(self.m)
+        self.occluder = np.isin(self.cls, np.array([_CLASS_NAMES[c] for c in sorted(cfg.occluders)], dtype=int))
+        self._self_mask = np.zeros((n, self.m), dtype=bool)
+        self._self_mask[np.arange(n), 1 + np.arange(n)] = True
+
+    # ------------------------------------------------------------ geometry
+
+    def project(self, poses: np.ndarray, head: np.ndarray, ball_xy: tuple[float, float], active: np.ndarray) -> dict[str, np.ndarray]:
+        """Noise-free projection of every object in every camera.
+
+        ``poses`` (N, 3) true body poses, ``head`` (N, 2) true pan, nod,
+        ``active`` (N,) robots on the pitch (penalized robots neither see nor
+        are seen).  Returns ``box`` (4, N, M): u0, u1, v0, v1 of the full
+        image bounding box (normalized; may exceed [0, 1]), ``fill`` (M,),
+        ``valid`` (N, M): in front of the lens, not oneself, both active;
+        ``dist`` (N, M): horizontal distance lens - object centre, m.
+        """
+        n = self.n
+        near = self.cfg.near_plane
+        th = poses[:, 2]
+        cth, sth = np.cos(th), np.sin(th)
+        cx = poses[:, 0] + self.cam_fwd * cth
+        cy = poses[:, 1] + self.cam_fwd * sth
+        yaw = th + head[:, 0]
+        cyaw, syaw = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+        nod = head[:, 1]
+        cph, sph = np.cos(nod)[:, None], np.sin(nod)[:, None]
+        ox, oy, hx, hy = self._ox, self._oy, self._hx, self._hy
+        ox[0], oy[0] = ball_xy
+        ox[1 : 1 + n] = poses[:, 0]
+        oy[1 : 1 + n] = poses[:, 1]
+        hx[1 : 1 + n] = cth
+        hy[1 : 1 + n] = sth
+        dx = ox - cx[:, None]
+        dy = oy - cy[:, None]
+        d2 = dx * dx + dy * dy
+        dist = np.sqrt(d2)
+        inv = 1.0 / np.maximum(dist, _TINY)
+        lx, ly = dx * inv, dy * inv
+        # half-width perpendicular to the line of sight: boxes (L |sin b| + W |cos b|) / 2
+        w = 0.5 * (self.length * np.abs(lx * hy - ly * hx) + self.width * np.abs(lx * hx + ly * hy))
+        if len(self.cyl):  # cylinders: tangent half-width r d / sqrt(d^2 - r^2)
+            c, r = self.cyl, self.cyl_r
+            w[:, c] = r * dist[:, c] / np.sqrt(np.maximum(d2[:, c] - r * r, _TINY))
+        a_c = cyaw * dx + syaw * dy
+        b_c = cyaw * dy - syaw * dx
+        A = a_c + _SG * (w * (syaw * lx - cyaw * ly))
+        Bq = b_c + _SG * (w * (syaw * ly + cyaw * lx))
+        DZ = self.zq[:, None, :] - self.cam_h[None, :, None]
+        Xr = A * cph - DZ * sph
+        X = np.maximum(Xr, near)
+        Zu = A * sph + DZ * cph
+        U = 0.5 - self.ku[:, None] * (Bq / X)
+        V = 0.5 - self.kv[:, None] * (Zu / X)
+        box = np.empty((4, n, self.m))
+        U.min(axis=0, out=box[0])
+        U.max(axis=0, out=box[1])
+        V.min(axis=0, out=box[2])
+        V.max(axis=0, out=box[3])
+        # the ball: exact sphere image radius rho = r / sqrt(X^2 - r^2) about its centre
+        rb = self.r_ball
+        bx_ = Xr[0, :, 0]
+        rho = rb / np.sqrt(np.maximum(bx_ * bx_ - rb * rb, near * near))
+        hu, hv = self.ku * rho, self.kv * rho
+        uc, vc = U[0, :, 0], V[0, :, 0]
+        box[0, :, 0] = uc - hu
+        box[1, :, 0] = uc + hu
+        box[2, :, 0] = vc - hv
+        box[3, :, 0] = vc + hv
+        xc = a_c * cph - (self.zmid[None, :] - self.cam_h[:, None]) * sph
+        valid = (xc > near) & ~self._self_mask
+        if not active.all():
+            valid[:, 1 : 1 + n] &= active[None, :]
+            valid &= active[:, None]
+        return {"box": box, "valid": valid, "dist": dist}
+
+    # ------------------------------------------------------------ frame
+
+    def frame(
+        self,
+        poses: np.ndarray,
+        head: np.ndarray,
+        ball_xy: tuple[float, float],
+        active: np.ndarray,
+        rng: np.random.Generator | None,
+    ) -> Frame:
+        """Detections of every viewer, sorted by kind then distance (then object column)."""
+        cfg, n, m = self.cfg, self.n, self.m
+        P = self.project(poses, head, ball_xy, active)
+        box, dist = P["box"], P["dist"]
+        cb = np.minimum(np.maximum(box, 0.0), 1.0)
+        ext = cb[1::2] - cb[0::2]  # (2, N, M): visible width, height
+        vis = P["valid"] & (ext[0] > 0.0) & (ext[1] > 0.0)
+        box_area = ext[0] * ext[1]
+        clipped = np.any(box != cb, axis=0)
+        cu = 0.5 * (cb[0] + cb[1])
+        cv = 0.5 * (cb[2] + cb[3])
+        vis_area = box_area
+
+        # ---- occlusion: (viewer i, target j, nearer occluder k) triples whose boxes overlap
+        pair = vis[:, :, None] & (vis & self.occluder)[:, None, :] & (dist[:, None, :] < dist[:, :, None])
+        ii, jj, kk = np.nonzero(pair)
+        if len(ii):
+            lo = np.maximum(cb[0::2, ii, jj], cb[0::2, ii, kk])
+            hi = np.minimum(cb[1::2, ii, jj], cb[1::2, ii, kk])
+            hit = (hi[0] > lo[0]) & (hi[1] > lo[1])
+            if hit.any():
+                t = (ii * m + jj)[hit]
+                vis_area = box_area.copy()
+                self._occlude(t, lo[:, hit], hi[:, hit], cb, vis_area, cu, cv)
+                clipped.ravel()[t] = True
+        area = np.maximum(vis_area, 0.0)
+        area[:, 0] *= math.pi / 4.0  # the ball's image is the ellipse inside its box
+        det = vis & (area >= self.min_area[:, None]) & (vis_area > 1e-9 * box_area)
+
+        # ---- gather, noise, miss, sort
+        ii, jj = np.nonzero(det)
+        cls = self.cls[jj]
+        kind = np.choose(cls, (K_BALL, K_MATE, K_GOAL, K_BEACON))
+        kind[(cls == C_ROBOT) & (self.obj_team[jj] != self.team[ii])] = K_RIVAL
+        U, V, A, D = cu[ii, jj], cv[ii, jj], area[ii, jj], dist[ii, jj]
+        if rng is not None and len(ii):
+            z = rng.standard_normal((3, len(ii)))
+            U = U + (cfg.pixel_noise_px / self.wpx[ii]) * z[0]
+            V = V + (cfg.pixel_noise_px / self.hpx[ii]) * z[1]
+            A = A * np.maximum(0.0, 1.0 + cfg.area_noise_frac * z[2])
+            if cfg.miss_rate > 0.0:
+                keep = rng.random(len(ii)) >= cfg.miss_rate
+                ii, jj, kind, U, V, A, D = ii[keep], jj[keep], kind[keep], U[keep], V[keep], A[keep], D[keep]
+        U = np.minimum(np.maximum(U, 0.0), 1.0)
+        V = np.minimum(np.maximum(V, 0.0), 1.0)
+        A = np.minimum(A, 1.0)
+        order = np.lexsort((jj, D, kind, ii))
+        ii, jj, kind = ii[order], jj[order], kind[order]
+        tag = np.where(kind == K_GOAL, np.where(self.side[jj] == self.attack_side[ii], self._t_opp, self._t_own), self._tag_of[jj])
+        names = self._tag_names
+        starts = np.searchsorted(ii, np.arange(n + 1)).tolist()
+        return Frame(
+            starts,
+            kind.tolist(),
+            U[order].tolist(),
+            V[order].tolist(),
+            A[order].tolist(),
+            clipped[ii, jj].tolist(),
+            [names[x] for x in tag.tolist()],
+            D[order].tolist(),
+            jj.tolist(),
+        )
+
+    @staticmethod
+    def _occlude(t, lo, hi, cb, vis_area, cu, cv) -> None:
+        """Exact visible area and centroid of targets behind overlapping occluders (in place).
+
+        ``t`` are the flat (viewer, target) indices of the overlapping pairs,
+        sorted; ``lo``/``hi`` (2, R) the overlap rectangles (inside the
+        target's box).  Per target, the box is cut along every rectangle edge
+        (coordinate compression, at most 2R + 2 cuts per axis); a cell is
+        hidden when any rectangle covers its centre.  All targets at once,
+        padded to the largest number of occluders.
+        """
+        R = len(t)
+        new = np.empty(R, dtype=bool)
+        new[0] = True
+        np.not_equal(t[1:], t[:-1], out=new[1:])
+        first = np.flatnonzero(new)
+        q = np.cumsum(new)
+        q -= 1  # target of each rectangle
+        qt = t[first]
+        pos = np.arange(R)
+        pos -= first[q]  # rank of the rectangle among its target's
+        K = 2 * int(pos.max()) + 4
+        bb = cb.reshape(4, -1)[:, qt]  # (4, Q) target boxes
+        E = np.empty((2, len(qt), K))  # cut positions along u and v, padded with the box's far edge
+        E[0] = bb[1][:, None]
+        E[1] = bb[3][:, None]
+        E[0, :, 0] = bb[0]
+        E[1, :, 0] = bb[2]
+        c1 = 1 + 2 * pos
+        E[:, q, c1] = lo
+        E[:, q, c1 + 1] = hi
+        E.sort(axis=2)
+        w = E[:, :, 1:] - E[:, :, :-1]  # (2, Q, K-1) cell sizes
+        mid = E[:, :, 1:] + E[:, :, :-1]
+        mid *= 0.5
+        mq = mid[:, q]  # (2, R, K-1) cell centres seen by each rectangle
+        inside = (mq > lo[:, :, None]) & (mq < hi[:, :, None])
+        cov = np.logical_or.reduceat(inside[0][:, :, None] & inside[1][:, None, :], first, axis=0)  # (Q, K-1, K-1)
+        cell = w[0][:, :, None] * w[1][:, None, :]
+        cell[cov] = 0.0  # free area per cell
+        fu = cell.sum(axis=2)
+        fv = cell.sum(axis=1)
+        free = fu.sum(axis=1)
+        vis_area.ravel()[qt] = free
+        ok = free > 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            pu = (fu * mid[0]).sum(axis=1) / free
+            pv = (fv * mid[1]).sum(axis=1) / free
+        if not ok.all():
+            qt, pu, pv = qt[ok], pu[ok], pv[ok]
+        cu.ravel()[qt] = pu
+        cv.ravel()[qt] = pv
