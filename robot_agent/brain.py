@@ -1,0 +1,288 @@
+"""The agent's brain: tracker → world model → CBR hierarchy → command (pure core).
+
+:class:`AiboBrain` is what one Aibo agent runs each camera frame; the agent
+process (:mod:`robot_agent.process`) only moves messages between the bus and
+it, and the experiments drive it in-process.  Parts, in the order they run:
+
+=================  ==========================================  ==========================
+part               requires                                    provides
+=================  ==========================================  ==========================
+BallTracker        ball percept (u, v), head angles, odometry  ball in the robot frame
+World              perception, tracker ball, mates' TeamWorld  own pose, ball, mates, rivals
+situation()        world state                                 level-1 features
+Hierarchy          perception, situation                       emergent motion, behaviour id
+ActiveVision       perception, focus object, ball estimate     head pan/nod (search turn)
+ExperienceLearner  module outputs, executed motion             retained cases (store)
+ScriptedExpert /   perception                                  demonstrated command
+TeleopDemonstrator
+Recorder           (perception, command) at 30 Hz              samples at 4 Hz → cases
+=================  ==========================================  ==========================
+
+Modes: ``learn`` (autonomous, learning by own experience), ``play``
+(autonomous, casebase read-only), ``demonstrate`` (the scripted expert or
+the keyboard drives; cases recorded at 4 Hz, majority-voted on close),
+``expert`` (the scripted expert drives, nothing recorded).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+from team_runtime.messages import Command, GameState, Kick, ObjectKind, Perception, TeamWorld
+from team_runtime.specs import PitchSpec, RobotSpec, SpecError, load_pitch, load_robot
+
+from .cbr import Case, MotionVector, Provenance, Solution
+from .cbr.store import StoreError
+from .experience import ExperienceLearner
+from .hierarchy import Decision, Hierarchy, HierarchyConfigError, load_hierarchy_config, situation
+from .tracking import BallTracker, TrackerError
+from .vision import ActiveVision
+from .world import World
+
+DEMO_BEHAVIOUR = "seek_ball"  #: the behaviour a demonstration trains unless told otherwise
+
+
+class BrainConfigError(ValueError):
+    """The agent cannot start with these options (names what is wrong)."""
+
+
+def normalize_motion(forward: float, strafe: float, turn: float, robot: RobotSpec) -> MotionVector:
+    """A command in m/s and rad/s as a motion vector normalized by the walk limits (paper 1 §3.1)."""
+    w = robot.walk
+    tr = forward / w.forward_max if forward >= 0 else forward / w.backward_max
+    return MotionVector.clipped(turn / w.turn_max, tr, strafe / w.strafe_max)
+
+
+def denormalize_motion(m: MotionVector, robot: RobotSpec) -> tuple[float, float, float]:
+    """(forward m/s, strafe m/s, turn rad/s) of a normalized motion vector."""
+    w = robot.walk
+    fwd = m.translation * (w.forward_max if m.translation >= 0 else w.backward_max)
+    return fwd, m.strafe * w.strafe_max, m.rotation * w.turn_max
+
+
+class AiboBrain:
+    """One Aibo's decision loop (see the module docstring)."""
+
+    def __init__(
+        self,
+        robot: RobotSpec,
+        pitch: PitchSpec,
+        team: str,
+        number: int,
+        *,
+        mode: str = "learn",
+        casebase: str | Path | None = None,
+        hierarchy: str | Path | None = None,
+        demo_behaviour: str = DEMO_BEHAVIOUR,
+        demonstrator: Any = None,
+    ):
+        self.robot, self.pitch, self.team, self.number, self.mode = robot, pitch, team, number, mode
+        self.config = load_hierarchy_config(hierarchy)
+        self.hierarchy = Hierarchy.open(self.config, robot, casebase)
+        self.tracker = BallTracker.for_robot(robot, ball_radius=pitch.ball_radius)
+        self.world = World(team, number, robot)
+        self.vision = ActiveVision(robot, ball_radius=pitch.ball_radius)
+        self.learners: dict[str, ExperienceLearner] = {}
+        if mode == "learn":
+            for m in self.hierarchy.reactive:
+                if m.decl.learn:
+                    self.learners[m.name] = ExperienceLearner(m.name, m.casebase, robot)
+        self.demonstrator = demonstrator
+        self.recorder = None
+        self.demo_casebase = None
+        self.recorded = 0
+        if mode in ("demonstrate", "expert") and demonstrator is None:
+            from .demonstrate import ScriptedExpert
+
+            self.demonstrator = ScriptedExpert(robot, pitch)
+        if mode == "demonstrate":
+            from .demonstrate import Recorder
+
+            try:
+                module = self.hierarchy.module(demo_behaviour)
+            except KeyError:
+                raise BrainConfigError(f"cannot demonstrate {demo_behaviour!r}: no such reactive module") from None
+            self.demo_module = module
+            self.demo_casebase = module.casebase
+            self.recorder = Recorder(sink=self._record, keep=False)
+        self._last_time: float | None = None
+        self.behaviour = "seek"
+        self.counts: Counter = Counter()
+        self.last_decision: Decision | None = None
+        self.retrieval_s: list[float] = []
+
+    # -------------------------------------------------------------- inputs
+
+    def receive(self, msg: TeamWorld) -> None:
+        if self.world.receive(msg):
+            self.counts["mate_messages"] += 1
+
+    def reset(self) -> None:
+        """A new episode (the field server reset a scenario): forget the short-term state."""
+        self.tracker.reset()
+        self.world.reset()
+        self._last_time = None
+        for lr in self.learners.values():
+            lr.abandon(0.0, "reset")
+        if self.demonstrator is not None and hasattr(self.demonstrator, "reset"):
+            self.demonstrator.reset()
+        if self.recorder is not None:
+            self.recorder.restart()
+        self.counts["episodes"] += 1
+
+    def collided(self, sim_time: float) -> None:
+        """A referee collision event for this robot: pending adapted cases failed."""
+        self.counts["collisions"] += 1
+        for lr in self.learners.values():
+            lr.abandon(sim_time, "collision")
+
+    # -------------------------------------------------------------- the loop
+
+    def _track(self, p: Perception):
+        dt = 0.0 if self._last_time is None else max(0.0, p.sim_time - self._last_time)
+        self._last_time = p.sim_time
+        balls = [o for o in p.objects if o.kind is ObjectKind.BALL]
+        obs = None
+        if balls:
+            b = max(balls, key=lambda o: o.area)
+            try:
+                obs = self.tracker.observe(b.u, b.v, p.head_pan, p.head_nod)
+            except TrackerError:
+                self.counts["bad_ball_percepts"] += 1
+        return self.tracker.step(dt, (p.odom_dx, p.odom_dy, p.odom_dtheta), obs)
+
+    def step(self, p: Perception, state: GameState = GameState.PLAYING) -> Command:
+        if p.team != self.team or p.number != self.number:
+            raise ValueError(f"perception of {p.team}/{p.number} given to the brain of {self.team}/{self.number}")
+        ball = self._track(p)
+        ws = self.world.update(p, ball)
+        est = (ball.x, ball.y) if ball is not None and not ball.lost else None
+        lost = ball is None or ball.lost
+        if state is not GameState.PLAYING:
+            head = self.vision.step(p, ObjectKind.BALL, est, lost)
+            return Command(p.tick, p.team, p.number, 0.0, 0.0, 0.0, head.pan, head.nod, None)
+        if self.mode in ("demonstrate", "expert"):
+            if hasattr(self.demonstrator, "command") and getattr(self.demonstrator, "behaviour", "") == "teleop":
+                cmd = self.demonstrator.command(p, est, lost)
+            else:
+                cmd = self.demonstrator.command(p)
+            self.behaviour = getattr(self.demonstrator, "behaviour", "demonstrate")
+            if self.recorder is not None:
+                self.recorder.offer(p, cmd)
+            return cmd
+        import time
+
+        mates = [(m.x, m.y) for m in ws.mates]
+        rivals = [(r.x, r.y) for r in ws.rivals]
+        ball_field = (ws.ball.x, ws.ball.y) if ws.ball is not None else None
+        sit = situation(self.config.params, self.pitch, self.team, ws.pose, est, ball_field, mates, rivals)
+        t0 = time.perf_counter()
+        dec = self.hierarchy.step(p, sit)
+        self.retrieval_s.append(time.perf_counter() - t0)
+        self.last_decision = dec
+        self.behaviour = dec.behaviour
+        self.counts[f"behaviour.{dec.behaviour}"] += 1
+        motion = dec.motion
+        focus = self.vision.focus_for(dec.dominant or "seek_ball")
+        head = self.vision.step(p, focus, est if focus is ObjectKind.BALL else None, lost if focus is ObjectKind.BALL else False)
+        if focus is not ObjectKind.BALL and lost:
+            head = self.vision.step(p, ObjectKind.BALL, est, lost)
+        fwd, strafe, turn = denormalize_motion(motion, self.robot)
+        if head.turn is not None and not any(o.active for o in dec.lower if o.module == "seek_ball"):
+            fwd, strafe, turn = 0.0, 0.0, head.turn  # searching: turn on the spot
+            self.counts["search_frames"] += 1
+        kick = self._kick(dec, sit, ws)
+        executed = normalize_motion(fwd, strafe, turn, self.robot)
+        for lo in dec.lower:
+            lr = self.learners.get(lo.module)
+            if lr is not None:
+                ev = lr.observe(p.sim_time, lo, executed)
+                if ev is not None:
+                    self.counts[f"experience.{ev.reason}"] += 1
+        return Command(p.tick, p.team, p.number, fwd, strafe, turn, head.pan, head.nod, kick)
+
+    def _kick(self, dec: Decision, sit: dict, ws) -> Kick | None:
+        if not sit.get("have_ball"):
+            return None
+        prm = self.config.params
+        if dec.behaviour == "shoot":
+            gx = self.pitch.opponent_goal_x(self.team)
+            gxr, gyr = ws.in_robot_frame(gx, 0.0)
+            if abs(math.atan2(gyr, gxr)) <= prm.shoot_bearing:
+                self.counts["kicks.shoot"] += 1
+                return Kick.STRAIGHT
+        elif dec.behaviour == "pass" and ws.mates:
+            gx = self.pitch.opponent_goal_x(self.team)
+            mate = min(ws.mates, key=lambda m: abs(gx - m.x))
+            mxr, myr = ws.in_robot_frame(mate.x, mate.y)
+            if abs(math.atan2(myr, mxr)) <= prm.pass_bearing:
+                self.counts["kicks.pass"] += 1
+                return Kick.STRAIGHT
+        return None
+
+    # -------------------------------------------------------------- demonstration
+
+    def _record(self, sample) -> None:
+        p, cmd = sample.perception, sample.command
+        inst = self.demo_module.instance(p)
+        motion = normalize_motion(cmd.forward, cmd.strafe, cmd.turn, self.robot)
+        case = Case(self.demo_module.layout.name, inst, Solution(motion=motion), provenance=Provenance.DEMONSTRATION, timestamp=p.sim_time)
+        self.demo_casebase.add(case)  # persisted at once when store-backed
+        self.recorded += 1
+
+    # -------------------------------------------------------------- outputs
+
+    def team_world(self, tick: int) -> TeamWorld | None:
+        if self.world.state() is None:
+            return None
+        return self.world.to_team_world(tick, self.behaviour)
+
+    def stats(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"mode": self.mode, "counts": dict(self.counts)}
+        out["casebase_sizes"] = {name: len(cb) for name, cb in self.hierarchy.casebases.items()}
+        if self.mode == "demonstrate":
+            out["recorded"] = self.recorded
+        if self.learners:
+            out["retained_own_experience"] = {k: lr.retained for k, lr in self.learners.items()}
+            out["candidates"] = {k: len(lr.events) for k, lr in self.learners.items()}
+        if self.retrieval_s:
+            s = sorted(self.retrieval_s)
+            out["hierarchy_ms_p50"] = 1e3 * s[len(s) // 2]
+            out["hierarchy_ms_p99"] = 1e3 * s[min(len(s) - 1, int(0.99 * len(s)))]
+        if self.mode == "demonstrate" and self.demo_casebase is not None:
+            out["after_vote"] = len(self.demo_casebase)
+        return out
+
+    def close(self) -> None:
+        """Majority-vote a demonstration into its casebase (§4.1), then close every casebase."""
+        if self.mode == "demonstrate" and self.demo_casebase is not None and self.recorded:
+            res = self.demo_casebase.vote(apply=True)
+            self.counts["vote_removed"] += len(res.removed_ids)
+        self.hierarchy.close()
+
+
+def make_brain(args: argparse.Namespace) -> Any:
+    """The brain for ``team-runtime agent`` options (Aibo hierarchy, or the NAO controller)."""
+    try:
+        robot = load_robot(args.model)
+        pitch = load_pitch(args.pitch)
+    except SpecError as exc:
+        raise BrainConfigError(str(exc)) from None
+    if robot.name == "nao":
+        from .nao_brain import NaoBrain
+
+        return NaoBrain(robot, pitch, args.team, args.number, casebase=args.casebase, seed=args.seed, mode=args.mode)
+    demonstrator = None
+    if args.mode == "demonstrate" and getattr(args, "teleop", False):
+        from .demonstrate import TeleopDemonstrator
+
+        demonstrator = TeleopDemonstrator(robot, pitch)
+    try:
+        return AiboBrain(robot, pitch, args.team, args.number, mode=args.mode, casebase=args.casebase,
+                         hierarchy=args.hierarchy, demo_behaviour=getattr(args, "behaviour", DEMO_BEHAVIOUR), demonstrator=demonstrator)
+    except (HierarchyConfigError, StoreError) as exc:
+        raise BrainConfigError(str(exc)) from None

@@ -1,0 +1,374 @@
+"""The memory-prediction module hierarchy (paper 1 §2.1–2.2, Fig. 1, Fig. 2).
+
+Every module has the same structure (Fig. 2): an input instance, its own
+casebase, retrieval, adaptation and a solution.
+
+* A :class:`ReactiveModule` (level 0) builds its instance from the camera
+  objects and head angles (its behaviour layout says which objects), retrieves
+  the nearest case (2-stage, Eq. 1), adapts its motion with the potential field
+  (Eq. 2) and answers a :class:`ReactiveOutput`.  It is *active* — its
+  behaviour id goes upwards — when the objects it needs are in view.
+* The :class:`HigherModule` (level 1, "play": dribble / pass / shoot) builds
+  its instance from the active lower ids and the team world (have the ball,
+  a rival pressing, a mate open, near the goal), retrieves a case whose
+  solution is a behaviour id with weights for the lower modules, and sends
+  those weights down.
+* :class:`Hierarchy` combines the lower motion vectors by those weights into
+  one emergent motion (the weighted mean over active modules).
+
+Each module declares what it ``requires`` and ``provides`` (B-Human style);
+the hierarchy is built from ``robot_agent/config/hierarchy.toml``.  Pure core:
+no Zenoh, plain dataclasses.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+from team_runtime.messages import Perception
+from team_runtime.specs import PitchSpec, RobotSpec
+
+from .cbr import (
+    Adaptation,
+    BehaviourLayout,
+    Case,
+    Casebase,
+    InputInstance,
+    MotionVector,
+    Provenance,
+    RetrievalResult,
+    Solution,
+    adapt,
+    load_behaviours,
+)
+from .cbr.adapt import potential_field
+
+#: The goal role of the behaviour layouts, resolved to the field server's goal tag.
+ROLES = {"opponent": "goal_opponent", "own": "goal_own"}
+
+
+class HierarchyConfigError(ValueError):
+    """A hierarchy file that cannot be used; names the file and the entry."""
+
+
+@dataclass(frozen=True)
+class ModuleDecl:
+    """One module of the hierarchy file: what it is, requires and provides."""
+
+    name: str
+    level: int
+    layout: BehaviourLayout
+    requires: tuple[str, ...]
+    provides: tuple[str, ...]
+    lower: tuple[str, ...] = ()
+    learn: bool = False
+    manual_cases: tuple[Case, ...] = ()
+
+
+@dataclass(frozen=True)
+class SituationParams:
+    """Thresholds of the level-1 situation features (hierarchy.toml [hierarchy])."""
+
+    have_ball_distance: float  #: m
+    have_ball_bearing: float  #: rad
+    rival_near_ball: float  #: m
+    mate_open: float  #: m
+    near_goal: float  #: m
+    shoot_bearing: float  #: rad
+    pass_bearing: float  #: rad
+
+
+@dataclass(frozen=True)
+class HierarchyConfig:
+    name: str
+    params: SituationParams
+    modules: tuple[ModuleDecl, ...]
+    source: str
+
+    @property
+    def reactive(self) -> tuple[ModuleDecl, ...]:
+        return tuple(m for m in self.modules if m.level == 0)
+
+    @property
+    def higher(self) -> ModuleDecl:
+        return next(m for m in self.modules if m.level == 1)
+
+
+def load_hierarchy_config(path: str | Path | None = None) -> HierarchyConfig:
+    """Read and check a hierarchy file (the shipped Aibo hierarchy by default)."""
+    if path is None:
+        res = resources.files("robot_agent") / "config" / "hierarchy.toml"
+        source, text = str(res), res.read_text(encoding="utf-8")
+    else:
+        p = Path(path)
+        if not p.is_file():
+            raise HierarchyConfigError(f"hierarchy file {p} does not exist")
+        source, text = str(p), p.read_text(encoding="utf-8")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise HierarchyConfigError(f"{source}: not valid TOML: {exc}") from None
+    h = data.get("hierarchy", {})
+
+    def num(key: str) -> float:
+        v = h.get(key)
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
+            raise HierarchyConfigError(f"{source}: [hierarchy].{key} must be a positive number")
+        return float(v)
+
+    params = SituationParams(
+        num("have_ball_distance_m"), math.radians(num("have_ball_bearing_deg")), num("rival_near_ball_m"),
+        num("mate_open_m"), num("near_goal_m"), math.radians(num("shoot_bearing_deg")), math.radians(num("pass_bearing_deg")),
+    )
+    shipped = load_behaviours()
+    mods: list[ModuleDecl] = []
+    for i, m in enumerate(data.get("module", [])):
+        where = f"{source}: [[module]] #{i + 1}"
+        name = m.get("name")
+        if not isinstance(name, str) or not name:
+            raise HierarchyConfigError(f"{where} needs a name")
+        level = m.get("level")
+        if level not in (0, 1):
+            raise HierarchyConfigError(f"{where} ({name}): level must be 0 (reactive) or 1 (higher)")
+        if "layout" in m:
+            try:
+                layout = BehaviourLayout.from_dict({"name": m.get("behaviour", name), **m["layout"]}, where)
+            except ValueError as exc:
+                raise HierarchyConfigError(f"{where} ({name}): {exc}") from None
+        else:
+            b = m.get("behaviour", name)
+            if b not in shipped:
+                raise HierarchyConfigError(f"{where} ({name}): behaviour {b!r} is not defined; known: {', '.join(sorted(shipped))}")
+            layout = shipped[b]
+        if level == 0 and layout.output != "motion":
+            raise HierarchyConfigError(f"{where} ({name}): a reactive module's behaviour must output motion")
+        if level == 1 and layout.output != "behaviour":
+            raise HierarchyConfigError(f"{where} ({name}): a higher module's behaviour must output behaviour ids")
+        cases = []
+        for j, c in enumerate(m.get("case", [])):
+            try:
+                inst = InputInstance(scalars=tuple({**{s: 0.0 for s in layout.scalars}, **c.get("when", {})}.items()))
+                cases.append(Case(layout.name, inst, Solution.activate(c["behaviour"], c.get("weights", {})), provenance=Provenance.MANUAL))
+            except (KeyError, ValueError) as exc:
+                raise HierarchyConfigError(f"{where} ({name}) case #{j + 1}: {exc}") from None
+        mods.append(ModuleDecl(name, level, layout, tuple(m.get("requires", ())), tuple(m.get("provides", ())),
+                               tuple(m.get("lower", ())), bool(m.get("learn", False)), tuple(cases)))
+    names = [m.name for m in mods]
+    if len(set(names)) != len(names):
+        raise HierarchyConfigError(f"{source}: module names must be unique")
+    highers = [m for m in mods if m.level == 1]
+    if len(highers) != 1 or not any(m.level == 0 for m in mods):
+        raise HierarchyConfigError(f"{source}: need one level-1 module and at least one level-0 module")
+    for low in highers[0].lower:
+        if low not in names or next(m for m in mods if m.name == low).level != 0:
+            raise HierarchyConfigError(f"{source}: module {highers[0].name!r} lists unknown lower module {low!r}")
+    return HierarchyConfig(h.get("name", "hierarchy"), params, tuple(mods), source)
+
+
+# ------------------------------------------------------------------ representations
+
+
+@dataclass(frozen=True)
+class ReactiveOutput:
+    """What a reactive module provides for one frame."""
+
+    module: str
+    active: bool  #: its objects are in view: its behaviour id goes upwards
+    instance: InputInstance
+    retrieval: RetrievalResult | None  #: None when the casebase is empty
+    adaptation: Adaptation
+    motion: MotionVector  #: the adapted solution (Eq. 2)
+
+
+@dataclass(frozen=True)
+class HigherOutput:
+    """What the higher module provides: a behaviour id and weights for the lower modules."""
+
+    module: str
+    behaviour: str
+    weights: Mapping[str, float]
+    instance: InputInstance
+    retrieval: RetrievalResult | None
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The hierarchy's answer for one frame."""
+
+    motion: MotionVector  #: emergent motion, normalized by the walk limits
+    behaviour: str  #: the higher module's behaviour id (seek, search, dribble, pass, shoot)
+    dominant: str  #: the active lower module with the largest weight ("" if none)
+    lower: tuple[ReactiveOutput, ...]
+    higher: HigherOutput
+    used_weights: Mapping[str, float] = field(default_factory=dict)  #: weights of the active modules
+
+
+# ------------------------------------------------------------------ modules
+
+
+class ReactiveModule:
+    """Level 0 (Fig. 2): camera instance → retrieval → Eq. 2 adaptation → motion."""
+
+    requires: tuple[str, ...]
+    provides: tuple[str, ...]
+
+    def __init__(self, decl: ModuleDecl, casebase: Casebase, robot: RobotSpec):
+        self.decl, self.casebase, self.robot = decl, casebase, robot
+        self.layout = decl.layout
+        self.requires, self.provides = decl.requires, decl.provides
+        self.name = decl.name
+
+    def instance(self, p: Perception) -> InputInstance:
+        return self.layout.instance_from_camera(p.objects, p.head_pan, p.head_nod, self.robot.head, ROLES)
+
+    def step(self, p: Perception) -> ReactiveOutput:
+        inst = self.instance(p)
+        present = {slot for slot, _ in inst.objects}
+        target = self.layout.target
+        if target is not None:
+            active = any(s.name in present for s in self.layout.slots if s.name == target or s.kind == target)
+        else:
+            active = bool(present)
+        res = self.casebase.retrieve(inst) if len(self.casebase) else None
+        if res is not None:
+            ad = adapt(res.solution.motion, res.distance, inst, self.layout, self.robot, self.casebase.config.adapt)
+        else:  # nothing learnt yet: the potential field alone (w_PF = 1)
+            pf = potential_field(inst, self.layout, self.robot, self.casebase.config.adapt)
+            ad = Adaptation(pf, 1.0, MotionVector(), pf)
+        return ReactiveOutput(self.name, active, inst, res, ad, ad.motion)
+
+
+class HigherModule:
+    """Level 1 (Fig. 1): lower ids + team world → behaviour id and weights for the lower modules."""
+
+    def __init__(self, decl: ModuleDecl, casebase: Casebase):
+        self.decl, self.casebase = decl, casebase
+        self.layout = decl.layout
+        self.requires, self.provides = decl.requires, decl.provides
+        self.name = decl.name
+        if len(casebase) == 0 and decl.manual_cases:
+            casebase.add_many(decl.manual_cases)
+
+    def step(self, lower: tuple[ReactiveOutput, ...], situation: Mapping[str, float]) -> HigherOutput:
+        scalars = {s: 0.0 for s in self.layout.scalars}
+        for o in lower:
+            key = f"active_{o.module}"
+            if key in scalars:
+                scalars[key] = 1.0 if o.active else 0.0
+        for k, v in situation.items():
+            if k in scalars:
+                scalars[k] = min(1.0, max(0.0, float(v)))
+        inst = InputInstance(scalars=tuple(scalars.items()))
+        res = self.casebase.retrieve(inst) if len(self.casebase) else None
+        if res is None:
+            return HigherOutput(self.name, "default", {o.module: 1.0 for o in lower}, inst, None)
+        sol = res.solution
+        return HigherOutput(self.name, sol.behaviour, dict(sol.weights), inst, res)
+
+
+class Hierarchy:
+    """Reactive modules below, one higher module above, weighted combination (§2.2)."""
+
+    def __init__(self, config: HierarchyConfig, casebases: Mapping[str, Casebase], robot: RobotSpec):
+        self.config = config
+        self.robot = robot
+        missing = [m.name for m in config.modules if m.name not in casebases]
+        if missing:
+            raise HierarchyConfigError(f"no casebase for module(s) {', '.join(missing)}")
+        self.reactive = tuple(ReactiveModule(d, casebases[d.name], robot) for d in config.reactive)
+        self.higher = HigherModule(config.higher, casebases[config.higher.name])
+        self.casebases = dict(casebases)
+
+    @classmethod
+    def open(cls, config: HierarchyConfig, robot: RobotSpec, path: str | Path | None = None) -> "Hierarchy":
+        """Open every module's casebase in one SQLite file (or in memory when ``path`` is None)."""
+        cbs: dict[str, Casebase] = {}
+        try:
+            for d in config.modules:
+                cbs[d.name] = Casebase.open(path, d.layout) if path is not None else Casebase(d.layout)
+        except BaseException:
+            for cb in cbs.values():
+                cb.close()
+            raise
+        return cls(config, cbs, robot)
+
+    def module(self, name: str) -> ReactiveModule:
+        for m in self.reactive:
+            if m.name == name:
+                return m
+        raise KeyError(f"no reactive module {name!r}")
+
+    def step(self, p: Perception, situation: Mapping[str, float]) -> Decision:
+        lower = tuple(m.step(p) for m in self.reactive)
+        hi = self.higher.step(lower, situation)
+        return combine(lower, hi)
+
+    def close(self) -> None:
+        for cb in self.casebases.values():
+            cb.close()
+
+
+def combine(lower: tuple[ReactiveOutput, ...], higher: HigherOutput) -> Decision:
+    """The emergent motion: the weighted mean of the active lower motions (§2.2).
+
+    A module the higher level weights 0 is deactivated; an inactive module
+    (its objects are not in view) does not vote.  With no active weighted
+    module the motion is null (the agent then searches).
+    """
+    used = {o.module: float(higher.weights.get(o.module, 0.0)) for o in lower if o.active}
+    used = {k: w for k, w in used.items() if w > 0.0}
+    total = sum(used.values())
+    if total <= 0.0:
+        return Decision(MotionVector(), higher.behaviour, "", lower, higher, {})
+    acc = [0.0, 0.0, 0.0]
+    for o in lower:
+        w = used.get(o.module, 0.0)
+        if w:
+            for i, c in enumerate(o.motion.as_tuple()):
+                acc[i] += w * c
+    motion = MotionVector.clipped(*(a / total for a in acc))
+    dominant = max(used, key=lambda k: (used[k], k))
+    return Decision(motion, higher.behaviour, dominant, lower, higher, used)
+
+
+# ------------------------------------------------------------------ situation
+
+
+def situation(
+    params: SituationParams,
+    pitch: PitchSpec,
+    team: str,
+    pose: Any,
+    ball_robot: tuple[float, float] | None,
+    ball_field: tuple[float, float] | None,
+    mates: list[tuple[float, float]],
+    rivals: list[tuple[float, float]],
+) -> dict[str, float]:
+    """The level-1 situation features (each 0 or 1) from the world model.
+
+    ``pose`` the own field pose (x, y, theta); ``ball_robot`` the ball in the
+    robot frame (m), ``ball_field`` in the field frame; ``mates``/``rivals``
+    field positions (m).
+    """
+    out = {"have_ball": 0.0, "rival_near_ball": 0.0, "mate_open": 0.0, "near_goal": 0.0}
+    if ball_robot is not None:
+        d = math.hypot(*ball_robot)
+        b = abs(math.atan2(ball_robot[1], ball_robot[0]))
+        out["have_ball"] = 1.0 if d <= params.have_ball_distance and b <= params.have_ball_bearing else 0.0
+    if ball_field is not None:
+        bx, by = ball_field
+        if any(math.hypot(rx - bx, ry - by) <= params.rival_near_ball for rx, ry in rivals):
+            out["rival_near_ball"] = 1.0
+        gx = pitch.opponent_goal_x(team)
+        if math.hypot(gx - bx, by) <= params.near_goal:
+            out["near_goal"] = 1.0
+    for mx, my in mates:
+        if all(math.hypot(rx - mx, ry - my) > params.mate_open for rx, ry in rivals):
+            out["mate_open"] = 1.0
+            break
+    return out
