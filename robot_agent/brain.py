@@ -199,10 +199,14 @@ class AiboBrain:
         executed = normalize_motion(fwd, strafe, turn, self.robot)
         for lo in dec.lower:
             lr = self.learners.get(lo.module)
-            if lr is not None:
-                ev = lr.observe(p.sim_time, lo, executed)
-                if ev is not None:
-                    self.counts[f"experience.{ev.reason}"] += 1
+            if lr is None:
+                continue
+            if lo.module not in dec.used_weights:  # deactivated: its output is not what the robot does
+                lr.abandon(p.sim_time, "inactive")
+                continue
+            ev = lr.observe(p.sim_time, lo, executed)
+            if ev is not None:
+                self.counts[f"experience.{ev.reason}"] += 1
         return Command(p.tick, p.team, p.number, fwd, strafe, turn, head.pan, head.nod, kick)
 
     def _kick(self, dec: Decision, sit: dict, ws) -> Kick | None:
