@@ -25,7 +25,8 @@ from team_runtime.node import Node
 
 MODES = ("learn", "demonstrate", "play", "expert")
 TEAM_WORLD_EVERY = 3  #: publish the team-world message every this many ticks (10 Hz at 30 Hz frames)
-IDLE_POLL_S = 0.05  #: inbox wait when nothing arrives, s
+IDLE_POLL_S = 0.05
+EPISODE_GUARD_S = 0.5  #: a scenario event this close to our newest perception time is the episode we are in  #: inbox wait when nothing arrives, s
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -58,6 +59,7 @@ class AgentProcess:
         self.part = LockstepParticipant()
         self.lockstep = True
         self.state = M.GameState.INITIAL
+        self._last_sim_time: float | None = None
         self.stats = {"perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0, "skipped_stale": 0, "step_s": []}
 
     def run(self) -> int:
@@ -121,8 +123,13 @@ class AgentProcess:
                     if tw is not None:
                         self.brain.receive(tw)
                         self.stats["team_worlds_in"] += 1
-        if newest is not None and self.part.on_tick(newest.tick):
-            self._act(newest)
+        if newest is not None:
+            if self._last_sim_time is not None and newest.sim_time < self._last_sim_time:
+                # the field restarted its clock (a scenario reset) before its referee event reached us
+                self._new_episode()
+            self._last_sim_time = newest.sim_time
+            if self.part.on_tick(newest.tick):
+                self._act(newest)
 
     def _open_keyboard(self):
         if not getattr(self.args, "teleop", False):
@@ -134,13 +141,21 @@ class AgentProcess:
         print(HELP, flush=True)
         return reader
 
+    def _new_episode(self) -> None:
+        """A new episode: the robot was placed anew and tick numbers restart at 0."""
+        if self.part.last_answered is None:
+            return  # nothing happened since the last reset
+        self.brain.reset()
+        self.part = LockstepParticipant()
+        self._last_sim_time = None
+        self.stats["episodes"] = self.stats.get("episodes", 0) + 1
+
     def _on_referee(self, ev: M.RefereeEvent) -> None:
         me = f"{self.team}/{self.number}"
         if ev.kind == "scenario":
-            # a new episode: the robot was placed anew; tick numbers restart
-            self.brain.reset()
-            self.part = LockstepParticipant()
-            self.stats["episodes"] = self.stats.get("episodes", 0) + 1
+            # unless the clock regress already told us (then our newest time is the new episode's)
+            if self._last_sim_time is None or self._last_sim_time > ev.sim_time + EPISODE_GUARD_S:
+                self._new_episode()
         elif ev.kind == "collision" and me in ev.detail.split():
             self.brain.collided(ev.sim_time)
 
