@@ -45,6 +45,7 @@ class PhysicsConfig:
     robot_friction: float
     robot_corner_radius: float  #: m
     wall_thickness: float  #: m
+    collision_slop: float  #: m
 
 
 @dataclass(frozen=True)
@@ -273,6 +274,7 @@ def _build(data: dict, source: str) -> FieldConfig:
         robot_friction=r.nonneg("physics.robot_friction"),
         robot_corner_radius=r.nonneg("physics.robot_corner_radius_m"),
         wall_thickness=r.pos("physics.wall_thickness_m"),
+        collision_slop=r.nonneg("physics.collision_slop_m"),
     )
     execution = ExecutionConfig(
         forward_noise_frac=r.nonneg("execution.forward_noise_frac"),
@@ -380,8 +382,25 @@ def default_config_text() -> str:
     return (resources.files("field_server") / "field.toml").read_text(encoding="utf-8")
 
 
-def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> FieldConfig:
-    """Shipped defaults, merged with the TOML file at ``path`` and then ``overrides``."""
+#: Overrides that switch off every random perturbation (walk noise, odometry
+#: noise and drift, localization error, head encoder noise, camera noise and
+#: misses, kick noise).  Systematic biases stay as configured.
+NOISE_FREE: dict[str, dict[str, float]] = {
+    "execution": {
+        "forward_noise_frac": 0.0, "strafe_noise_frac": 0.0, "turn_noise_frac": 0.0,
+        "linear_noise_floor_m_s": 0.0, "turn_noise_floor_deg_s": 0.0,
+    },
+    "odometry": {"trans_noise_frac": 0.0, "rot_noise_frac": 0.0, "rot_noise_deg_per_m": 0.0, "drift_deg_per_m": 0.0},
+    "localization": {"sigma_xy_m": 0.0, "sigma_theta_deg": 0.0},
+    "head": {"measure_noise_deg": 0.0},
+    "camera": {"pixel_noise_px": 0.0, "area_noise_frac": 0.0, "miss_rate": 0.0},
+    "kick": {"direction_noise_deg": 0.0, "speed_noise_frac": 0.0},
+}
+
+
+def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None, *, noise: bool = True) -> FieldConfig:
+    """Shipped defaults, merged with the TOML file at ``path``, then :data:`NOISE_FREE` if
+    ``noise`` is False, then ``overrides``."""
     data = tomllib.loads(default_config_text())
     source = "field_server/field.toml"
     if path is not None:
@@ -394,6 +413,9 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
             raise ConfigError(f"{p}: not valid TOML: {exc}") from None
         data = _merge(data, user, "")
         source = str(p)
+    if not noise:
+        data = _merge(data, NOISE_FREE, "")
+        source += " (noise-free)"
     if overrides:
         data = _merge(data, overrides, "")
         source += " (+overrides)"

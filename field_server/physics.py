@@ -61,6 +61,7 @@ class PhysicsWorld:
         space.iterations = cfg.iterations
         space.gravity = (0.0, 0.0)
         space.damping = 1.0
+        space.collision_slop = cfg.collision_slop
         self.space = space
         wall_e = {"wall": cfg.restitution_wall, "net": cfg.restitution_net, "border": cfg.restitution_net}
         static = space.static_body
