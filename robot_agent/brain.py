@@ -257,6 +257,11 @@ class AiboBrain:
             s = sorted(self.retrieval_s)
             out["hierarchy_ms_p50"] = 1e3 * s[len(s) // 2]
             out["hierarchy_ms_p99"] = 1e3 * s[min(len(s) - 1, int(0.99 * len(s)))]
+        seek = next((m for m in self.hierarchy.reactive if m.name == DEMO_BEHAVIOUR), None)
+        if seek is not None and seek.retrieve_s:
+            s = sorted(seek.retrieve_s)
+            out["retrieval_ms_p50"] = 1e3 * s[len(s) // 2]
+            out["retrieval_ms_p99"] = 1e3 * s[min(len(s) - 1, int(0.99 * len(s)))]
         if self.mode == "demonstrate" and self.demo_casebase is not None:
             out["after_vote"] = len(self.demo_casebase)
         return out

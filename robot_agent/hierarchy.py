@@ -24,6 +24,7 @@ no Zenoh, plain dataclasses.
 from __future__ import annotations
 
 import math
+import time
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -222,6 +223,7 @@ class ReactiveModule:
         self.layout = decl.layout
         self.requires, self.provides = decl.requires, decl.provides
         self.name = decl.name
+        self.retrieve_s: list[float] = []  #: wall time of each retrieval, s (for latency reports)
 
     def instance(self, p: Perception) -> InputInstance:
         return self.layout.instance_from_camera(p.objects, p.head_pan, p.head_nod, self.robot.head, ROLES)
@@ -234,7 +236,12 @@ class ReactiveModule:
             active = any(s.name in present for s in self.layout.slots if s.name == target or s.kind == target)
         else:
             active = bool(present)
-        res = self.casebase.retrieve(inst) if len(self.casebase) else None
+        if len(self.casebase):
+            t0 = time.perf_counter()
+            res = self.casebase.retrieve(inst)
+            self.retrieve_s.append(time.perf_counter() - t0)
+        else:
+            res = None
         if res is not None:
             ad = adapt(res.solution.motion, res.distance, inst, self.layout, self.robot, self.casebase.config.adapt)
         else:  # nothing learnt yet: the potential field alone (w_PF = 1)
