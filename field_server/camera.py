@@ -150,6 +150,19 @@ class CameraRig:
         self._hx = np.ones(self.m)  # headings of the objects (landmarks: along x)
         self._hy = np.zeros(self.m)
         self.occluder = np.isin(self.cls, np.array([_CLASS_NAMES[c] for c in sorted(cfg.occluders)], dtype=int))
+        # per (viewer, object): the kind it is seen as, the tag it carries (flat, viewer-major)
+        kt = np.empty((n, self.m), dtype=int)
+        kt[:, 0] = K_BALL
+        kt[:, 1 : 1 + n] = np.where(self.team[:, None] == self.team[None, :], K_MATE, K_RIVAL)
+        kt[:, 1 + n :] = np.where(self.cls[1 + n :] == C_GOAL, K_GOAL, K_BEACON)[None, :]
+        self._kind_tab = kt.ravel()
+        tt = np.repeat(self._tag_of[None, :], n, axis=0)
+        goal_cols = np.nonzero(self.cls == C_GOAL)[0]
+        tt[:, goal_cols] = np.where(self.side[goal_cols][None, :] == self.attack_side[:, None], self._t_opp, self._t_own)
+        self._tag_tab = tt.ravel()
+        self._noise_u = cfg.pixel_noise_px / self.wpx
+        self._noise_v = cfg.pixel_noise_px / self.hpx
+        self._viewers1 = np.arange(n + 1)
         self._self_mask = np.zeros((n, self.m), dtype=bool)
         self._self_mask[np.arange(n), 1 + np.arange(n)] = True
 
@@ -167,14 +180,16 @@ class CameraRig:
         """
         n = self.n
         near = self.cfg.near_plane
-        th = poses[:, 2]
-        cth, sth = np.cos(th), np.sin(th)
+        ang = np.empty((3, n))
+        ang[0] = poses[:, 2]  # body heading
+        np.add(poses[:, 2], head[:, 0], out=ang[1])  # camera yaw
+        ang[2] = head[:, 1]  # camera pitch, down positive
+        cos, sin = np.cos(ang), np.sin(ang)
+        cth, sth = cos[0], sin[0]
         cx = poses[:, 0] + self.cam_fwd * cth
         cy = poses[:, 1] + self.cam_fwd * sth
-        yaw = th + head[:, 0]
-        cyaw, syaw = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-        nod = head[:, 1]
-        cph, sph = np.cos(nod)[:, None], np.sin(nod)[:, None]
+        cyaw, syaw = cos[1][:, None], sin[1][:, None]
+        cph, sph = cos[2][:, None], sin[2][:, None]
         ox, oy, hx, hy = self._ox, self._oy, self._hx, self._hy
         ox[0], oy[0] = ball_xy
         ox[1 : 1 + n] = poses[:, 0]
@@ -217,7 +232,7 @@ class CameraRig:
         box[1, :, 0] = uc + hu
         box[2, :, 0] = vc - hv
         box[3, :, 0] = vc + hv
-        xc = a_c * cph - (self.zmid[None, :] - self.cam_h[:, None]) * sph
+        xc = 0.5 * (Xr[0] + Xr[3])  # depth of the centre: the mean of opposite corners
         valid = (xc > near) & ~self._self_mask
         if not active.all():
             valid[:, 1 : 1 + n] &= active[None, :]
@@ -251,11 +266,16 @@ class CameraRig:
         pair = vis[:, :, None] & (vis & self.occluder)[:, None, :] & (dist[:, None, :] < dist[:, :, None])
         ii, jj, kk = np.nonzero(pair)
         if len(ii):
-            lo = np.maximum(cb[0::2, ii, jj], cb[0::2, ii, kk])
-            hi = np.minimum(cb[1::2, ii, jj], cb[1::2, ii, kk])
+            cbf = cb.reshape(4, -1)
+            t = ii * m
+            o = cbf[:, t + kk]
+            t += jj
+            tb = cbf[:, t]
+            lo = np.maximum(tb[0::2], o[0::2])
+            hi = np.minimum(tb[1::2], o[1::2])
             hit = (hi[0] > lo[0]) & (hi[1] > lo[1])
             if hit.any():
-                t = (ii * m + jj)[hit]
+                t = t[hit]
                 vis_area = box_area.copy()
                 self._occlude(t, lo[:, hit], hi[:, hit], cb, vis_area, cu, cv)
                 clipped.ravel()[t] = True
@@ -263,38 +283,32 @@ class CameraRig:
         area[:, 0] *= math.pi / 4.0  # the ball's image is the ellipse inside its box
         det = vis & (area >= self.min_area[:, None]) & (vis_area > 1e-9 * box_area)
 
-        # ---- gather, noise, miss, sort
-        ii, jj = np.nonzero(det)
-        cls = self.cls[jj]
-        kind = np.choose(cls, (K_BALL, K_MATE, K_GOAL, K_BEACON))
-        kind[(cls == C_ROBOT) & (self.obj_team[jj] != self.team[ii])] = K_RIVAL
-        U, V, A, D = cu[ii, jj], cv[ii, jj], area[ii, jj], dist[ii, jj]
-        if rng is not None and len(ii):
-            z = rng.standard_normal((3, len(ii)))
-            U = U + (cfg.pixel_noise_px / self.wpx[ii]) * z[0]
-            V = V + (cfg.pixel_noise_px / self.hpx[ii]) * z[1]
+        # ---- gather, noise, miss, sort (flat indices f = viewer * M + object)
+        f = np.flatnonzero(det)
+        ii = f // m
+        kind = self._kind_tab[f]
+        U, V, A, D = cu.ravel()[f], cv.ravel()[f], area.ravel()[f], dist.ravel()[f]
+        if rng is not None and len(f):
+            z = rng.standard_normal((3, len(f)))
+            U = U + self._noise_u[ii] * z[0]
+            V = V + self._noise_v[ii] * z[1]
             A = A * np.maximum(0.0, 1.0 + cfg.area_noise_frac * z[2])
             if cfg.miss_rate > 0.0:
-                keep = rng.random(len(ii)) >= cfg.miss_rate
-                ii, jj, kind, U, V, A, D = ii[keep], jj[keep], kind[keep], U[keep], V[keep], A[keep], D[keep]
-        U = np.minimum(np.maximum(U, 0.0), 1.0)
-        V = np.minimum(np.maximum(V, 0.0), 1.0)
-        A = np.minimum(A, 1.0)
-        order = np.lexsort((jj, D, kind, ii))
-        ii, jj, kind = ii[order], jj[order], kind[order]
-        tag = np.where(kind == K_GOAL, np.where(self.side[jj] == self.attack_side[ii], self._t_opp, self._t_own), self._tag_of[jj])
+                keep = rng.random(len(f)) >= cfg.miss_rate
+                f, ii, kind, U, V, A, D = f[keep], ii[keep], kind[keep], U[keep], V[keep], A[keep], D[keep]
+        order = np.lexsort((f, D, kind, ii))
+        f = f[order]
         names = self._tag_names
-        starts = np.searchsorted(ii, np.arange(n + 1)).tolist()
         return Frame(
-            starts,
-            kind.tolist(),
-            U[order].tolist(),
-            V[order].tolist(),
-            A[order].tolist(),
-            clipped[ii, jj].tolist(),
-            [names[x] for x in tag.tolist()],
+            np.searchsorted(ii[order], self._viewers1).tolist(),
+            kind[order].tolist(),
+            np.minimum(np.maximum(U[order], 0.0), 1.0).tolist(),
+            np.minimum(np.maximum(V[order], 0.0), 1.0).tolist(),
+            np.minimum(A[order], 1.0).tolist(),
+            clipped.ravel()[f].tolist(),
+            [names[x] for x in self._tag_tab[f].tolist()],
             D[order].tolist(),
-            jj.tolist(),
+            (f % m).tolist(),
         )
 
     @staticmethod
@@ -342,9 +356,9 @@ class CameraRig:
         free = fu.sum(axis=1)
         vis_area.ravel()[qt] = free
         ok = free > 0.0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            pu = (fu * mid[0]).sum(axis=1) / free
-            pv = (fv * mid[1]).sum(axis=1) / free
+        safe = free + ~ok  # wholly hidden targets keep their (unused) centroid
+        pu = (fu * mid[0]).sum(axis=1) / safe
+        pv = (fv * mid[1]).sum(axis=1) / safe
         if not ok.all():
             qt, pu, pv = qt[ok], pu[ok], pv[ok]
         cu.ravel()[qt] = pu
