@@ -89,7 +89,7 @@ def oscillation_pairs(casebase: Casebase, distance: float | None = None, cosine:
         n = b.n
         if n < 2:
             continue
-        X = b.X[:n].astype(np.float64)
+        X = b.X[:, :n].T.astype(np.float64)
         ids = b.ids[:n]
         M = np.array([casebase.get(int(i)).solution.motion.as_tuple() for i in ids])
         w = wn[b.cols]

@@ -59,6 +59,9 @@ from .discretize import CompiledDiscretizer, Discretizer, VoteResult, vote
 from .layout import BehaviourLayout
 
 ABSENT = -1.0  #: in-memory value of an absent object's features: |ABSENT - v| >= 1 for every v in [0, 1]
+#: Buckets above this many elements (rows x columns) are scanned in blocks of about this size, so that
+#: the temporaries stay in the CPU cache (512 KiB of float64) instead of streaming through memory.
+BLOCK_ELEMENTS = 65_536
 
 
 def jaccard(p: int, c: int) -> float:
@@ -67,24 +70,65 @@ def jaccard(p: int, c: int) -> float:
     return 1.0 if union == 0 else (p & c).bit_count() / union
 
 
+#: Buckets of a discretized casebase with at least this many cases compute distances through joint-code
+#: lookup tables (exact: the same per-feature terms, summed per column group) instead of float arrays.
+LUT_MIN_ROWS = 8192
+#: Largest joint-code table: columns are grouped while the product of their class counts stays within
+#: this (a coarse object slot, 8 x 8 x 8 x 2 = 1024 codes, is one group; pan x nod another).
+LUT_TABLE_MAX = 4096
+
+
+def _column_groups(levels: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Greedy grouping of consecutive columns: (local columns, strides of the joint code)."""
+    groups, cur, prod = [], [], 1
+    for c, L in enumerate(levels.tolist()):
+        if cur and prod * L > LUT_TABLE_MAX:
+            groups.append(cur)
+            cur, prod = [], 1
+        cur.append(c)
+        prod *= L
+    if cur:
+        groups.append(cur)
+    out = []
+    for g in groups:
+        lv = levels[g]
+        strides = np.array([int(np.prod(lv[i + 1 :])) for i in range(len(g))], dtype=np.intp)
+        out.append((np.array(g, dtype=np.intp), strides))
+    return out
+
+
 class _Bucket:
-    """The cases of one presence mask: ids and their present columns, contiguous."""
+    """The cases of one presence mask: ids and their present columns, contiguous.
 
-    __slots__ = ("mask", "cols", "X", "ids", "n")
+    ``X`` is column-major, shape (columns, capacity): numpy's inner loops
+    then run along the cases, not along the ~10 columns of one case, which is
+    up to 3 times faster for the bucket sizes of a real casebase.
 
-    def __init__(self, mask: int, cols: np.ndarray, dtype: np.dtype, cap: int = 16):
+    For a discretized casebase the bucket also keeps (lazily, once it is
+    large) each row's joint class code per column group, so that a query
+    costs one table gather per group instead of |x - q| over every column.
+    """
+
+    __slots__ = ("mask", "cols", "X", "ids", "n", "levels", "grid", "groups", "lut", "lut_n")
+
+    def __init__(self, mask: int, cols: np.ndarray, dtype: np.dtype, cap: int = 16, levels: np.ndarray | None = None):
         self.mask = mask
         self.cols = cols
-        self.X = np.empty((cap, len(cols)), dtype=dtype)
+        self.X = np.empty((len(cols), cap), dtype=dtype)
         self.ids = np.empty(cap, dtype=np.int64)
         self.n = 0
+        self.levels = None if levels is None else levels[cols].astype(np.intp)
+        self.grid = None if levels is None else [np.arange(L) / (L - 1) for L in self.levels.tolist()]
+        self.groups = None if levels is None or not len(cols) else _column_groups(self.levels)
+        self.lut: np.ndarray | None = None
+        self.lut_n = 0
 
     def _reserve(self, extra: int) -> None:
         need = self.n + extra
         if need > len(self.ids):
             cap = max(need, 2 * len(self.ids))
-            X = np.empty((cap, self.X.shape[1]), dtype=self.X.dtype)
-            X[: self.n] = self.X[: self.n]
+            X = np.empty((self.X.shape[0], cap), dtype=self.X.dtype)
+            X[:, : self.n] = self.X[:, : self.n]
             ids = np.empty(cap, dtype=np.int64)
             ids[: self.n] = self.ids[: self.n]
             self.X, self.ids = X, ids
@@ -92,15 +136,69 @@ class _Bucket:
     def extend(self, rows_full: np.ndarray, ids: np.ndarray) -> None:
         k = len(ids)
         self._reserve(k)
-        self.X[self.n : self.n + k] = rows_full[:, self.cols]
+        self.X[:, self.n : self.n + k] = rows_full[:, self.cols].T
         self.ids[self.n : self.n + k] = ids
         self.n += k
 
     def keep(self, keep: np.ndarray) -> None:
-        X, ids = self.X[: self.n][keep], self.ids[: self.n][keep]
+        X, ids = self.X[:, : self.n][:, keep], self.ids[: self.n][keep]
         self.n = len(ids)
-        self.X = np.ascontiguousarray(X) if self.n else np.empty((16, len(self.cols)), dtype=self.X.dtype)
+        self.X = np.ascontiguousarray(X) if self.n else np.empty((len(self.cols), 16), dtype=self.X.dtype)
         self.ids = ids if self.n else np.empty(16, dtype=np.int64)
+        self.lut, self.lut_n = None, 0
+
+    def lut_index(self) -> np.ndarray:
+        """Joint class codes (groups, n), extended incrementally as cases arrive."""
+        n = self.n
+        if self.lut is None or self.lut.shape[1] < n:
+            new = np.empty((len(self.groups), len(self.ids)), dtype=np.intp)
+            if self.lut is not None:
+                new[:, : self.lut_n] = self.lut[:, : self.lut_n]
+            self.lut = new
+        if self.lut_n < n:
+            s = self.lut_n
+            codes = np.rint(self.X[:, s:n].T.astype(np.float64) * (self.levels - 1)).astype(np.intp)
+            for g, (cols, strides) in enumerate(self.groups):
+                self.lut[g, s:n] = codes[:, cols] @ strides
+            self.lut_n = n
+        return self.lut[:, :n]
+
+    def distances(self, qb: np.ndarray, wl: np.ndarray, scratch: np.ndarray) -> np.ndarray:
+        """Weighted Manhattan terms ``|X - qb| @ wl`` of every row (without the presence penalty)."""
+        n = self.n
+        if self.groups is None or n < LUT_MIN_ROWS:
+            return _bucket_distances(self.X[:, :n], qb, wl, scratch)
+        idx = self.lut_index()
+        d = None
+        for g, (cols, _) in enumerate(self.groups):
+            T = None
+            for c in cols.tolist():
+                t = float(wl[c]) * np.abs(self.grid[c] - float(qb[c]))
+                T = t if T is None else (T[:, None] + t).ravel()
+            v = T[idx[g]]
+            d = v if d is None else np.add(d, v, out=d)
+        return d
+
+
+def _bucket_distances(Xt: np.ndarray, qb: np.ndarray, wl: np.ndarray, scratch: np.ndarray) -> np.ndarray:
+    """``wl @ |Xt - qb|`` for a column-major (k, n) bucket, blockwise for large buckets (same arithmetic)."""
+    k, n = Xt.shape
+    if k == 0:
+        return np.zeros(n, dtype=Xt.dtype)
+    qc = qb[:, None]
+    if n * k <= BLOCK_ELEMENTS:
+        B = Xt - qc
+        np.abs(B, out=B)
+        return wl @ B
+    cols = max(1, BLOCK_ELEMENTS // k)
+    d = np.empty(n, dtype=Xt.dtype)
+    for s in range(0, n, cols):
+        e = min(s + cols, n)
+        buf = scratch[: (e - s) * k].reshape(k, e - s)
+        np.subtract(Xt[:, s:e], qc, out=buf)
+        np.abs(buf, out=buf)
+        np.dot(wl, buf, out=d[s:e])
+    return d
 
 
 class _Plan:
@@ -245,6 +343,8 @@ class Casebase:
         self._W = float(self._w.sum())
         self._wn = (self._w / self._W).astype(self._dtype)
         self._tol = self.rconfig.tie_tolerance
+        self._scratch = np.empty(BLOCK_ELEMENTS + layout.n_features, dtype=self._dtype)
+        self._levels = None if self._compiled is None else (self._compiled.n_edges + 1).astype(np.intp)
         self.store = store
         self._reset()
         self._bulk: tuple[np.ndarray, np.ndarray | None, int] | None = None
@@ -404,7 +504,9 @@ class Casebase:
             if b is None or b.n == 0:
                 new_mask = True
                 if b is None:
-                    b = self._buckets[m] = _Bucket(m, self.layout.present_columns(m), self._dtype, max(16, len(idx)))
+                    b = self._buckets[m] = _Bucket(
+                        m, self.layout.present_columns(m), self._dtype, max(16, len(idx)), self._levels
+                    )
             b.extend(C[idx], ids[idx])
         if new_mask or self.rconfig.min_candidates > 1:
             self._plans.clear()
@@ -578,8 +680,7 @@ class Casebase:
         if one is not None:
             b, wl, pen = one
             n = b.n
-            X = b.X[:n]
-            d = np.abs(X - qv[b.cols]) @ wl
+            d = b.distances(qv[b.cols], wl, self._scratch)
             i = int(d.argmin())
             dmin = d[i]
             if tol and n > 1:
@@ -588,7 +689,7 @@ class Casebase:
                     i = int(cand[b.ids[cand].argmin()])
             stage = "stage1" if n == 1 else "stage2"
             return RetrievalResult(
-                self, int(b.ids[i]), float(d[i] + pen), stage, n, plan.masks, plan.jaccard, q.mask, qv, X[i].copy(), b.cols
+                self, int(b.ids[i]), float(d[i] + pen), stage, n, plan.masks, plan.jaccard, q.mask, qv, b.X[:, i].copy(), b.cols
             )
         total = 0
         ds = []
@@ -596,7 +697,7 @@ class Casebase:
         for b, wl, pen in plan.parts:
             n = b.n
             total += n
-            d = np.abs(b.X[:n] - qv[b.cols]) @ wl + pen
+            d = b.distances(qv[b.cols], wl, self._scratch) + pen
             ds.append(d)
             gmin = min(gmin, float(d.min()))
         best = None  # (case id, bucket, row)
@@ -608,7 +709,7 @@ class Casebase:
                     best = (int(b.ids[i]), b, i, float(d[i]))
         cid, b, i, dist = best
         stage = "stage1" if total == 1 else "stage2"
-        return RetrievalResult(self, cid, dist, stage, total, plan.masks, plan.jaccard, q.mask, qv, b.X[i].copy(), b.cols)
+        return RetrievalResult(self, cid, dist, stage, total, plan.masks, plan.jaccard, q.mask, qv, b.X[:, i].copy(), b.cols)
 
     def candidates(self, query: InputInstance | Case | Query) -> tuple[np.ndarray, tuple[int, ...], float]:
         """Stage 1 only: (candidate case ids, candidate masks, best Jaccard)."""
