@@ -22,7 +22,7 @@ Camera model (shared with the field server's projection, DESIGN.md):
 Provides (B-Human style, pure functions on plain data):
 
 * :func:`image_ray`, :func:`image_to_plane`, :func:`point_to_image`,
-  :func:`robot_from_image` — the geometry;
+  :func:`robot_from_image` (and its forward model :func:`robot_blob`) — the geometry;
 * :func:`head_angles_for_point`, :func:`head_angles_for_image` — pointing;
 * :class:`SearchBall` — head sweep plus slow body turn;
 * :class:`ActiveVision` — picks what to look at each frame and returns a
@@ -40,6 +40,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
+import numpy as np
+
 from team_runtime.messages import CameraObject, ObjectKind, Perception
 from team_runtime.specs import CameraSpec, HeadSpec, RobotSpec
 
@@ -51,6 +53,7 @@ __all__ = [
     "image_to_plane",
     "point_to_image",
     "robot_from_image",
+    "robot_blob",
     "range_from_area",
     "head_angles_for_point",
     "head_angles_for_image",
@@ -154,8 +157,11 @@ class VisionConfig:
     """Numbers of ``vision.toml``; angles in rad, times in s."""
 
     robot_centroid_height_fraction: float  #: of the body height
-    robot_cross_section_fraction: float  #: of mean(body length, width) x height
+    robot_cross_section_fraction: float  #: of mean(body length, width)
     max_plane_range: float  #: m
+    robot_range_grid: np.ndarray  #: candidate forward distances of a seen robot from the lens, m
+    robot_v_sigma: float  #: normalized image units
+    robot_log_area_sigma: float  #: natural log of the area ratio
     gain: float  #: fraction of the pointing error corrected per command
     idle_nod: float  #: rad, down positive
     reach_tolerance: float  #: rad
@@ -176,6 +182,16 @@ class VisionConfig:
         return self.camera_forward.get(robot.name, 0.0)
 
 
+def _range_grid(cm: "Section") -> np.ndarray:
+    lo, hi = cm.positive("robot_range_min_m"), cm.positive("robot_range_max_m")
+    n = cm.integer("robot_range_steps", 2, 100_000)
+    if lo >= hi:
+        raise ConfigError(f"{cm.source}: camera_model.robot_range_min_m must be below robot_range_max_m")
+    grid = np.geomspace(lo, hi, n)
+    grid.setflags(write=False)
+    return grid
+
+
 def load_vision_config(path: str | Path | None = None) -> VisionConfig:
     """Load ``vision.toml`` (the shipped one when ``path`` is None)."""
     s = read_toml(path, "robot_agent", "vision.toml")
@@ -194,6 +210,9 @@ def load_vision_config(path: str | Path | None = None) -> VisionConfig:
         robot_centroid_height_fraction=cm.number("robot_centroid_height_fraction", 0.0, 1.0),
         robot_cross_section_fraction=cm.positive("robot_cross_section_fraction"),
         max_plane_range=cm.positive("max_plane_range_m"),
+        robot_range_grid=_range_grid(cm),
+        robot_v_sigma=cm.positive("robot_v_sigma"),
+        robot_log_area_sigma=cm.positive("robot_log_area_sigma"),
         gain=tr.number("gain", 0.0, 1.0),
         idle_nod=tr.angle("idle_nod_deg", -90.0, 90.0),
         reach_tolerance=tr.angle("reach_tolerance_deg", 0.0, 90.0),
@@ -292,35 +311,162 @@ def range_from_area(area: float, object_width: float, object_height: float, came
     return math.sqrt(object_width * object_height / (area * span))
 
 
+def _silhouette(
+    d: np.ndarray, bearing: np.ndarray | float, head_pan: float, head_nod: float, camera: CameraSpec, width: float, height: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Image box (u0, u1, v0, v1) and validity of an upright box robot at lens ground distances ``d``.
+
+    The robot's centre stands at ground distance ``d`` (array, m) from the lens
+    along ``bearing`` (robot frame, rad); its silhouette spans ``width`` across
+    the line of sight and ``height`` from the ground up, the same box model as
+    the field server's camera (``field_server/camera.py``).
+    """
+    ku = 0.5 / math.tan(camera.hfov / 2.0)
+    kv = 0.5 / math.tan(camera.vfov / 2.0)
+    a = d * np.cos(bearing - head_pan)  # forward in the yawed head frame
+    b = d * np.sin(bearing - head_pan)  # left
+    cn, sn = math.cos(head_nod), math.sin(head_nod)
+    vs = []
+    xs = []
+    for dz in (-camera.height, height - camera.height):
+        X = a * cn - dz * sn
+        Z = a * sn + dz * cn
+        xs.append(X)
+        vs.append(0.5 - kv * Z / np.maximum(X, 1e-6))
+    X = np.minimum(xs[0], xs[1])
+    valid = X > 1e-3
+    xm = np.maximum(0.5 * (xs[0] + xs[1]), 1e-6)
+    uc = 0.5 - ku * b / xm
+    hw = ku * (width / 2.0) / xm
+    return uc - hw, uc + hw, np.minimum(vs[0], vs[1]), np.maximum(vs[0], vs[1]), valid
+
+
+def robot_blob(
+    x: float, y: float, head_pan: float, head_nod: float, robot: RobotSpec, cfg: VisionConfig, kind: ObjectKind = ObjectKind.RIVAL
+) -> CameraObject | None:
+    """The forward model of :func:`robot_from_image`: the noise-free blob of a robot at robot-frame (x, y).
+
+    None when no part of it is in the image.  Used by the tests and the
+    kinematic pitch (:mod:`robot_agent.demonstrate.kinsim`).
+    """
+    fwd = cfg.camera_forward_for(robot)
+    d = math.hypot(x - fwd, y)
+    bearing = math.atan2(y, x - fwd)
+    width = cfg.robot_cross_section_fraction * (robot.body.length + robot.body.width) / 2.0
+    u0, u1, v0, v1, ok = (float(a[0]) for a in _silhouette(np.array([d]), bearing, head_pan, head_nod, robot.camera, width, robot.body.height))
+    cu0, cu1, cv0, cv1 = (min(max(a, 0.0), 1.0) for a in (u0, u1, v0, v1))
+    if not ok or cu1 <= cu0 or cv1 <= cv0:
+        return None
+    clipped = (cu0, cu1, cv0, cv1) != (u0, u1, v0, v1)
+    return CameraObject(kind, (cu0 + cu1) / 2.0, (cv0 + cv1) / 2.0, (cu1 - cu0) * (cv1 - cv0), clipped)
+
+
+_FIT_CACHE: dict[tuple, tuple[VisionConfig, RobotSpec, tuple[float, float] | None]] = {}
+_FIT_CACHE_SIZE = 64  # blobs of the last few frames: the world model and a demonstrator fit the same ones
+
+
 def robot_from_image(obj: CameraObject, head_pan: float, head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple[float, float] | None:
     """Approximate robot-frame ground position (x, y) of a seen robot (kind mate or rival).
 
-    The centroid ray is intersected with the plane at the seen robot's centroid
-    height (``robot_centroid_height_fraction`` of the body height; mates and
-    rivals are assumed to share the viewer's model).  When that plane is not
-    reached within ``max_plane_range`` (the ray is near the horizon), the range
-    comes from the blob's area (:func:`range_from_area`) along the ray's bearing.
-    A clipped blob's centroid is biased towards the image centre; the estimate
-    is still used (the world model smooths and ages it).
+    Results are memoized for the last few blobs (the world model and a
+    demonstrator fit the same blobs of a frame; a fit takes about 0.1 ms).
+
+    The camera reports a blob's centroid and area only, and a near robot's
+    blob is cut by the image edges (its feet below the frame, its top above it
+    when the head looks down, its side beyond the left or right edge), so a
+    plain ground-plane intersection of the centroid ray is badly biased exactly
+    when it matters.  Instead the blob is explained by a model
+    (:func:`robot_blob`): an upright box robot of the viewer's own size (mates
+    and rivals are assumed to share it; apparent width
+    ``robot_cross_section_fraction`` × (length + width) / 2) standing on the
+    ground, its box cut to the frame.
+
+    Candidates are the robot centre's forward distance ``a`` from the lens in
+    the head's yawed frame, on a log grid (``robot_range_*``).  For each ``a``
+    the box's image rows follow from the head nod, and its column from the
+    observed centroid ``u`` under three hypotheses: not cut sideways (centre
+    column = ``u``), cut by the right edge (the visible part [c − w, 1] has
+    its middle at ``u``) or by the left edge; the hypothesis must be
+    consistent with the box's image width.  The candidate whose visible
+    centroid row and log visible area best match the blob (weights
+    ``robot_v_sigma``, ``robot_log_area_sigma``) is the estimate.  A blob not
+    flagged ``clipped`` must be wholly inside the frame.  Returns None when no
+    candidate explains it.
     """
     if obj.kind not in (ObjectKind.MATE, ObjectKind.RIVAL):
         raise ValueError(f"robot_from_image needs a mate or rival, got {obj.kind.value}")
-    body = robot.body
-    zc = cfg.robot_centroid_height_fraction * body.height
-    fwd = cfg.camera_forward_for(robot)
-    p = image_to_plane(obj.u, obj.v, head_pan, head_nod, robot.camera, zc, fwd)
-    if p is not None and math.hypot(p[0] - fwd, p[1]) <= cfg.max_plane_range:
-        return p
-    width = cfg.robot_cross_section_fraction * (body.length + body.width) / 2.0
-    d = range_from_area(obj.area, width, body.height, robot.camera)
-    if d is None:
+    key = (obj.u, obj.v, obj.area, obj.clipped, head_pan, head_nod, id(robot), id(cfg))
+    hit = _FIT_CACHE.get(key)
+    if hit is not None and hit[0] is cfg and hit[1] is robot:  # the entry holds them: ids not reused
+        return hit[2]
+    out = _fit_robot(obj, head_pan, head_nod, robot, cfg)
+    if len(_FIT_CACHE) >= _FIT_CACHE_SIZE:
+        _FIT_CACHE.pop(next(iter(_FIT_CACHE)))
+    _FIT_CACHE[key] = (cfg, robot, out)
+    return out
+
+
+def _fit_robot(obj: CameraObject, head_pan: float, head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple[float, float] | None:
+    if not (obj.area > 0.0):
         return None
-    rx, ry, rz = image_ray(obj.u, obj.v, head_pan, head_nod, robot.camera)
-    horiz = math.hypot(rx, ry)
-    if horiz < 1e-9:
+    cam, body = robot.camera, robot.body
+    ku = 0.5 / math.tan(cam.hfov / 2.0)
+    kv = 0.5 / math.tan(cam.vfov / 2.0)
+    H, h = cam.height, body.height
+    w2 = cfg.robot_cross_section_fraction * (body.length + body.width) / 4.0  # half width, m
+    cn, sn = math.cos(head_nod), math.sin(head_nod)
+    a = cfg.robot_range_grid
+    X0 = a * cn + H * sn  # depth of the bottom edge (z = 0)
+    X1 = a * cn - (h - H) * sn  # depth of the top edge (z = h)
+    ok = np.minimum(X0, X1) > 1e-3
+    X0, X1 = np.maximum(X0, 1e-3), np.maximum(X1, 1e-3)
+    vb = 0.5 - kv * (a * sn - H * cn) / X0
+    vt = 0.5 - kv * (a * sn + (h - H) * cn) / X1
+    v0, v1 = np.minimum(vb, vt), np.maximum(vb, vt)
+    cv0, cv1 = np.maximum(v0, 0.0), np.minimum(v1, 1.0)
+    vis_h = cv1 - cv0
+    ok &= vis_h > 0.0
+    xm = 0.5 * (X0 + X1)
+    hw = (ku * w2) / xm  # half image width of the box
+    u = obj.u
+    sv, sa = cfg.robot_v_sigma, cfg.robot_log_area_sigma
+    row = ((0.5 * (cv0 + cv1) - obj.v) / sv) ** 2
+    log_a = math.log(obj.area)
+    best = (math.inf, 0, 0.0)
+    # the box centre's image column under three hypotheses: not cut sideways,
+    # cut by the right edge, cut by the left edge (the visible part's middle is u)
+    for hyp in range(3):
+        if hyp == 0:
+            uc = u
+            fit = (hw <= min(u, 1.0 - u)) | (2.0 * hw > 1.0)  # inside, or wider than the frame
+            vis_w = np.minimum(2.0 * hw, 1.0)
+            if not obj.clipped:
+                fit = (hw <= min(u, 1.0 - u)) & (v0 >= 0.0) & (v1 <= 1.0)
+        elif not obj.clipped:
+            break
+        elif hyp == 1:
+            uc = 2.0 * u - 1.0 + hw
+            fit = (uc + hw > 1.0) & (uc >= hw)
+            vis_w = 1.0 - uc + hw
+        else:
+            uc = 2.0 * u - hw
+            fit = (uc < hw) & (uc + hw <= 1.0)
+            vis_w = uc + hw
+        good = fit & ok
+        if not good.any():
+            continue
+        cost = row + ((np.log(np.maximum(vis_w * vis_h, 1e-12)) - log_a) / sa) ** 2
+        cost[~good] = np.inf
+        k = int(np.argmin(cost))
+        if cost[k] < best[0]:
+            best = (float(cost[k]), k, float(uc if hyp == 0 else uc[k]))
+    if not math.isfinite(best[0]):
         return None
-    d_ground = d * horiz / math.sqrt(rx * rx + ry * ry + rz * rz)
-    return (fwd + d_ground * rx / horiz, d_ground * ry / horiz)
+    _, k, uck = best
+    ak = float(a[k])
+    bk = (0.5 - uck) * float(xm[k]) / ku  # left of the head axis
+    cp, sp = math.cos(head_pan), math.sin(head_pan)
+    return (cfg.camera_forward_for(robot) + cp * ak - sp * bk, sp * ak + cp * bk)
 
 
 # --------------------------------------------------------------------------- pointing

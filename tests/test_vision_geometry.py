@@ -19,6 +19,7 @@ from robot_agent.vision import (
     load_vision_config,
     point_to_image,
     range_from_area,
+    robot_blob,
     robot_from_image,
 )
 
@@ -123,34 +124,47 @@ def test_range_from_area_inverts_the_pinhole_area():
     assert range_from_area(0.0, w, h, cam) is None
 
 
-def test_robot_from_image_finds_a_robot_at_its_centroid_height():
+@pytest.mark.parametrize("nod_deg", [5.0, 15.0, 30.0, 45.0])
+def test_robot_from_image_inverts_the_box_blob_even_when_the_frame_cuts_it(nod_deg):
+    """Near robots are cut by the image edges (feet below the frame with the head level,
+    top above it with the head down); the box-model fit still finds their range."""
+    cfg = load_vision_config()
+    nod = math.radians(nod_deg)
+    checked = clipped = 0
+    for d in (0.3, 0.45, 0.7, 1.0, 1.5, 2.0, 3.0):
+        for bearing in (0.0, 0.3):
+            x, y = 0.13 + d * math.cos(bearing), d * math.sin(bearing)
+            blob = robot_blob(x, y, bearing, nod, AIBO, cfg)
+            if blob is None:
+                continue
+            est = robot_from_image(blob, bearing, nod, AIBO, cfg)
+            assert est is not None
+            assert math.hypot(est[0] - x, est[1] - y) < 0.02 * d + 0.02, (d, bearing, blob, est)
+            checked += 1
+            clipped += blob.clipped
+    assert checked >= 4 and (clipped >= 2 or nod_deg < 10.0)
+
+
+def test_the_plain_centroid_ray_would_be_badly_wrong_for_a_near_robot():
+    """Why the fit: with the head level a robot 0.35 m ahead loses its feet below the frame,
+    and its visible centroid's ray meets the centroid-height plane far behind it."""
     cfg = load_vision_config()
     fwd = cfg.camera_forward_for(AIBO)
+    x = fwd + 0.35
+    blob = robot_blob(x, 0.0, 0.0, math.radians(5.0), AIBO, cfg)
+    assert blob.clipped
     zc = cfg.robot_centroid_height_fraction * AIBO.body.height
-    for x, y in [(0.8, 0.1), (1.5, -0.4), (2.5, 0.6)]:
-        pan, nod = 0.1, 0.15
-        u, v = point_to_image(x, y, zc, pan, nod, AIBO.camera, fwd)
-        obj = CameraObject(ObjectKind.RIVAL, u, v, 0.01)
-        est = robot_from_image(obj, pan, nod, AIBO, cfg)
-        assert est == pytest.approx((x, y), abs=1e-9)
+    naive = image_to_plane(blob.u, blob.v, 0.0, math.radians(5.0), AIBO.camera, zc, fwd)
+    assert naive is None or naive[0] - x > 0.15
+    est = robot_from_image(blob, 0.0, math.radians(5.0), AIBO, cfg)
+    assert abs(est[0] - x) < 0.03
+
+
+def test_robot_from_image_only_takes_robots():
+    cfg = load_vision_config()
     with pytest.raises(ValueError, match="mate or rival"):
         robot_from_image(CameraObject(ObjectKind.BALL, 0.5, 0.5, 0.01), 0.0, 0.0, AIBO, cfg)
-
-
-def test_robot_from_image_falls_back_to_the_area_near_the_horizon():
-    """A robot whose centroid ray does not meet its plane gets its range from the blob area."""
-    cfg = load_vision_config()
-    cam, body = AIBO.camera, AIBO.body
-    d = 2.0
-    width = cfg.robot_cross_section_fraction * (body.length + body.width) / 2
-    span = 4 * math.tan(cam.hfov / 2) * math.tan(cam.vfov / 2)
-    area = width * body.height / (d * d * span)
-    obj = CameraObject(ObjectKind.MATE, 0.5, 0.3, area)  # above the horizon with the head level
-    est = robot_from_image(obj, 0.0, 0.0, AIBO, cfg)
-    fwd = cfg.camera_forward_for(AIBO)
-    assert est is not None
-    assert est[1] == pytest.approx(0.0, abs=1e-9)
-    assert 1.8 < est[0] - fwd < 2.0  # ground range a little below the slant range
+    assert robot_blob(-2.0, 0.0, 0.0, 0.2, AIBO, cfg) is None  # behind the camera
 
 
 def test_camera_forward_comes_from_the_config_table():

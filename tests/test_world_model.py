@@ -12,7 +12,7 @@ from team_runtime import codec
 from team_runtime.messages import BallEstimate, CameraObject, ObjectKind, Perception, Pose2D, SeenRobot, TeamWorld
 from team_runtime.specs import load_pitch, load_robot
 from robot_agent.demonstrate.kinsim import KinNoise, KinSim
-from robot_agent.vision import load_vision_config, point_to_image
+from robot_agent.vision import load_vision_config, robot_blob
 from robot_agent.world import RobotBall, World, load_world_config
 
 SEED = 3
@@ -27,10 +27,10 @@ def still(t: float, pose=Pose2D(0.0, 0.0, 0.0), objects=(), pan=0.0, nod=0.2, nu
     return Perception(int(round(t * 30)), t, "blue", number, pan, nod, 0.0, 0.0, 0.0, pose, tuple(objects))
 
 
-def rival_at(x: float, y: float, pan=0.0, nod=0.2) -> CameraObject:
-    zc = VCFG.robot_centroid_height_fraction * AIBO.body.height
-    u, v = point_to_image(x, y, zc, pan, nod, AIBO.camera, FWD)
-    return CameraObject(ObjectKind.RIVAL, u, v, 0.01)
+def rival_at(x: float, y: float, pan=0.0, nod=0.2, kind=ObjectKind.RIVAL) -> CameraObject:
+    blob = robot_blob(x, y, pan, nod, AIBO, VCFG, kind)
+    assert blob is not None
+    return blob
 
 
 def test_ball_goes_to_the_field_frame_with_rotated_velocity_and_covariance():
@@ -114,7 +114,7 @@ def test_unseen_tracks_expire_and_missing_in_view_tracks_are_dropped_early():
 def test_repeated_sightings_associate_to_one_track():
     w = World("blue", 1, AIBO)
     for k in range(10):
-        s = w.update(still(k / 30, objects=[rival_at(1.0 + 0.02 * (k % 2), 0.0), rival_at(1.0, 1.0)]))
+        s = w.update(still(k / 30, objects=[rival_at(1.0 + 0.02 * (k % 2), 0.0), rival_at(1.4, -0.5)]))
     assert len(s.rivals) == 2
 
 
@@ -142,13 +142,10 @@ def test_a_mate_seen_by_the_camera_is_not_a_second_robot():
     w = World("blue", 1, AIBO)
     w.update(still(0.0))
     w.receive(mate_msg(1, pose=Pose2D(1.0, 0.0, math.pi)))
-    zc = VCFG.robot_centroid_height_fraction * AIBO.body.height
-    u, v = point_to_image(1.05, 0.05, zc, 0.0, 0.2, AIBO.camera, FWD)
-    s = w.update(still(1 / 30, objects=[CameraObject(ObjectKind.MATE, u, v, 0.01)]))
+    s = w.update(still(1 / 30, objects=[rival_at(1.05, 0.05, kind=ObjectKind.MATE)]))
     assert len(s.mates) == 1 and s.mates[0].source == "mate:2"
     # a mate robot that does not talk to us is still tracked from the camera
-    u, v = point_to_image(1.0, 1.2, zc, 0.0, 0.2, AIBO.camera, FWD)
-    s = w.update(still(2 / 30, objects=[CameraObject(ObjectKind.MATE, u, v, 0.01)]))
+    s = w.update(still(2 / 30, objects=[rival_at(1.6, 0.6, kind=ObjectKind.MATE)]))
     assert len(s.mates) == 2 and {m.source for m in s.mates} == {"mate:2", "own"}
 
 

@@ -20,23 +20,42 @@ Planner (robot frame, x forward, y left; this project's design):
    centroid at the plane z = ball radius; robots from
    :func:`robot_agent.vision.robot_from_image`.  A short memory, moved with the
    odometry, keeps objects that left the image (the head follows the ball, so
-   a robot being passed soon leaves the field of view).
+   a robot being passed soon leaves the field of view).  A remembered ball
+   that a robot seen in front of it hides stays remembered (object permanence).
 2. Approach side: let b be the ball and r the rival nearest to the ball
    (within ``rival_consider_m``).  With n the left normal of b̂, the side is
-   s = −sign(b̂ × r) (ties: the right, as in Fig. 10a), and the attraction
+   s = −sign(b̂ × r); a rival within ``side_hysteresis_m`` of the line keeps
+   the side chosen before (at the start: the right, as in Fig. 10a), so that
+   noise does not flip the side from frame to frame.  The attraction
    point is a = b + s·min(offset_max, gain·|b|)·n, which slides onto the ball
    as the robot closes in: the robot curves round the side away from the rival.
 3. Field: F = â + Σ_o w_o·m_o·(−ô + s_o·f_t·rot90(ô)), with the bounded
    repulsion m_o = k·((g0 − g)/g0)² for a surface gap g = |o| − 2r < g0, a
    tangential part that slides past the obstacle on the side s_o away from the
-   target line, and w_o = 0 for robots farther than the ball or behind us.
+   target line (the approach side s when the obstacle is near that line), and
+   w_o = 0 for robots farther than the ball (we stop at the ball) or behind
+   us.  Then, for each robot with a gap below g0, the component of F towards
+   it is removed with a weight rising from 0 at g0 to 1 at ``block_gap_m``:
+   close to a robot the field can only slide along it, never into it.
 4. Command: heading error α = atan2(F_y, F_x); turn = clamp(k_turn·α);
    forward = v·max(0, cos α)·clamp(|b|/slow_radius, min_fraction, 1), zero
-   beyond ``turn_in_place``; strafe = clamp(k_strafe·strafe_max·sin α).
-   The head follows the ball (:class:`robot_agent.vision.ActiveVision`); with
+   beyond ``turn_in_place`` (a turn on the spot keeps its direction until
+   |α| < turn_in_place / 2); strafe = clamp(k_strafe·strafe_max·sin α).
+   The head follows the ball (:class:`robot_agent.vision.ActiveVision`),
+   its pan shifted towards the direction of travel α as far as the ball stays
+   ``look_ahead_margin_deg`` inside the image (so that robots on the way are
+   seen); with
    no ball in view or memory the robot runs the search motion, except that
-   with a robot right ahead (the ball may be hidden behind it) it steps
-   sideways instead of turning, looking past that robot ("peek").
+   with a robot right ahead when the ball goes missing (the ball may be
+   hidden behind it) it first steps sideways for up to ``peek_max_s``,
+   looking past that robot ("peek"), then searches; when a whole turn on the
+   spot did not find the ball (``relocate_after_s``), it walks towards the
+   centre spot by its own pose estimate while the head keeps sweeping
+   ("relocate"): from there most of the pitch is in view.
+
+Reaching the ball (centre within ``reach_m``, bearing within
+``reach_bearing_deg``) ends the approach: the expert stops and keeps facing
+the ball (``behaviour == "reached"``) rather than pushing it on.
 
 The expert is deterministic: the same perception sequence gives the same commands.
 """
@@ -47,7 +66,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from team_runtime.messages import Command, ObjectKind, Perception
+from team_runtime.messages import Command, ObjectKind, Perception, Pose2D
 from team_runtime.specs import PitchSpec, RobotSpec, load_pitch, load_robot
 
 from ..vision import (
@@ -72,24 +91,32 @@ class ExpertConfig:
     min_forward_fraction: float
     slow_radius: float
     reach: float
+    reach_bearing: float
     turn_gain: float
     turn_in_place: float
     strafe_gain: float
     side_offset_max: float
     side_offset_gain: float
     rival_consider: float
+    side_hysteresis: float
     repulse_influence: float
     repulse_gain: float
+    block_gap: float
     tangential_fraction: float
     robot_radius: float
     memory: float
     max_robot_range: float
     associate: float
+    occlusion_margin: float
     visible_margin: float
+    look_ahead_margin: float
     peek_bearing: float
     peek_range: float
     peek_strafe_fraction: float
     peek_beyond: float
+    peek_max: float
+    relocate_after: float
+    relocate_radius: float
 
 
 def load_expert_config(path: str | Path | None = None) -> ExpertConfig:
@@ -99,24 +126,32 @@ def load_expert_config(path: str | Path | None = None) -> ExpertConfig:
         min_forward_fraction=e.number("min_forward_fraction", 0.0, 1.0),
         slow_radius=e.positive("slow_radius_m"),
         reach=e.positive("reach_m"),
+        reach_bearing=e.angle("reach_bearing_deg", 0.0, 180.0),
         turn_gain=e.positive("turn_gain"),
         turn_in_place=e.angle("turn_in_place_deg", 0.0, 180.0),
         strafe_gain=e.number("strafe_gain", 0.0, 10.0),
         side_offset_max=e.number("side_offset_max_m", 0.0, 10.0),
         side_offset_gain=e.number("side_offset_gain", 0.0, 10.0),
         rival_consider=e.positive("rival_consider_m"),
+        side_hysteresis=e.number("side_hysteresis_m", 0.0, 10.0),
         repulse_influence=e.positive("repulse_influence_m"),
         repulse_gain=e.number("repulse_gain", 0.0, 100.0),
+        block_gap=e.number("block_gap_m", 0.0, 10.0),
         tangential_fraction=e.number("tangential_fraction", 0.0, 10.0),
         robot_radius=e.positive("robot_radius_m"),
         memory=e.positive("memory_s"),
         max_robot_range=e.positive("max_robot_range_m"),
         associate=e.positive("associate_m"),
+        occlusion_margin=e.number("occlusion_margin_m", 0.0, 10.0),
         visible_margin=e.number("visible_margin", 0.0, 0.5),
+        look_ahead_margin=e.angle("look_ahead_margin_deg", 0.0, 90.0),
         peek_bearing=e.angle("peek_bearing_deg", 0.0, 180.0),
         peek_range=e.positive("peek_range_m"),
         peek_strafe_fraction=e.number("peek_strafe_fraction", 0.0, 1.0),
         peek_beyond=e.positive("peek_beyond_m"),
+        peek_max=e.positive("peek_max_s"),
+        relocate_after=e.positive("relocate_after_s"),
+        relocate_radius=e.positive("relocate_radius_m"),
     )
 
 
@@ -128,6 +163,12 @@ class Percept:
     x: float
     y: float
     seen: float
+
+
+def _to_robot(pose: Pose2D, x: float, y: float) -> tuple[float, float]:
+    """Field point (x, y) in the frame of a robot at ``pose``."""
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    return (c * (x - pose.x) + s * (y - pose.y), -s * (x - pose.x) + c * (y - pose.y))
 
 
 def _clamp(v: float, lim: float) -> float:
@@ -158,12 +199,22 @@ class ScriptedExpert:
         self.behaviour = "seek_ball"  #: what the expert is doing: seek_ball, search, reached
         self.side = -1.0  #: approach side of the last command (+1 left, −1 right)
         self._peek_at: tuple[float, float] | None = None
+        self._peek_side = -1.0
+        self._peek_until = -math.inf  # sim time until which the expert peeks, s
+        self._lost_since: float | None = None  # sim time the ball went missing, s
+        self._turn_dir: float | None = None  # committed direction of a turn on the spot
+        self._alpha: float | None = None  # direction the field points to this frame, rad
         self._last_time: float | None = None
 
     def reset(self) -> None:
         """Forget the memory (a new episode)."""
         self.memory.clear()
         self.vision.search.stop()
+        self.side = -1.0
+        self._peek_at = None
+        self._peek_until = -math.inf
+        self._lost_since = None
+        self._turn_dir = None
         self._last_time = None
 
     # ------------------------------------------------------------------ perception
@@ -190,6 +241,22 @@ class ScriptedExpert:
         m = self.cfg.visible_margin
         return uv is not None and m <= uv[0] <= 1.0 - m and m <= uv[1] <= 1.0 - m
 
+    def _hidden(self, target: Percept, robots: list[Percept]) -> bool:
+        """True when one of ``robots`` (seen now) stands in front of ``target`` as the camera sees it."""
+        fwd = self.vision.camera_forward
+        dt = math.hypot(target.x - fwd, target.y)
+        bt = math.atan2(target.y, target.x - fwd)
+        for r in robots:
+            if r.kind is ObjectKind.BALL:
+                continue
+            dr = math.hypot(r.x - fwd, r.y)
+            if dr >= dt or dr < 1e-6:
+                continue
+            half = math.atan2(self.cfg.robot_radius + self.cfg.occlusion_margin, dr)
+            if abs(math.remainder(bt - math.atan2(r.y, r.x - fwd), 2 * math.pi)) < half:
+                return True
+        return False
+
     def perceive(self, p: Perception) -> None:
         """Move the memory with the odometry, then fold in this frame's objects."""
         if self._last_time is not None and p.sim_time < self._last_time:
@@ -215,10 +282,12 @@ class ScriptedExpert:
             if p.sim_time - m.seen > self.cfg.memory:
                 continue
             if m.kind is ObjectKind.BALL:
-                # the ball is unique: a fresh sighting replaces it; an unseen ball that
-                # should be in view is kept (it may be hidden behind a robot)
+                # the ball is unique: a fresh sighting replaces it; an unseen ball that a
+                # robot seen in front of it hides is still there (object permanence)
                 if ball is not None:
                     continue
+                if self._hidden(m, fresh):
+                    m = Percept(m.kind, m.x, m.y, p.sim_time)
             else:
                 if self._in_view(m.x, m.y, zr, p):
                     continue  # in view but not re-seen (or re-seen: fresh replaces it)
@@ -238,63 +307,117 @@ class ScriptedExpert:
         nx, ny = -uy, ux  # left normal of the robot-ball line
         robots = [m for m in self.memory if m.kind is not ObjectKind.BALL]
         rivals = [m for m in robots if m.kind is ObjectKind.RIVAL and math.hypot(m.x - bx, m.y - by) < c.rival_consider]
-        side = -1.0
+        side = self.side
         offset = 0.0
         if rivals:
             r = min(rivals, key=lambda m: (math.hypot(m.x - bx, m.y - by), m.x, m.y))
-            cross = ux * r.y - uy * r.x
-            side = -1.0 if cross >= 0.0 else 1.0
+            lateral = ux * r.y - uy * r.x  # rival's offset left (+) of the robot-ball line, m
+            if abs(lateral) >= c.side_hysteresis:  # near the line: keep the side chosen before
+                side = -1.0 if lateral > 0.0 else 1.0
             offset = min(c.side_offset_max, c.side_offset_gain * db)
         self.side = side
         ax, ay = bx + side * offset * nx, by + side * offset * ny
         da = math.hypot(ax, ay)
         fx, fy = (ax / da, ay / da) if da > 1e-9 else (ux, uy)
+        near: list[tuple[float, float, float]] = []
         for o in robots:
             do = math.hypot(o.x, o.y)
-            if do < 1e-9 or do > db + c.robot_radius or o.x < -c.robot_radius:
+            if do < 1e-9 or do > db or o.x < -c.robot_radius:
                 continue  # beyond the ball or behind us: not in the way
             gap = max(do - 2.0 * c.robot_radius, 0.0)
             if gap >= c.repulse_influence:
                 continue
             m = c.repulse_gain * ((c.repulse_influence - gap) / c.repulse_influence) ** 2
             ox, oy = o.x / do, o.y / do
-            cross = fx * oy - fy * ox  # obstacle left (+) or right (-) of the target direction
-            s_o = side if abs(cross) < 1e-6 else (-1.0 if cross > 0.0 else 1.0)
+            lateral = (fx * o.y - fy * o.x) / math.hypot(fx, fy)  # left (+) of the target direction, m
+            s_o = side if abs(lateral) < c.side_hysteresis else (-1.0 if lateral > 0.0 else 1.0)
             tx, ty = s_o * -oy, s_o * ox  # rot90(ô) times the side
             fx += m * (-ox + c.tangential_fraction * tx)
             fy += m * (-oy + c.tangential_fraction * ty)
+            near.append((ox, oy, min(max((c.repulse_influence - gap) / (c.repulse_influence - c.block_gap), 0.0), 1.0)))
+        # sliding: close to a robot, the part of the motion towards it is removed
+        for ox, oy, w_o in near:
+            towards = fx * ox + fy * oy
+            if towards > 0.0:
+                fx -= w_o * towards * ox
+                fy -= w_o * towards * oy
         return fx, fy
+
+    def _ahead(self, max_bearing: float) -> Percept | None:
+        """The nearest remembered robot within ``max_bearing`` of straight ahead and ``peek_range``."""
+        c = self.cfg
+        ahead = [
+            m
+            for m in self.memory
+            if m.kind is not ObjectKind.BALL
+            and m.x > 0.0
+            and abs(math.atan2(m.y, m.x)) < max_bearing
+            and math.hypot(m.x, m.y) < c.peek_range
+        ]
+        return min(ahead, key=lambda m: (math.hypot(m.x, m.y), m.x, m.y)) if ahead else None
+
+    def _lost(self, p: Perception) -> tuple[float, float, float]:
+        """No ball in view or memory: peek past a robot ahead for up to ``peek_max_s``, else search."""
+        c, w = self.cfg, self.robot.walk
+        if self._lost_since is None:
+            self._lost_since = p.sim_time
+            o = self._ahead(c.peek_bearing)
+            if o is not None:
+                self._peek_until = p.sim_time + c.peek_max
+                self._peek_side = 1.0 if o.y < 0.0 else -1.0  # away from its bearing; ties to the right
+        if p.sim_time < self._peek_until:
+            self.behaviour = "peek"
+            o = self._ahead(2.0 * c.peek_bearing)
+            if o is not None:
+                d = math.hypot(o.x, o.y)
+                beyond = (d + c.peek_beyond) / d  # look where a hidden ball would reappear
+                self._peek_at = (o.x * beyond, o.y * beyond)
+            return 0.0, self._peek_side * c.peek_strafe_fraction * w.strafe_max, 0.0
+        self.behaviour = "search"
+        if p.sim_time - self._lost_since >= c.relocate_after:
+            # a whole turn on the spot did not find it: walk towards the centre spot
+            # (own pose estimate) while the head keeps sweeping
+            rx, ry = _to_robot(p.pose, 0.0, 0.0)
+            if math.hypot(rx, ry) > c.relocate_radius:
+                self.behaviour = "relocate"
+                return self._drive_to(Percept(ObjectKind.BALL, rx, ry, p.sim_time))
+        return 0.0, 0.0, 0.0
 
     def plan(self, p: Perception) -> tuple[float, float, float]:
         """(forward m/s, strafe m/s, turn rad/s) for the current memory; sets :attr:`behaviour`."""
         c, w = self.cfg, self.robot.walk
         balls = [m for m in self.memory if m.kind is ObjectKind.BALL]
         if not balls:
-            self.behaviour = "search"
-            ahead = [
-                m
-                for m in self.memory
-                if m.x > 0.0 and abs(math.atan2(m.y, m.x)) < c.peek_bearing and math.hypot(m.x, m.y) < c.peek_range
-            ]
-            self._peek_at = None
-            if ahead:
-                self.behaviour = "peek"
-                o = min(ahead, key=lambda m: (math.hypot(m.x, m.y), m.x, m.y))
-                side = 1.0 if o.y < 0.0 else -1.0  # step away from its bearing; ties to the right
-                d = math.hypot(o.x, o.y)
-                beyond = (d + c.peek_beyond) / d  # look where a hidden ball would reappear
-                self._peek_at = (o.x * beyond, o.y * beyond)
-                return 0.0, side * c.peek_strafe_fraction * w.strafe_max, 0.0
-            return 0.0, 0.0, 0.0
+            return self._lost(p)
+        self._lost_since = None
+        self._peek_until = -math.inf
         ball = balls[-1]
-        db = math.hypot(ball.x, ball.y)
-        fx, fy = self._field(ball)
+        if math.hypot(ball.x, ball.y) <= c.reach and abs(math.atan2(ball.y, ball.x)) <= c.reach_bearing:
+            # the ball is at our feet, in front: stop pushing it, keep facing it
+            self.behaviour = "reached"
+            self._turn_dir = None
+            return 0.0, 0.0, _clamp(c.turn_gain * math.atan2(ball.y, ball.x), w.turn_max)
+        self.behaviour = "seek_ball"
+        return self._drive_to(ball)
+
+    def _drive_to(self, target: Percept) -> tuple[float, float, float]:
+        """Follow the potential field towards ``target`` (the ball, or a place to search from)."""
+        c, w = self.cfg, self.robot.walk
+        db = math.hypot(target.x, target.y)
+        fx, fy = self._field(target)
         alpha = math.atan2(fy, fx)
+        self._alpha = alpha
         cruise = c.speed_fraction * w.forward_max
-        self.behaviour = "reached" if db <= c.reach else "seek_ball"
         turn = _clamp(c.turn_gain * alpha, w.turn_max)
         if abs(alpha) > c.turn_in_place:
-            return 0.0, 0.0, turn
+            # turning on the spot: keep the direction once chosen until the heading
+            # error is small, so that a field flipping behind us cannot make it dither
+            if self._turn_dir is None:
+                self._turn_dir = 1.0 if alpha >= 0.0 else -1.0
+            return 0.0, 0.0, self._turn_dir * abs(turn)
+        if self._turn_dir is not None and abs(alpha) > 0.5 * c.turn_in_place:
+            return 0.0, 0.0, self._turn_dir * abs(turn)
+        self._turn_dir = None
         slow = min(max(db / c.slow_radius, c.min_forward_fraction), 1.0)
         forward = min(cruise * max(0.0, math.cos(alpha)) * slow, w.forward_max)
         strafe = _clamp(c.strafe_gain * w.strafe_max * math.sin(alpha), w.strafe_max)
@@ -303,6 +426,7 @@ class ScriptedExpert:
     def command(self, p: Perception) -> Command:
         """The expert's command answering perception ``p`` (same tick, team, number)."""
         self.perceive(p)
+        self._alpha = None
         forward, strafe, turn = self.plan(p)
         balls = [m for m in self.memory if m.kind is ObjectKind.BALL]
         est = (balls[-1].x, balls[-1].y) if balls else None
@@ -310,10 +434,17 @@ class ScriptedExpert:
             head = self.vision.step(p, ObjectKind.BALL, self._peek_at)
         else:
             head = self.vision.step(p, ObjectKind.BALL, est, lost=est is None)
+        pan = head.pan
+        if head.mode in ("image", "estimate") and self._alpha is not None:
+            # look ahead: turn the view towards where we are going, as far as the
+            # ball stays in the image (robots there are what we may run into)
+            lim = max(self.robot.camera.hfov / 2.0 - self.cfg.look_ahead_margin, 0.0)
+            pan = head.pan + min(max(self._alpha - head.pan, -lim), lim)
+            pan = min(max(pan, self.robot.head.pan_min), self.robot.head.pan_max)
         if head.turn is not None and est is None and self.behaviour == "search":
             turn = head.turn
         return Command(
-            p.tick, p.team, p.number, float(forward), float(strafe), float(turn), float(head.pan), float(head.nod), None
+            p.tick, p.team, p.number, float(forward), float(strafe), float(turn), float(pan), float(head.nod), None
         )
 
     __call__ = command

@@ -14,24 +14,25 @@ world model can be tested in-process against the same camera model
   deceleration (DESIGN.md: about 0.35 m/s², B-Human ballSpecification.cfg),
   bouncing off the walls.
 * Perception: pinhole projection (:func:`robot_agent.vision.point_to_image`)
-  of the ball centre and of each robot's centroid; objects outside the image
-  are not seen; areas from the apparent size; an object is ``clipped`` when
-  its extent crosses an image edge or a nearer robot covers part of it (a
-  fully covered ball is not seen).  Self-localization and odometry get
+  of the ball centre (not seen outside the image); each robot is an upright
+  box (apparent width (length + width) / 2) cut to the frame, reporting the
+  visible centroid and area, like the field server's camera.  An object is
+  ``clipped`` when its extent crosses an image edge or a nearer robot covers
+  part of it (a fully covered object is not seen).  Self-localization and odometry get
   Gaussian noise from the one seeded generator.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from team_runtime.messages import CameraObject, Command, ObjectKind, Perception, Pose2D
 from team_runtime.specs import PitchSpec, RobotSpec
 
-from ..vision import point_to_image
+from ..vision import VisionConfig, load_vision_config, point_to_image, robot_blob
 
 __all__ = ["KinNoise", "KinRobot", "KinSim"]
 
@@ -76,11 +77,15 @@ class KinSim:
         noise: KinNoise = KinNoise(),
         robot_radius: float | None = None,
         camera_forward: float = 0.0,
+        vision_cfg: VisionConfig | None = None,
     ):
         self.spec, self.pitch, self.rng, self.noise = robot, pitch, rng, noise
         self.dt = 1.0 / robot.camera.frame_rate_hz
         self.radius = robot.body.length / 2.0 if robot_radius is None else robot_radius
         self.camera_forward = camera_forward  #: lens ahead of the body centre, m
+        # the robot blob model (box width) of robot_agent.vision, with this pitch's lens offset
+        base = vision_cfg or load_vision_config()
+        self.vision_cfg = replace(base, camera_forward={robot.name: camera_forward})
         self.robots: list[KinRobot] = []
         self.ball = np.zeros(2)
         self.ball_v = np.zeros(2)
@@ -145,15 +150,26 @@ class KinSim:
                 covered = max(covered, min(max(overlap, 0.0), 1.0))
             if kind is not ObjectKind.BALL:
                 shadows.append((bearing, ang, d))
-            if uv is None or covered >= 1.0:
+            if covered >= 1.0:
                 continue
-            u, v = uv
-            du = hw / d / (2.0 * math.tan(cam.hfov / 2.0))
-            dv = hh / d / (2.0 * math.tan(cam.vfov / 2.0))
-            if not (0.0 <= u <= 1.0 and 0.0 <= v <= 1.0):
-                continue
-            clipped = covered > 0.0 or u - du < 0.0 or u + du > 1.0 or v - dv < 0.0 or v + dv > 1.0
-            area = a_unit / (d * d * span) * (1.0 - covered)
+            if kind is ObjectKind.BALL:
+                if uv is None:
+                    continue
+                u, v = uv
+                du = hw / d / (2.0 * math.tan(cam.hfov / 2.0))
+                dv = hh / d / (2.0 * math.tan(cam.vfov / 2.0))
+                if not (0.0 <= u <= 1.0 and 0.0 <= v <= 1.0):
+                    continue
+                clipped = covered > 0.0 or u - du < 0.0 or u + du > 1.0 or v - dv < 0.0 or v + dv > 1.0
+                area = a_unit / (d * d * span) * (1.0 - covered)
+            else:
+                # the robot's upright box, cut to the frame: visible centroid and area
+                blob = robot_blob(rx, ry, me.pan, me.nod, self.spec, self.vision_cfg, kind)
+                if blob is None:
+                    continue
+                u, v = blob.u, blob.v
+                clipped = covered > 0.0 or blob.clipped
+                area = blob.area * (1.0 - covered)
             u = min(max(u + self.rng.normal(0.0, n.image), 0.0), 1.0)
             v = min(max(v + self.rng.normal(0.0, n.image), 0.0), 1.0)
             area = min(max(area * (1.0 + self.rng.normal(0.0, n.area_fraction)), 1e-6), 1.0)
