@@ -2,7 +2,7 @@
 
 Casebases of 500, 1,600, 3,500, 100,000 and 1,000,000 cases with the
 paper's seek-ball layout (ball, 3 mate and 3 rival slots, at most 3 robots,
-head pan and nod: 30 features, 7 presence bits), coarse discretization, and
+head pan and nod: 30 features, 7 presence bits), coarse discretization (``--discretization fine|none``), and
 realistic presence masks (ball seen in 90 % of the frames; 0-3 robots, 60 %
 of them rivals).  For every size the same queries (fresh scenes from the same
 generator) go through
@@ -112,9 +112,13 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", type=int, nargs="*", default=list(SIZES))
     ap.add_argument("--queries", type=int, default=400, help="queries per size for the fast methods")
     ap.add_argument("--slow-queries", type=int, default=25, help="queries per size >= 100k for scanning methods")
+    ap.add_argument("--discretization", choices=("coarse", "fine", "none"), default="coarse",
+                    help="preset of the casebase (Fig. 12(a) coarse, 12(b) fine) or raw features")
     ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds; the smallest median is reported")
-    ap.add_argument("--plot", default=os.path.join(tempfile.gettempdir(), "cbr_retrieval.png"))
+    ap.add_argument("--plot", default=None, help="PNG path (default: cbr_retrieval_<discretization>.png in the temp dir)")
     args = ap.parse_args(argv)
+    if args.plot is None:
+        args.plot = os.path.join(tempfile.gettempdir(), f"cbr_retrieval_{args.discretization}.png")
 
     layout = behaviour("seek_ball")
     rng = np.random.default_rng(SEED)
@@ -127,7 +131,7 @@ def main(argv=None) -> int:
         faiss = None
         faiss_note = "faiss-cpu not installed: faiss column unavailable (pip install faiss-cpu)"
     print(f"# CBR retrieval benchmark (paper 1 Fig. 12 generalised); python {platform.python_version()}, numpy {np.__version__}")
-    print(f"# layout seek_ball: {layout.n_features} features, {layout.n_slots} presence bits, coarse discretization")
+    print(f"# layout seek_ball: {layout.n_features} features, {layout.n_slots} presence bits, discretization {args.discretization}")
     print(f"# {faiss_note}")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"# {os.cpu_count()} CPUs, load average {load:.2f} at start; times are the smallest of {args.rounds} interleaved per-round medians")
@@ -137,7 +141,7 @@ def main(argv=None) -> int:
     for n in args.sizes:
         t0 = time.perf_counter()
         X = generate(n, rng, layout)
-        cb = Casebase.from_arrays(layout, X)
+        cb = Casebase.from_arrays(layout, X, discretizer=False if args.discretization == "none" else args.discretization)
         build_s = time.perf_counter() - t0
         del X
         ids, A = cb.coded_rows()
@@ -256,7 +260,7 @@ def main(argv=None) -> int:
                 ax.loglog(xs, ys, marker="o", label=label)
         ax.set_xlabel("cases in the casebase")
         ax.set_ylabel("median time per query (us)")
-        ax.set_title("seek-ball retrieval (paper 1 Fig. 12 generalised)")
+        ax.set_title(f"seek-ball retrieval, {args.discretization} (paper 1 Fig. 12 generalised)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
         fig.tight_layout()
@@ -272,6 +276,7 @@ def main(argv=None) -> int:
             {
                 "bench": "retrieval",
                 "seed": SEED,
+                "discretization": args.discretization,
                 "faiss": faiss_note,
                 "rows": rows,
                 "targets": targets,

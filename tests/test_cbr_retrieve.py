@@ -307,3 +307,59 @@ def test_result_explains_itself():
     W = LAYOUT.weight_vector.sum()
     assert d["contributions"] == pytest.approx({"rival1.x": 1 / W, "rival1.y": 1 / W, "rival1.area": 2 / W, "rival1.clipped": 0.5 / W})
     assert "case 1 at distance" in r.explain() and "rival1.area" in r.explain()
+
+
+@pytest.fixture
+def large_bucket_paths(monkeypatch):
+    """Force the large-bucket code paths (joint-code tables, blockwise scans) on small casebases."""
+    from robot_agent.cbr import retrieve as R
+
+    monkeypatch.setattr(R, "LUT_MIN_ROWS", 0)
+    monkeypatch.setattr(R, "BLOCK_ELEMENTS", 7)
+    yield
+
+
+@FAST
+@given(casebases(), instances())
+def test_lookup_table_path_equals_brute_force(cb, query):
+    from robot_agent.cbr import retrieve as R
+
+    old = R.LUT_MIN_ROWS
+    R.LUT_MIN_ROWS = 0
+    try:
+        r = cb.retrieve(query)
+    finally:
+        R.LUT_MIN_ROWS = old
+    cands, _ = ref_candidates(LAYOUT, list(cb), query)
+    want_id, want_d = ref_best(LAYOUT, cands, query, cb.discretizer)
+    assert (r.case_id, r.distance) == (want_id, pytest.approx(want_d, abs=1e-12))
+
+
+def test_large_bucket_paths_match_the_small_ones(large_bucket_paths):
+    from robot_agent.cbr import retrieve as R
+
+    rng = np.random.default_rng(5)
+    small = Casebase(LAYOUT)
+    raw = Casebase(RAW_LAYOUT)
+    for _ in range(400):
+        objs = [(n, SceneObject(k, *rng.uniform(size=3), bool(rng.uniform() < 0.3))) for n, k in SLOTS if rng.uniform() < 0.6]
+        inst = InputInstance(tuple(objs), rng.uniform(), rng.uniform())
+        small.add(Case("t", inst, Solution.move()))
+        raw.add(Case("t", inst, Solution.move()))
+    assert any(b.lut is None for b in small._buckets.values())  # built lazily
+    for _ in range(60):
+        objs = [(n, SceneObject(k, *rng.uniform(size=3))) for n, k in SLOTS if rng.uniform() < 0.6]
+        q = InputInstance(tuple(objs), rng.uniform(), rng.uniform())
+        for cb, lay in ((small, LAYOUT), (raw, RAW_LAYOUT)):
+            r = cb.retrieve(q)
+            cands, _ = ref_candidates(lay, list(cb), q)
+            assert (r.case_id, r.distance) == pytest.approx(ref_best(lay, cands, q, cb.discretizer), abs=1e-12)
+    # the joint-code index follows additions and removals
+    b = max(small._buckets.values(), key=lambda b: b.n)
+    assert b.lut_n == b.n
+    small.remove(b.ids[: b.n : 2].tolist())
+    small.add(Case("t", small.get(int(b.ids[0])).instance, Solution.move()))
+    q = small.get(int(b.ids[1])).instance
+    r = small.retrieve(q)
+    assert r.distance == 0.0 and r.case_id == int(b.ids[1])
+    assert R.LUT_MIN_ROWS == 0

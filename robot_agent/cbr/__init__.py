@@ -13,7 +13,7 @@ from .case import Case, CaseError, InputInstance, MotionVector, Provenance, Scen
 from .config import CbrConfig, ConfigError, default_config, load_config
 from .discretize import Discretizer, VoteGroup, VoteResult, vote
 from .efficiency import EfficiencyTerms, efficiency_of, eta
-from .layout import BehaviourLayout, SlotSpec, behaviour, load_behaviours
+from .layout import BehaviourLayout, SlotSpec, behaviour, instance_from_camera, load_behaviours
 from .maintain import MaintenanceReport, OscillationMonitor, maintenance_report, remove_null_motion
 from .retain import RetainDecision, retain
 from .retrieve import ABSENT, Casebase, Query, RetrievalResult, jaccard
@@ -51,6 +51,7 @@ __all__ = [
     "default_config",
     "efficiency_of",
     "eta",
+    "instance_from_camera",
     "jaccard",
     "load_behaviours",
     "load_config",

@@ -387,6 +387,19 @@ def _normalize_angle(what: str, value: float, lo: float, hi: float) -> float:
     return min(1.0, max(0.0, (v - lo) / (hi - lo)))
 
 
+def instance_from_camera(
+    layout: BehaviourLayout,
+    objects: Iterable[Any],
+    head_pan: float,
+    head_nod: float,
+    head: Any,
+    roles: Mapping[str, str] | None = None,
+    scalars: Mapping[str, float] | None = None,
+) -> InputInstance:
+    """Camera objects + head angles (rad) -> ``layout``'s input instance; see :meth:`BehaviourLayout.instance_from_camera`."""
+    return layout.instance_from_camera(objects, head_pan, head_nod, head, roles, scalars)
+
+
 def load_behaviours(path: str | Path | None = None) -> dict[str, BehaviourLayout]:
     """All behaviour layouts of ``behaviours.toml`` (the shipped one by default)."""
     data, source = read_toml(path, "behaviours.toml")

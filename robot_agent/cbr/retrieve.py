@@ -38,6 +38,17 @@ never scans cases.
 Ties: distances within ``tie_tolerance`` of the minimum are equal and the
 lowest case id wins (deterministic; the oldest case).
 
+Memory layout and speed (the retrieval target is <= 20 us per query at 3,500
+cases): each bucket is column-major (columns x cases, float64 by default) so
+numpy's inner loops run along the cases; buckets above ``BLOCK_ELEMENTS`` are
+scanned in cache-sized blocks; and in a discretized casebase a bucket of at
+least ``LUT_MIN_ROWS`` cases also keeps each case's joint class code per
+column group (one object slot, 8 x 8 x 8 x 2 codes, is one group), so a query
+builds one small table of per-code distances per group and gathers from it —
+the same per-feature terms, summed in a different order (ties are then
+within the tolerance).  The stage-1 ranking is cached per query mask and
+rebuilt only when a mask appears or disappears.
+
 A :class:`RetrievalResult` explains itself: case id, distance, each
 feature's contribution (lazily computed; they sum to the distance), the
 stage-1 candidate count and masks, the best Jaccard similarity and which
@@ -458,6 +469,7 @@ class Casebase:
             raise CaseError(f"behaviour {self.layout.name!r} expects motion solutions")
         if self.layout.output == "behaviour" and case.solution.behaviour is None:
             raise CaseError(f"behaviour {self.layout.name!r} expects behaviour-id solutions")
+        self.layout.vector(case.instance)  # slots, kinds and scalars must fit the layout (before any store write)
         return case
 
     def _insert(self, cases: list[Case]) -> list[int]:
