@@ -1,0 +1,466 @@
+"""``team-runtime field``: the field-server process (issue item 7).
+
+A thin edge around :class:`field_server.sim.FieldSimulation`: the only module
+of ``field_server`` that touches Zenoh (through ``team_runtime.node``/``bus``).
+Its session hosts the embedded Zenoh router (``tcp/127.0.0.1:<port>``) unless
+``--bus-config`` names another topology.
+
+Every tick ``k`` it publishes, in this order::
+
+    rc/<field>/clock                         Clock(tick=k)                reliable
+    rc/<field>/robot/<team>/<n>/perception   one per robot (tick=k)       reliable in lockstep, drop in realtime
+    rc/<field>/truth                         Truth(tick=k)                drop
+    rc/<field>/referee                       the referee events since k-1 reliable
+
+then takes commands on ``rc/<field>/robot/*/*/cmd``:
+
+* **lockstep** (default): every live agent (liveliness token
+  ``rc/<field>/alive/agent/<team>/<n>`` of a robot on the pitch) must send its
+  Command with ``tick = k``; the server steps when all have, or at the
+  deadline (``lockstep.deadline_s``, ``--deadline``), counting a miss for each
+  silent agent.  Late, early and duplicate answers are counted, not applied.
+  An agent that appears during tick ``k`` is waited for from tick ``k + 1``.
+  Before tick 0 the server waits for ``--wait-agents`` agents (default 1 in
+  lockstep), so that a run does not race ahead of agents still starting.
+* **realtime**: ticks follow the wall clock (``--speed`` times real time); the
+  newest command of each robot applies; a robot whose commands stop for longer
+  than the watchdog (``realtime.watchdog_s``, ``--watchdog``) is halted.
+
+A robot whose command is missing keeps its last command (a real walk engine
+keeps walking); a kick acts only in the tick whose command names it; a robot
+that never got a command stands still.
+
+Malformed payloads (codec errors), commands on a key that does not match
+their content, unknown robots and non-finite values are rejected with a log
+line naming the problem and counted per key; the server keeps running.
+
+Queryables: ``rc/<field>/ctl/reset`` (payload JSON ``{"scenario": name or
+path or null, "seed": int or null}``; starts that scenario, or a new draw of
+the current one, at tick 0; replies JSON) and ``rc/<field>/ctl/stats``
+(replies JSON: tick, tick rate, misses, rejected messages per key, ...).
+
+The run ends after ``--ticks`` ticks or ``--duration`` simulated seconds in
+total (over all episodes), or on SIGINT/SIGTERM; the session is closed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import queue
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+from team_runtime import codec
+from team_runtime import messages as M
+from team_runtime.bus import add_bus_arguments, config_from_args
+from team_runtime.keys import KeyExprError, parse
+from team_runtime.lockstep import Answer, LockstepCoordinator, Watchdog
+from team_runtime.node import Node
+
+from .config import load_config
+from .scenario import ScenarioError, load_scenario
+from .sim import FieldSimulation
+
+log = logging.getLogger("team_runtime.field")
+
+_ALIVE, _CTL = "__alive__", "__ctl__"
+RESET_REPLY_TIMEOUT_S = 20.0  #: how long a reset query waits for the main loop
+POLL_S = 0.05  #: inbox poll while idle, s
+RATE_WINDOW_TICKS = 300  #: the tick rate in the stats is measured over this many recent ticks
+LOG_FIRST_REJECTIONS = 5  #: log every rejection on a key up to this many, then every 100th
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--field", default="field", help="field instance name: the <field> segment of every key (default 'field')")
+    p.add_argument("--pitch", default=None, help="pitch geometry: four-legged, spl or a pitch TOML (default: the scenario's)")
+    p.add_argument("--scenario", default=None, help="scenario name (field_server/scenarios) or TOML path; default: free play with --robots")
+    p.add_argument("--robots", nargs="+", default=None, metavar="TEAM/N:MODEL",
+                   help="free play roster without a scenario, e.g. blue/1:nao red/1:nao (model default aibo-ers7)")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    p.add_argument("--seed", type=int, default=0, help="seed of the simulation's random generator (default 0)")
+    p.add_argument("--config", default=None, help="field-server TOML overriding field_server/field.toml")
+    p.add_argument("--ticks", type=int, default=None, help="end after this many ticks in total")
+    p.add_argument("--duration", type=float, default=None, help="end after this many simulated seconds in total")
+    p.add_argument("--deadline", type=float, default=None, help="lockstep: wall seconds to wait for commands per tick (default from config)")
+    p.add_argument("--watchdog", type=float, default=None, help="realtime: halt a robot silent for this many wall seconds (default from config)")
+    p.add_argument("--speed", type=float, default=1.0, help="realtime: simulated seconds per wall second (default 1)")
+    p.add_argument("--wait-agents", type=int, default=None,
+                   help="wait for this many live agents before tick 0 (default 1 in lockstep, 0 in realtime)")
+    p.add_argument("--wait-timeout", type=float, default=0.0, help="give up waiting for agents after this many wall seconds and start (0: wait forever)")
+    add_bus_arguments(p, default_mode="router")
+
+
+def parse_robots(specs: list[str]) -> list[tuple[str, int, str]]:
+    """``["blue/1:nao", "red/2"]`` -> ``[("blue", 1, "nao"), ("red", 2, "aibo-ers7")]``."""
+    out = []
+    for s in specs:
+        rid, _, model = s.partition(":")
+        team, sep, num = rid.partition("/")
+        if not sep or team not in ("blue", "red") or not num.isdigit():
+            raise ValueError(f"--robots entry {s!r} is not TEAM/N[:MODEL] (e.g. blue/1:nao)")
+        out.append((team, int(num), model or "aibo-ers7"))
+    return out
+
+
+class FieldProcess:
+    """The field server's main loop; see the module docstring."""
+
+    def __init__(self, args: argparse.Namespace):
+        self.args = args
+        cfg = load_config(args.config)
+        if args.scenario is None and not args.robots:
+            raise ValueError("give --scenario or --robots")
+        pitch = args.pitch
+        sc = load_scenario(args.scenario) if args.scenario else None
+        if pitch is None:
+            pitch = sc.pitch if sc is not None and sc.pitch else "four-legged"
+        robots = parse_robots(args.robots) if args.robots else None
+        self.sim = FieldSimulation(pitch, robots=robots, config=cfg, seed=args.seed, scenario=sc)
+        self.lockstep = args.mode == "lockstep"
+        self.deadline = args.deadline if args.deadline is not None else cfg.lockstep_deadline_s
+        self.watchdog_s = args.watchdog if args.watchdog is not None else cfg.watchdog_s
+        if not self.deadline > 0 or not self.watchdog_s > 0 or not args.speed > 0:
+            raise ValueError("--deadline, --watchdog and --speed must be > 0")
+        self.wait_agents = args.wait_agents if args.wait_agents is not None else (1 if self.lockstep else 0)
+        self.node = Node("field", field=args.field, role="field", ids=("server",), bus_config=config_from_args(args, host_router=True))
+        self.keys = self.node.keys
+        self.live: set[tuple[str, int]] = set()  #: robots with a live agent token
+        self.coord = LockstepCoordinator(self.deadline)
+        self.watchdog = Watchdog(self.watchdog_s)
+        self.halted: set[tuple[str, int]] = set()
+        self.pending: dict[tuple[str, int], M.Command] = {}
+        self.ctl: queue.Queue = queue.Queue()
+        self.counts: Counter = Counter()  #: commands applied, answers by kind, ...
+        self.misses: Counter = Counter()
+        self.total_ticks = 0
+        self.episodes = 1
+        self._rate: list[float] = []
+        self._pubs: dict[str, Any] = {}
+        self._t0 = time.monotonic()
+
+    # ------------------------------------------------------------ bus edges
+
+    def _pub(self, key: str, reliable: bool):
+        p = self._pubs.get(key)
+        if p is None:
+            p = self._pubs[key] = self.node.bus.publisher(key, reliable=reliable)
+        return p
+
+    def _on_alive(self, key: str, alive: bool) -> None:  # Zenoh thread
+        self.node.inbox.put((_ALIVE, key, alive))
+
+    def _reject(self, key: str, why: str) -> None:
+        self.node.rejected[key] += 1
+        n = self.node.rejected[key]
+        if n <= LOG_FIRST_REJECTIONS or n % 100 == 0:
+            log.warning("rejected command on %s (%d so far): %s", key, n, why)
+
+    def _q_stats(self, key: str, payload: bytes | None) -> bytes:  # Zenoh thread
+        return json.dumps(self.stats()).encode()
+
+    def _q_reset(self, key: str, payload: bytes | None) -> bytes:  # Zenoh thread
+        try:
+            req = json.loads(payload.decode()) if payload else {}
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise ValueError(f"reset payload is not JSON: {exc}") from None
+        if not isinstance(req, dict) or set(req) - {"scenario", "seed"}:
+            raise ValueError('reset payload must be {"scenario": name or null, "seed": int or null}')
+        scenario, seed = req.get("scenario"), req.get("seed")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        if scenario is not None:
+            if not isinstance(scenario, str):
+                raise ValueError("scenario must be a name or a path")
+            load_scenario(scenario)  # fail here, with the reason, on an unknown scenario
+        done = threading.Event()
+        box: dict[str, Any] = {}
+        self.ctl.put(("reset", scenario, seed, done, box))
+        self.node.inbox.put((_CTL, "reset", None))
+        if not done.wait(RESET_REPLY_TIMEOUT_S):
+            raise TimeoutError("the field server did not get to the reset in time")
+        if "error" in box:
+            raise ValueError(box["error"])
+        return json.dumps(box).encode()
+
+    # ------------------------------------------------------------ stats
+
+    def stats(self) -> dict[str, Any]:
+        sim = self.sim
+        for _ in range(3):  # counters may change size under us (main thread); retry
+            try:
+                rejected = dict(self.node.rejected)
+                misses = {f"{t}/{n}": c for (t, n), c in dict(self.misses).items()}
+                counts = dict(self.counts)
+                break
+            except RuntimeError:
+                continue
+        rate = self._rate
+        tick_rate = (len(rate) - 1) / (rate[-1] - rate[0]) if len(rate) > 1 and rate[-1] > rate[0] else 0.0
+        return {
+            "field": self.keys.field,
+            "mode": self.args.mode,
+            "scenario": sim.scenario.name if sim.scenario else "free",
+            "seed": sim.seed,
+            "episode": self.episodes,
+            "tick": sim.tick,
+            "sim_time": sim.sim_time,
+            "total_ticks": self.total_ticks,
+            "tick_rate_hz": tick_rate,
+            "x_realtime": tick_rate / sim.frame_rate,
+            "state": sim.state.value,
+            "score": {"blue": sim.score[0], "red": sim.score[1]},
+            "robots": [f"{t}/{n}" for t, n in sim.ids],
+            "agents": sorted(f"{t}/{n}" for t, n in self.live),
+            "misses": misses,
+            "late": counts.get(Answer.LATE.value, 0),
+            "early": counts.get(Answer.EARLY.value, 0),
+            "duplicate": counts.get(Answer.DUPLICATE.value, 0),
+            "commands": counts.get("applied", 0),
+            "rejected": rejected,
+            "rejected_total": sum(rejected.values()),
+            "kicks": sim.stats["kicks"],
+            "wall_s": time.monotonic() - self._t0,
+        }
+
+    # ------------------------------------------------------------ inbox
+
+    def _handle(self, item: tuple) -> None:
+        if item[0] == _ALIVE:
+            _, key, alive = item
+            try:
+                info = parse(key)
+            except KeyExprError:
+                return
+            if info.team is None or info.number is None:
+                return
+            rid = (info.team, info.number)
+            if alive:
+                if rid not in self.live:
+                    log.info("agent %s/%d is live", *rid)
+                self.live.add(rid)
+                self._joining.add(rid)
+            else:
+                log.info("agent %s/%d left", *rid)
+                self.live.discard(rid)
+                self._joining.discard(rid)
+                self.coord.unregister(rid)
+                self.watchdog.forget(rid)
+            return
+        if item[0] == _CTL:
+            self._abort_wait = True
+            return
+        key, payload = item
+        try:
+            info = parse(key)
+        except KeyExprError as exc:
+            self._reject(key, str(exc))
+            return
+        if info.kind != "cmd":
+            return
+        cmd = self.node.decode(key, payload, M.Command)  # logs and counts malformed payloads
+        if cmd is None:
+            return
+        why = self.sim.validate_command((info.team, info.number), cmd)
+        if why:
+            self._reject(key, why)
+            return
+        rid = (cmd.team, cmd.number)
+        if self.lockstep:
+            ans = self.coord.answer(rid, cmd.tick)
+            self.counts[ans.value] += 1
+            if ans is Answer.ON_TIME or (ans is Answer.UNKNOWN and cmd.tick == self.sim.tick):
+                self.pending[rid] = cmd
+        else:
+            self.pending[rid] = cmd
+            self.watchdog.feed(rid)
+            self.halted.discard(rid)
+
+    def _drain(self) -> None:
+        for item in self.node.drain():
+            self._handle(item)
+
+    # ------------------------------------------------------------ ticks
+
+    def _publish(self) -> None:
+        sim, k = self.sim, self.keys
+        self._pub(k.clock(), True).put(codec.encode(sim.clock(lockstep=self.lockstep)))
+        for (team, n), p in sim.perceptions().items():
+            self._pub(k.perception(team, n), self.lockstep).put(codec.encode(p))
+        self._pub(k.truth(), False).put(codec.encode(sim.truth()))
+        ref = self._pub(k.referee(), True)
+        for e in sim.events():
+            ref.put(codec.encode(e))
+
+    def _register_joining(self) -> None:
+        for rid in list(self._joining):
+            if rid in self.sim.index:
+                self.coord.register(rid)
+            self._joining.discard(rid)
+
+    def _do_ctl(self) -> bool:
+        """Carry out queued control requests; True if the simulation was reset."""
+        did = False
+        while True:
+            try:
+                req = self.ctl.get_nowait()
+            except queue.Empty:
+                return did
+            _, scenario, seed, done, box = req
+            try:
+                self.sim.reset(scenario=scenario, seed=seed)
+            except (ScenarioError, ValueError) as exc:
+                box["error"] = str(exc)
+                log.warning("reset refused: %s", exc)
+            else:
+                did = True
+                self.episodes += 1
+                self.coord = LockstepCoordinator(self.deadline)
+                self._joining |= self.live
+                self.pending.clear()
+                self.halted.clear()
+                sc = self.sim.scenario
+                box.update(ok=True, scenario=sc.name if sc else "free", seed=self.sim.seed, tick=0, robots=[f"{t}/{n}" for t, n in self.sim.ids])
+                log.info("reset: %s seed %d", box["scenario"], self.sim.seed)
+            done.set()
+
+    def _wait_lockstep(self) -> bool:
+        """Collect this tick's commands; False if a control request interrupted the tick."""
+        coord = self.coord
+        self._abort_wait = False
+        while not coord.complete() and not self._abort_wait and not self.node.stopping.is_set():
+            left = coord.time_left()
+            if left <= 0.0:
+                break
+            item = self.node.next(min(left, POLL_S))
+            if item is not None:
+                self._handle(item)
+                if not self._abort_wait:
+                    self._drain()
+        if self._abort_wait:
+            return False
+        rep = coord.finish()
+        for rid in rep.missed:
+            self.misses[rid] += 1
+            if self.misses[rid] <= LOG_FIRST_REJECTIONS or self.misses[rid] % 100 == 0:
+                log.warning("tick %d: no command from %s/%d within %.2f s (keeps its last command)", rep.tick, rid[0], rid[1], self.deadline)
+        return True
+
+    def _wait_realtime(self, until: float) -> bool:
+        self._abort_wait = False
+        while not self.node.stopping.is_set():
+            left = until - time.monotonic()
+            if left <= 0.0:
+                break
+            item = self.node.next(min(left, POLL_S))
+            if item is not None:
+                self._handle(item)
+                self._drain()
+            if self._abort_wait:
+                return False
+        for rid in self.watchdog.expired(among=self.live & set(self.sim.index)) - self.halted:
+            self.sim.stop(rid)
+            self.halted.add(rid)
+            log.warning("watchdog: %s/%d silent for more than %.2f s, halted", rid[0], rid[1], self.watchdog_s)
+        return True
+
+    def _done(self) -> bool:
+        a = self.args
+        if a.ticks is not None and self.total_ticks >= a.ticks:
+            return True
+        if a.duration is not None and self.total_ticks / self.sim.frame_rate >= a.duration - 1e-9:
+            return True
+        return self.node.stopping.is_set()
+
+    def _wait_for_agents(self) -> None:
+        if self.wait_agents <= 0:
+            return
+        log.info("waiting for %d agent(s)", self.wait_agents)
+        t_end = time.monotonic() + self.args.wait_timeout if self.args.wait_timeout > 0 else math.inf
+        while len(self.live & set(self.sim.index)) < self.wait_agents and not self.node.stopping.is_set():
+            if time.monotonic() > t_end:
+                log.warning("only %d of %d agents after %.1f s; starting", len(self.live), self.wait_agents, self.args.wait_timeout)
+                break
+            item = self.node.next(POLL_S)
+            if item is not None:
+                self._handle(item)
+            self._do_ctl()
+
+    def run(self) -> int:
+        self._joining: set[tuple[str, int]] = set()
+        self._abort_wait = False
+        with self.node as node:
+            k = self.keys
+            node.subscribe_inbox(k.all_commands())
+            node.bus.watch_liveliness(k.all_alive("agent"), self._on_alive)
+            node.bus.queryable(k.ctl("reset"), self._q_reset)
+            node.bus.queryable(k.ctl("stats"), self._q_stats)
+            node.announce()
+            sim = self.sim
+            log.info(
+                "field %s up: %s on %s, %d robots, %s, seed %d, router %s",
+                k.field, sim.scenario.name if sim.scenario else "free play", sim.pitch.name, len(sim.ids), self.args.mode, sim.seed,
+                ", ".join(node._bus_config.listen) or node._bus_config.file or "client",
+            )
+            self._wait_for_agents()
+            tick_s = 1.0 / (sim.frame_rate * self.args.speed)
+            next_wall = time.monotonic()
+            begun = False  # tick sim.tick has been announced (clock, perceptions, truth published)
+            while True:
+                if self._do_ctl():
+                    begun = False  # a new episode: announce its tick 0 at once
+                if not begun:
+                    self._register_joining()
+                    if self.lockstep:
+                        self.coord.begin(sim.tick)
+                    self._publish()
+                    begun = True
+                    next_wall += tick_s
+                    self._rate.append(time.monotonic())
+                    if len(self._rate) > RATE_WINDOW_TICKS:
+                        del self._rate[0]
+                    if self._done():
+                        break
+                ok = self._wait_lockstep() if self.lockstep else self._wait_realtime(next_wall)
+                if not ok:
+                    continue  # a control request arrived during the tick: serve it, then go on
+                if node.stopping.is_set():
+                    break
+                cmds, self.pending = self.pending, {}
+                sim.step(cmds)
+                self.counts["applied"] += len(cmds)
+                self.total_ticks += 1
+                begun = False
+            st = self.stats()
+            log.info(
+                "field %s done: %d ticks (%.1f simulated s) in %.1f wall s, %d misses, %d rejected",
+                k.field, self.total_ticks, self.total_ticks / sim.frame_rate, st["wall_s"], sum(self.misses.values()), st["rejected_total"],
+            )
+        return 0
+
+
+def main(args: argparse.Namespace) -> int:
+    try:
+        proc = FieldProcess(args)
+    except (ValueError, ScenarioError, FileNotFoundError) as exc:
+        print(f"team-runtime field: {exc}", flush=True)
+        return 2
+    return proc.run()
+
+
+if __name__ == "__main__":  # pragma: no cover - the CLI is the usual entry (team-runtime field)
+    import sys
+
+    from team_runtime.node import setup_logging
+
+    ap = argparse.ArgumentParser(prog="field_server.process")
+    ap.add_argument("--log-level", default="INFO")
+    add_arguments(ap)
+    a = ap.parse_args()
+    setup_logging(a.log_level)
+    sys.exit(main(a))
