@@ -111,7 +111,8 @@ def parse_robots(specs: list[str]) -> list[tuple[str, int, str]]:
 class FieldProcess:
     """The field server's main loop; see the module docstring."""
 
-    def __init__(self, args: argparse.Namespace):
+    def __init__(self, args: argparse.Namespace, bus: Any = None):
+        """``bus``: an already open :class:`team_runtime.bus.Bus` (tests pass a ``FakeBus``); default a Zenoh session."""
         self.args = args
         cfg = load_config(args.config)
         if args.scenario is None and not args.robots:
@@ -128,7 +129,10 @@ class FieldProcess:
         if not self.deadline > 0 or not self.watchdog_s > 0 or not args.speed > 0:
             raise ValueError("--deadline, --watchdog and --speed must be > 0")
         self.wait_agents = args.wait_agents if args.wait_agents is not None else (1 if self.lockstep else 0)
-        self.node = Node("field", field=args.field, role="field", ids=("server",), bus_config=config_from_args(args, host_router=True))
+        self.node = Node(
+            "field", field=args.field, role="field", ids=("server",),
+            bus_config=None if bus is not None else config_from_args(args, host_router=True), bus=bus,
+        )
         self.keys = self.node.keys
         self.live: set[tuple[str, int]] = set()  #: robots with a live agent token
         self.coord = LockstepCoordinator(self.deadline)
@@ -405,7 +409,7 @@ class FieldProcess:
             log.info(
                 "field %s up: %s on %s, %d robots, %s, seed %d, router %s",
                 k.field, sim.scenario.name if sim.scenario else "free play", sim.pitch.name, len(sim.ids), self.args.mode, sim.seed,
-                ", ".join(node._bus_config.listen) or node._bus_config.file or "client",
+                ", ".join(node._bus_config.listen) or node._bus_config.file or "in-process",
             )
             self._wait_for_agents()
             tick_s = 1.0 / (sim.frame_rate * self.args.speed)
