@@ -120,7 +120,7 @@ class _Bucket:
     costs one table gather per group instead of |x - q| over every column.
     """
 
-    __slots__ = ("mask", "cols", "X", "ids", "n", "levels", "grid", "groups", "lut", "lut_n")
+    __slots__ = ("mask", "cols", "X", "ids", "n", "levels", "grid", "groups", "lut", "lut_n", "ascending")
 
     def __init__(self, mask: int, cols: np.ndarray, dtype: np.dtype, cap: int = 16, levels: np.ndarray | None = None):
         self.mask = mask
@@ -133,6 +133,7 @@ class _Bucket:
         self.groups = None if levels is None or not len(cols) else _column_groups(self.levels)
         self.lut: np.ndarray | None = None
         self.lut_n = 0
+        self.ascending = True  #: ids strictly increasing along the bucket (then the first near-minimum is the lowest id)
 
     def _reserve(self, extra: int) -> None:
         need = self.n + extra
@@ -148,6 +149,8 @@ class _Bucket:
         k = len(ids)
         self._reserve(k)
         self.X[:, self.n : self.n + k] = rows_full[:, self.cols].T
+        if self.ascending and k and ((self.n and ids[0] <= self.ids[self.n - 1]) or (k > 1 and (np.diff(ids) <= 0).any())):
+            self.ascending = False
         self.ids[self.n : self.n + k] = ids
         self.n += k
 
@@ -693,12 +696,14 @@ class Casebase:
             b, wl, pen = one
             n = b.n
             d = b.distances(qv[b.cols], wl, self._scratch)
-            i = int(d.argmin())
-            dmin = d[i]
-            if tol and n > 1:
-                cand = np.flatnonzero(d <= dmin + tol)
-                if len(cand) > 1:
-                    i = int(cand[b.ids[cand].argmin()])
+            if n == 1:
+                i = 0
+            elif b.ascending:
+                # lowest id among the near-minima = the first of them
+                i = int((d <= d.min() + tol).argmax())
+            else:
+                cand = np.flatnonzero(d <= d.min() + tol)
+                i = int(cand[b.ids[cand].argmin()])
             stage = "stage1" if n == 1 else "stage2"
             return RetrievalResult(
                 self, int(b.ids[i]), float(d[i] + pen), stage, n, plan.masks, plan.jaccard, q.mask, qv, b.X[:, i].copy(), b.cols
