@@ -241,7 +241,7 @@ class AiboBrain:
     # -------------------------------------------------------------- outputs
 
     def team_world(self, tick: int) -> TeamWorld | None:
-        if self.world.state() is None:
+        if self.world.state is None:
             return None
         return self.world.to_team_world(tick, self.behaviour)
 

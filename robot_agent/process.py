@@ -161,7 +161,13 @@ class AgentProcess:
 
     def _act(self, p: M.Perception) -> None:
         t0 = time.perf_counter()
-        cmd = self.brain.step(p, self.state)
+        try:
+            cmd = self.brain.step(p, self.state)
+        except Exception:  # a bug or a bad input must not end the robot: stand still this tick
+            self.stats["brain_errors"] = self.stats.get("brain_errors", 0) + 1
+            if self.stats["brain_errors"] <= 5:
+                self.node.log.exception("brain failed on tick %d; standing still", p.tick)
+            cmd = M.Command(p.tick, p.team, p.number, 0.0, 0.0, 0.0, p.head_pan, p.head_nod, None)
         self.stats["step_s"].append(time.perf_counter() - t0)
         self.stats["perceptions"] += 1
         self.cmd_pub.put(codec.encode(cmd))

@@ -33,6 +33,7 @@ from . import messages as M
 SCHEMA_VERSION = 1
 
 _TEAM_RE = re.compile(r"^[a-z][a-z0-9_]{0,15}$")
+_TEAM_OR_EMPTY_RE = re.compile(r"^(?:[a-z][a-z0-9_]{0,15})?$")
 _TAG_MAX = 64
 _DETAIL_MAX = 512
 
@@ -200,7 +201,9 @@ def _field_check(cls: type, f: dataclasses.Field) -> _Check:
     elif base == "bool":
         chk = _bool_check("")
     elif base == "str":
-        if name == "team":
+        if name == "team" and cls is M.RefereeEvent:
+            chk = _str_check("", 16, _TEAM_OR_EMPTY_RE)
+        elif name == "team":
             chk = _str_check("", 16, _TEAM_RE)
         elif name in ("kind",) and cls is M.RefereeEvent:
             kinds = M.REFEREE_KINDS
@@ -378,7 +381,9 @@ def _gen_decoder(cls: type, scope: dict[str, Any]) -> str:
         elif base == "bool":
             lines.append(f"{ind}if type({a}) is not bool: raise _bad_type({fp}, 'a boolean', {a})")
         elif base == "str":
-            if f.name == "team":
+            if f.name == "team" and cls is M.RefereeEvent:
+                cond = f"({a} != '' and not _team_match({a}))"  # empty: no team concerned
+            elif f.name == "team":
                 cond = f"not _team_match({a})"
             elif f.name == "kind" and cls is M.RefereeEvent:
                 cond = f"{a} not in _referee_kinds"

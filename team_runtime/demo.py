@@ -70,6 +70,7 @@ class Episode:
     collisions: int = 0
     path: list[tuple[float, float]] = field(default_factory=list)
     ball: tuple[float, float] | None = None
+    ball_path: list[tuple[float, float]] = field(default_factory=list)
     others: list[tuple[str, float, float]] = field(default_factory=list)
 
 
@@ -175,6 +176,7 @@ def run_episode(drv: Driver, phase: str, scenario: str, seed: int, limit_s: floa
         if me is None:
             continue
         ep.path.append((me.pose.x, me.pose.y))
+        ep.ball_path.append((t.ball_x, t.ball_y))
         if ep.ball is None:
             ep.ball = (t.ball_x, t.ball_y)
             ep.others = [(r.team, r.pose.x, r.pose.y) for r in t.robots if (r.team, r.number) != LEARNER]
@@ -234,7 +236,10 @@ def plot_episode(ep: Episode, path: Path, title: str, pitch_half: tuple[float, f
     if ep.path:
         ax.plot(*ep.path[0], "o", color="tab:blue", label="start")
     if ep.ball:
-        ax.plot(*ep.ball, "o", color="deeppink", ms=9, label="ball")
+        ax.plot(*ep.ball, "o", color="deeppink", ms=9, label="ball (start)")
+    if len(ep.ball_path) > 1:
+        bx, by = zip(*ep.ball_path)
+        ax.plot(bx, by, color="deeppink", lw=1, ls="--", label="ball path")
     for team, x, y in ep.others:
         ax.plot(x, y, "s", color="tab:red" if team == "red" else "tab:cyan", ms=10, label=f"{'rival' if team == 'red' else 'mate'}")
     h, l = ax.get_legend_handles_labels()

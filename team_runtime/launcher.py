@@ -42,7 +42,8 @@ from typing import Any
 
 from .bus import free_port
 
-GRACE_S = 10.0  #: seconds a process has to end after SIGTERM before SIGKILL
+GRACE_S = 10.0
+AGENTS_UP_S = 60.0  #: the field server starts without the agents that are not up after this many wall seconds  #: seconds a process has to end after SIGTERM before SIGKILL
 AGENT_MODES = ("learn", "demonstrate", "play", "expert")
 
 
@@ -155,7 +156,7 @@ def field_command(spec: MatchSpec, port: int) -> list[str]:
         "--field", spec.field, "--pitch", spec.pitch, "--scenario", spec.scenario,
         "--mode", spec.mode, "--seed", str(spec.seed), "--duration", str(spec.duration_s),
         "--port", str(port), *_opts(spec.field_extra),
-    ]
+    ] + ([] if "wait_agents" in spec.field_extra else ["--wait-agents", str(len(spec.agents)), "--wait-timeout", str(AGENTS_UP_S)])
 
 
 def agent_command(spec: MatchSpec, a: AgentSpec, port: int, seed: int) -> list[str]:
