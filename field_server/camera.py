@@ -134,8 +134,8 @@ class CameraRig:
         self._tag_of = np.array([0] * (1 + n) + list(range(1, 1 + k)))
         self._t_opp, self._t_own = 1 + k, 2 + k
         is_box = np.array([False] + [True] * n + [l.shape == "box" for l in landmarks])
-        self.length = np.array([0.0] + [e.spec.body.length for e in entries] + [l.length if l.shape == "box" else 0.0 for l in landmarks])
-        self.width = np.array([0.0] + [e.spec.body.width for e in entries] + [l.width if l.shape == "box" else 0.0 for l in landmarks])
+        self.half_length = 0.5 * np.array([0.0] + [e.spec.body.length for e in entries] + [l.length if l.shape == "box" else 0.0 for l in landmarks])
+        self.half_width = 0.5 * np.array([0.0] + [e.spec.body.width for e in entries] + [l.width if l.shape == "box" else 0.0 for l in landmarks])
         self.cyl = np.nonzero(~is_box)[0][1:]  # cylinder columns (not the ball)
         self.cyl_r = np.array([landmarks[c - 1 - n].radius for c in self.cyl])
         r = self.r_ball
@@ -201,33 +201,35 @@ class CameraRig:
         d2 = dx * dx + dy * dy
         dist = np.sqrt(d2)
         inv = 1.0 / np.maximum(dist, _TINY)
-        lx, ly = dx * inv, dy * inv
         # half-width perpendicular to the line of sight: boxes (L |sin b| + W |cos b|) / 2
-        w = 0.5 * (self.length * np.abs(lx * hy - ly * hx) + self.width * np.abs(lx * hx + ly * hy))
+        w = (self.half_length * np.abs(dx * hy - dy * hx) + self.half_width * np.abs(dx * hx + dy * hy)) * inv
         if len(self.cyl):  # cylinders: tangent half-width r d / sqrt(d^2 - r^2)
             c, r = self.cyl, self.cyl_r
             w[:, c] = r * dist[:, c] / np.sqrt(np.maximum(d2[:, c] - r * r, _TINY))
+        # lens frame yawed: a forward, b left; the silhouette edges lie at +-w along the
+        # left-perpendicular of the line of sight, (-b, a) / d
         a_c = cyaw * dx + syaw * dy
         b_c = cyaw * dy - syaw * dx
-        A = a_c + _SG * (w * (syaw * lx - cyaw * ly))
-        Bq = b_c + _SG * (w * (syaw * ly + cyaw * lx))
+        wi = w * inv
+        A = a_c - _SG * (wi * b_c)
+        Bq = b_c + _SG * (wi * a_c)
         DZ = self.zq[:, None, :] - self.cam_h[None, :, None]
         Xr = A * cph - DZ * sph
         X = np.maximum(Xr, near)
-        Zu = A * sph + DZ * cph
-        U = 0.5 - self.ku[:, None] * (Bq / X)
-        V = 0.5 - self.kv[:, None] * (Zu / X)
+        Qu = Bq / X  # tangent units: u = 1/2 - ku Qu, v = 1/2 - kv Qv
+        Qv = (A * sph + DZ * cph) / X
+        ku, kv = self.ku[:, None], self.kv[:, None]
         box = np.empty((4, n, self.m))
-        U.min(axis=0, out=box[0])
-        U.max(axis=0, out=box[1])
-        V.min(axis=0, out=box[2])
-        V.max(axis=0, out=box[3])
+        box[0] = 0.5 - ku * Qu.max(axis=0)
+        box[1] = 0.5 - ku * Qu.min(axis=0)
+        box[2] = 0.5 - kv * Qv.max(axis=0)
+        box[3] = 0.5 - kv * Qv.min(axis=0)
         # the ball: exact sphere image radius rho = r / sqrt(X^2 - r^2) about its centre
         rb = self.r_ball
         bx_ = Xr[0, :, 0]
         rho = rb / np.sqrt(np.maximum(bx_ * bx_ - rb * rb, near * near))
         hu, hv = self.ku * rho, self.kv * rho
-        uc, vc = U[0, :, 0], V[0, :, 0]
+        uc, vc = 0.5 - self.ku * Qu[0, :, 0], 0.5 - self.kv * Qv[0, :, 0]
         box[0, :, 0] = uc - hu
         box[1, :, 0] = uc + hu
         box[2, :, 0] = vc - hv
