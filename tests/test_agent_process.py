@@ -1,0 +1,188 @@
+"""Agents as processes over real Zenoh on loopback with the field-server process.
+
+* a trained agent reaches the ball, and the agents read each other's
+  team-world messages;
+* an agent killed with SIGKILL leaves a readable casebase holding every case
+  it had retained;
+* a malformed perception is dropped and counted, the agent keeps answering.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import threading
+import time
+
+from field_server.sim import FieldSimulation
+from robot_agent.brain import AiboBrain
+from robot_agent.cbr import Casebase, Provenance
+from team_runtime import codec
+from team_runtime import messages as M
+from team_runtime.bus import BusConfig, ZenohBus
+from team_runtime.keys import Keys
+from team_runtime.specs import load_pitch, load_robot
+
+from conftest import wait_for
+
+ROBOT = load_robot("aibo-ers7")
+PITCH = load_pitch("four-legged")
+
+
+def train_casebase(path, seeds=range(1, 9)) -> int:
+    """Demonstrate ball seeking in-process (fast), return the number of cases after the vote."""
+    brain = AiboBrain(ROBOT, PITCH, "blue", 1, mode="demonstrate", casebase=path)
+    for scenario in ("p1_ball_alone", "p1_ball_rival_mate"):
+        for seed in seeds:
+            sim = FieldSimulation(scenario=scenario, seed=seed)
+            brain.reset()
+            for _ in range(10 * 30):
+                p = sim.perceptions()[("blue", 1)]
+                sim.step({("blue", 1): brain.step(p, sim.state)})
+    brain.close()
+    cb = Casebase.open(path, "seek_ball")
+    n = len(cb)
+    cb.close()
+    return n
+
+
+class Watcher:
+    """A client session of the test that watches truth and team-world messages."""
+
+    def __init__(self, field: str, port: int):
+        self.bus = ZenohBus(BusConfig.client_of(port))
+        self.keys = Keys(field)
+        self.truth: M.Truth | None = None
+        self.worlds: dict[int, M.TeamWorld] = {}
+        self.bus.subscribe(self.keys.truth(), self._truth)
+        self.bus.subscribe(self.keys.team_worlds("blue"), self._world)
+
+    def _truth(self, key, payload):
+        self.truth = codec.decode(payload, M.Truth)
+
+    def _world(self, key, payload):
+        tw = codec.decode(payload, M.TeamWorld)
+        self.worlds[tw.number] = tw
+
+    def distance(self, team="blue", number=1) -> float:
+        t = self.truth
+        if t is None:
+            return math.inf
+        r = next(x for x in t.robots if (x.team, x.number) == (team, number))
+        return math.hypot(r.pose.x - t.ball_x, r.pose.y - t.ball_y)
+
+    def close(self):
+        self.bus.close()
+
+
+def _field(procs, port, field, scenario, seed, agents, *extra):
+    return procs.cli("field", "--field", field, "--scenario", scenario, "--mode", "lockstep", "--seed", str(seed),
+                     "--port", str(port), "--wait-agents", str(agents), "--log-level", "WARNING", *extra)
+
+
+def _agent(procs, port, field, number, mode, casebase=None, stats=None, team="blue"):
+    args = ["agent", "--field", field, "--team", team, "--number", str(number), "--mode", mode, "--port", str(port), "--log-level", "WARNING"]
+    if casebase:
+        args += ["--casebase", str(casebase)]
+    if stats:
+        args += ["--stats-out", str(stats)]
+    return procs.cli(*args)
+
+
+def test_trained_agent_reaches_the_ball_and_mates_share_their_world(procs, free_port, tmp_path):
+    cb1 = tmp_path / "blue-1.sqlite"
+    assert train_casebase(cb1) > 20
+    field = "t-reach"
+    fp = _field(procs, free_port, field, "p1_ball_rival_mate", 11, 2)
+    a1 = _agent(procs, free_port, field, 1, "play", cb1, tmp_path / "a1.json")
+    a2 = _agent(procs, free_port, field, 2, "expert", None, tmp_path / "a2.json")
+    w = Watcher(field, free_port)
+    try:
+        assert wait_for(lambda: w.distance() < 0.25, timeout=120), f"blue/1 did not reach the ball: {w.distance():.2f} m, truth {w.truth}"
+        assert w.truth.sim_time < 30.0
+        assert wait_for(lambda: {1, 2} <= set(w.worlds), timeout=30)
+        me = w.worlds[1]
+        tr = next(r for r in w.truth.robots if (r.team, r.number) == ("blue", 1))
+        assert math.hypot(me.pose.x - tr.pose.x, me.pose.y - tr.pose.y) < 0.5  # its own pose estimate is sane
+    finally:
+        w.close()
+    for a in (a1, a2):
+        assert procs.stop(a) == 0  # SIGTERM: clean exit
+    assert procs.stop(fp) == 0
+    s1, s2 = (json.loads((tmp_path / f"a{i}.json").read_text()) for i in (1, 2))
+    assert s1["team_worlds_in"] > 0 and s2["team_worlds_in"] > 0
+    assert s1["brain"]["counts"].get("mate_messages", 0) > 0  # the world model accepted the mate's messages
+    assert s1["commands"] > 0 and s1["rejected"] == {}
+
+
+def test_sigkill_leaves_every_retained_case(procs, free_port, tmp_path):
+    cb = tmp_path / "learner.sqlite"
+    field = "t-kill"
+    fp = _field(procs, free_port, field, "p1_ball_alone", 5, 1, "--duration", "600")
+    ag = _agent(procs, free_port, field, 1, "learn", cb)
+
+    def own_cases() -> int:
+        if not cb.exists():
+            return 0
+        try:
+            c = Casebase.open(cb, "seek_ball")
+        except Exception:
+            return 0
+        try:
+            return sum(1 for x in c if x.provenance is Provenance.OWN_EXPERIENCE)
+        finally:
+            c.close()
+
+    # the field restarts the episode when the ball is reached; keep it going with resets
+    bus = ZenohBus(BusConfig.client_of(free_port))
+    try:
+        seen = 0
+        deadline = time.monotonic() + 150
+        seed = 100
+        while seen < 2 and time.monotonic() < deadline:
+            time.sleep(2.0)
+            seen = own_cases()
+            seed += 1
+            bus.query(Keys(field).ctl("reset"), json.dumps({"scenario": None, "seed": seed}).encode(), timeout=10)
+        assert seen >= 2, "the learner retained fewer than 2 cases in 150 s"
+        before = own_cases()
+    finally:
+        bus.close()
+    procs.stop(ag, sig=signal.SIGKILL)
+    after = Casebase.open(cb, "seek_ball")
+    try:
+        kept = [c for c in after if c.provenance is Provenance.OWN_EXPERIENCE]
+        assert len(kept) >= before  # nothing retained before the kill was lost
+        assert all(c.efficiency is not None and c.efficiency > after.config.eta_threshold for c in kept)
+    finally:
+        after.close()
+    procs.stop(fp)
+
+
+def test_agent_drops_malformed_perceptions_and_keeps_answering(procs, free_port, tmp_path):
+    field = "t-bad"
+    router = ZenohBus(BusConfig.embedded_router(free_port))
+    stats = tmp_path / "a.json"
+    ag = _agent(procs, free_port, field, 1, "play", None, stats)
+    k = Keys(field)
+    got: list[M.Command] = []
+    router.subscribe(k.command("blue", 1), lambda key, p: got.append(codec.decode(p, M.Command)))
+    up = threading.Event()
+    router.watch_liveliness(k.agent_alive("blue", 1), lambda key, alive: alive and up.set())
+    try:
+        assert up.wait(60)
+        pub = router.publisher(k.perception("blue", 1), reliable=True)
+        good = M.Perception(tick=0, sim_time=0.0, team="blue", number=1, head_pan=0.0, head_nod=0.3, odom_dx=0.0, odom_dy=0.0,
+                            odom_dtheta=0.0, pose=M.Pose2D(0.0, 0.0, 0.0), objects=(M.CameraObject(M.ObjectKind.BALL, 0.5, 0.6, 0.02),))
+        pub.put(b"\x01\x02garbage")
+        pub.put(codec.encode(good)[:-3])
+        for tick in range(5):
+            pub.put(codec.encode(M.Perception(**{**{f: getattr(good, f) for f in good.__slots__}, "tick": tick, "sim_time": tick / 30})))
+            assert wait_for(lambda: len(got) > tick, timeout=20)
+        assert [c.tick for c in got] == [0, 1, 2, 3, 4]  # exactly one command per tick
+    finally:
+        procs.stop(ag)
+        router.close()
+    s = json.loads(stats.read_text())
+    assert sum(s["rejected"].values()) == 2
