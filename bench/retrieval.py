@@ -149,7 +149,7 @@ def main(argv=None) -> int:
         tol = cb.rconfig.tie_tolerance
         slow = n >= 100_000
         nq_fast = args.queries
-        nq_slow = args.slow_queries if slow else args.queries
+        nq_slow = (args.slow_queries if n < 1_000_000 else max(5, args.slow_queries // 2)) if slow else args.queries
         insts = [layout.instance_from_vector(queries_raw[k]) for k in range(max(nq_fast, nq_slow))]
         qs = [cb.query(i) for i in insts]
         for q in qs[:20]:  # warm the per-mask stage-1 cache and the caches of the CPU
