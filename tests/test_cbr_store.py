@@ -179,3 +179,18 @@ def test_export_csv_and_json(tmp_path):
         b = doc["behaviours"]["seek_ball"]
         assert b["layout"]["name"] == "seek_ball" and b["discretization"]["name"] == "coarse"
         assert [Case.from_dict(d) for d in b["cases"]] == cases
+
+
+def test_discretization_is_stored_with_the_behaviour(tmp_path):
+    path = tmp_path / "cb.sqlite"
+    with Casebase.open(path, LAYOUT, discretizer="fine") as cb:
+        assert cb.discretizer.name == "fine"
+    with Casebase.open(path, "seek_ball") as cb:
+        assert cb.discretizer.name == "fine" and cb.discretizer.levels("x") == 16
+    with pytest.raises(StoreError, match="stored with discretization 'fine', not 'coarse'"):
+        Casebase.open(path, LAYOUT, discretizer="coarse")
+    raw = tmp_path / "raw.sqlite"
+    with Casebase.open(raw, LAYOUT, discretizer=False) as cb:
+        assert cb.discretizer is None
+    with Casebase.open(raw, LAYOUT) as cb:
+        assert cb.discretizer is None

@@ -363,8 +363,11 @@ class Casebase:
         self._reset()
         self._bulk: tuple[np.ndarray, np.ndarray | None, int] | None = None
         if store is not None:
-            cases = list(cases) + list(store.cases(layout.name))
-        self._insert([self._check(c) for c in cases])
+            self._insert([self._check(c) for c in store.cases(layout.name)])
+            for c in cases:  # extra cases given with a store are persisted like any other
+                self.add(c)
+        else:
+            self._insert([self._check(c) for c in cases])
 
     # -- construction ------------------------------------------------------------------------
 
@@ -391,8 +394,11 @@ class Casebase:
         """Open (or create) the store at ``path`` and load ``layout``'s cases.
 
         ``layout`` may be a behaviour name already in the store.  A layout
-        differing from the stored one raises ``StoreError``.  The
-        discretization stored with the behaviour is used unless one is given.
+        differing from the stored one raises ``StoreError``.  ``discretizer``
+        (a :class:`Discretizer`, a preset name, ``False`` for raw features, or
+        ``None``) is recorded with a new behaviour (``None``: the layout's
+        preset); for a stored behaviour ``None`` uses the stored tables and
+        anything else must equal them.
         """
         from .store import CaseStore
 
@@ -400,10 +406,10 @@ class Casebase:
         try:
             if isinstance(layout, str):
                 layout = store.layout(layout)
-            stored_disc = store.register(layout, discretizer if isinstance(discretizer, Discretizer) else None)
-            if discretizer is None and stored_disc is not None:
-                discretizer = stored_disc
-            return cls(layout, discretizer=discretizer, config=config, store=store)
+            if isinstance(discretizer, str):
+                discretizer = Discretizer.preset(discretizer)
+            disc = store.register(layout, discretizer)
+            return cls(layout, discretizer=disc if disc is not None else False, config=config, store=store)
         except BaseException:
             store.close()
             raise

@@ -170,10 +170,14 @@ class CaseStore:
             raise StoreError(f"{self.path}: no behaviour {name!r}")
         return None if row[0] is None else Discretizer.from_dict(json.loads(row[0]))
 
-    def register(self, layout: BehaviourLayout, discretizer: Discretizer | None = None) -> Discretizer | None:
+    def register(self, layout: BehaviourLayout, discretizer: Discretizer | bool | None = None) -> Discretizer | None:
         """Record ``layout`` (once); a different layout under the same name is an error.
 
-        Returns the discretization stored with the behaviour.
+        ``discretizer``: the tables to record with a new behaviour (``None``:
+        the layout's preset; ``False``: raw features).  For a behaviour
+        already stored, ``None`` accepts the stored tables and anything else
+        must equal them.  Returns the discretization stored with the
+        behaviour (``None`` for raw features).
         """
         row = self._db.execute("SELECT layout FROM behaviours WHERE name = ?", (layout.name,)).fetchone()
         if row is not None:
@@ -184,9 +188,20 @@ class CaseStore:
                 raise StoreError(
                     f"{self.path}: behaviour {layout.name!r} is stored with a different layout ({', '.join(diff)} differ)"
                 )
-            return self.discretizer(layout.name)
-        if discretizer is None and layout.discretization:
-            discretizer = Discretizer.preset(layout.discretization)
+            stored_disc = self.discretizer(layout.name)
+            if discretizer is not None:
+                want = None if discretizer is False else discretizer
+                if want != stored_disc:
+                    have = stored_disc.name if stored_disc else "none"
+                    raise StoreError(
+                        f"{self.path}: behaviour {layout.name!r} is stored with discretization {have!r}, "
+                        f"not {want.name if want else 'none'!r}"
+                    )
+            return stored_disc
+        if discretizer is None:
+            discretizer = Discretizer.preset(layout.discretization) if layout.discretization else False
+        if discretizer is False:
+            discretizer = None
         snap = None if discretizer is None else json.dumps(discretizer.to_dict())
         self._tx(
             "INSERT INTO behaviours(name, layout, discretization) VALUES (?, ?, ?)",
