@@ -8,7 +8,6 @@ import dataclasses
 import io
 import json
 
-import numpy as np
 import pytest
 
 from robot_agent.cbr import (

@@ -60,11 +60,11 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Sequence
+from typing import Any, Iterable, Iterator
 
 import numpy as np
 
-from .case import Case, CaseError, InputInstance, MotionVector, Provenance, Solution
+from .case import Case, CaseError, InputInstance, MotionVector, Solution
 from .config import CbrConfig, RetrievalConfig, default_config
 from .discretize import CompiledDiscretizer, Discretizer, VoteResult, vote
 from .layout import BehaviourLayout
