@@ -163,6 +163,7 @@ class CameraRig:
         self._noise_u = cfg.pixel_noise_px / self.wpx
         self._noise_v = cfg.pixel_noise_px / self.hpx
         self._viewers1 = np.arange(n + 1)
+        self._min_area_col = self.min_area[:, None]
         self._self_mask = np.zeros((n, self.m), dtype=bool)
         self._self_mask[np.arange(n), 1 + np.arange(n)] = True
 
@@ -281,9 +282,9 @@ class CameraRig:
                 vis_area = box_area.copy()
                 self._occlude(t, lo[:, hit], hi[:, hit], cb, vis_area, cu, cv)
                 clipped.ravel()[t] = True
-        area = np.maximum(vis_area, 0.0)
+        area = vis_area  # (box_area is not needed any more: scaling in place is safe)
         area[:, 0] *= math.pi / 4.0  # the ball's image is the ellipse inside its box
-        det = vis & (area >= self.min_area[:, None]) & (vis_area > 1e-9 * box_area)
+        det = vis & (area >= self._min_area_col)  # min_area > 0: wholly hidden objects drop out too
 
         # ---- gather, noise, miss, sort (flat indices f = viewer * M + object)
         f = np.flatnonzero(det)

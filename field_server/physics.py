@@ -33,7 +33,9 @@ import pymunk
 try:  # pymunk's own cffi bindings: ~5x cheaper than the Body property wrappers
     from pymunk._chipmunk_cffi import lib as _cp
 
-    _FAST = all(hasattr(_cp, f) for f in ("cpBodySetVelocity", "cpBodySetAngularVelocity", "cpBodyGetPosition", "cpBodyGetAngle"))
+    _FAST = all(
+        hasattr(_cp, f) for f in ("cpBodySetVelocity", "cpBodySetAngularVelocity", "cpBodyGetPosition", "cpBodyGetAngle", "cpBodyGetVelocity")
+    )
 except ImportError:  # pragma: no cover - another pymunk layout
     _cp, _FAST = None, False
 
@@ -104,6 +106,7 @@ class PhysicsWorld:
             self._shapes.append(box)
             self._index[box] = i
         self._ptrs = [b._body for b in self.bodies] if _FAST else []
+        self._ball_ptr = ball._body if _FAST else None
         self.last_touch: int | None = None  #: index of the robot that last touched the ball
         self.touches: list[int] = []  #: robots touching the ball, in order, since :meth:`clear_records`
         self.robot_contacts: list[tuple[int, int]] = []  #: robot-robot contact beginnings
@@ -151,24 +154,35 @@ class PhysicsWorld:
         for k in range(steps):
             self.step()
             if on_step is not None:
-                p = ball.position
+                if _FAST:
+                    p = _cp.cpBodyGetPosition(self._ball_ptr)
+                else:
+                    p = ball.position
                 on_step(k, p.x, p.y)
 
     def step(self) -> None:
         """One physics step of ``1 / step_hz`` s: ball rolling resistance, then the substeps."""
-        ball = self.ball
-        vx, vy = ball.velocity
+        if _FAST:
+            v = _cp.cpBodyGetVelocity(self._ball_ptr)
+            vx, vy = v.x, v.y
+        else:
+            vx, vy = self.ball.velocity
         s = math.hypot(vx, vy)
         if s > 0.0:
             ns = min(s - self._decel_dt, self._max_speed)
             if ns <= self._stop:
-                ball.velocity = (0.0, 0.0)
+                self.ball.velocity = (0.0, 0.0)
             else:
                 k = ns / s
-                ball.velocity = (vx * k, vy * k)
-        ball.angular_velocity = 0.0  # spin about the vertical axis plays no role on a carpet
+                self.ball.velocity = (vx * k, vy * k)
+        # spin about the vertical axis plays no role on a carpet
+        if _FAST:
+            _cp.cpBodySetAngularVelocity(self._ball_ptr, 0.0)
+        else:
+            self.ball.angular_velocity = 0.0
+        step, dt = self.space.step, self._sub_dt
         for _ in self._substeps:
-            self.space.step(self._sub_dt)
+            step(dt)
 
     def ball_state(self) -> tuple[float, float, float, float]:
         (x, y), (vx, vy) = self.ball.position, self.ball.velocity
