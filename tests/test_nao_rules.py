@@ -54,7 +54,7 @@ def test_rule_adapter_applies_a_rule_exactly():
 def test_context_conditions():
     rs = _rules({"primitive": [{"id": "p", "context": {"skill": "dribble"}, "then": "left"}]})
     ad = RuleAdapter(rs)
-    n = {"goalie_offset": "centre_left", "shot_distance": "mid"}
+    n = {"goalie_lateral": "centre_left", "shot_distance": "mid"}
     assert ad.adapt("primitive", n, n, "straight", {"skill": "dribble"}) == ("left", "p")
     assert ad.adapt("primitive", n, n, "straight", {"skill": "goal_score"}) == ("straight", None)
 

@@ -122,6 +122,7 @@ class NaoConfig:
     mlp: MlpSpec
     kick: KickSpec
     source: str
+    controller: tuple[tuple[str, Any], ...] = ()  #: the [controller] table, read by controller.py
 
     def level(self, name: str) -> LevelSpec:
         for lv in self.levels:
@@ -286,6 +287,7 @@ def load_nao_config(path: str | Path | None = None) -> NaoConfig:
         mlp=mlp,
         kick=kick,
         source=source,
+        controller=tuple(r.get(data, "controller", "", dict, default={}).items()),
     )
 
 

@@ -22,6 +22,10 @@ from dataclasses import asdict, dataclass
 from .config import NaoConfig, NaoConfigError
 
 
+#: m, the lateral offset reported for a goalie behind the ball (beyond every edge of the feature)
+GOALIE_BEHIND_LATERAL = 100.0
+
+
 def wrap(a: float) -> float:
     """Angle wrapped to [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
@@ -82,12 +86,17 @@ def numeric_features(s: Situation, geo: Geometry) -> dict[str, float]:
     dbx, dby = s.ball_x - s.robot_x, s.ball_y - s.robot_y
     to_goal = math.atan2(geo.goal_y - s.ball_y, geo.goal_x - s.ball_x)
     to_ball = math.atan2(dby, dbx)
+    ux, uy = math.cos(to_goal), math.sin(to_goal)
+    gdx, gdy = s.goalie_x - s.ball_x, s.goalie_y - s.ball_y
+    along, lateral = gdx * ux + gdy * uy, ux * gdy - uy * gdx
+    if along <= 0.0:  # the goalie is behind the ball: off the shot line
+        lateral = math.copysign(GOALIE_BEHIND_LATERAL, lateral if lateral != 0.0 else 1.0)
     return {
         "ball_side": dbx,
         "ball_dist": math.hypot(dbx, dby),
         "ball_bearing": wrap(to_ball - s.robot_theta),
         "alignment": wrap(to_goal - to_ball),
-        "goalie_offset": wrap(math.atan2(s.goalie_y - s.ball_y, s.goalie_x - s.ball_x) - to_goal),
+        "goalie_lateral": lateral,
         "shot_distance": math.hypot(geo.goal_x - s.ball_x, geo.goal_y - s.ball_y),
     }
 

@@ -33,8 +33,10 @@ class TrackerConfig:
     head_angle_sigma: float = 0.0035  #: rad, head joint angle noise
     range_sigma_floor: float = 0.01  #: m
     max_range: float = 12.0  #: m
+    accept_clipped: bool = False  #: use ball percepts that are clipped (biased centroid)
     init_velocity_sigma: float = 1.5  #: m/s
-    lost_timeout: float = 2.0  #: s
+    lost_timeout: float = 2.0  #: s missed while in view
+    max_age: float = 8.0  #: s without any sighting
     gate_chi2: float = 13.8  #: normalized innovation squared gate (2 dof)
     reinit_after: int = 3  #: consecutive gated measurements before re-initializing
     #: lens ahead of the body centre per robot model name, m
@@ -43,13 +45,15 @@ class TrackerConfig:
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise TrackerConfigError(f"mode must be one of {MODES}, got {self.mode!r}")
+        if not isinstance(self.accept_clipped, bool):
+            raise TrackerConfigError(f"accept_clipped must be true or false, got {self.accept_clipped!r}")
         for name, fwd in self.camera_forward_m:
             if not isinstance(name, str) or isinstance(fwd, bool) or not isinstance(fwd, (int, float)):
                 raise TrackerConfigError(f"camera_forward_m entries must be name = metres, got {name!r} = {fwd!r}")
             if not math.isfinite(fwd) or abs(fwd) > 1.0:
                 raise TrackerConfigError(f"camera_forward_m.{name} must be a finite offset within 1 m, got {fwd!r}")
         for f in fields(self):
-            if f.name in ("mode", "camera_forward_m"):
+            if f.name in ("mode", "camera_forward_m", "accept_clipped"):
                 continue
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
@@ -87,8 +91,10 @@ _KEYS = {
     "head_angle_sigma": ("measurement", "head_angle_sigma_rad"),
     "range_sigma_floor": ("measurement", "range_sigma_floor_m"),
     "max_range": ("measurement", "max_range_m"),
+    "accept_clipped": ("measurement", "accept_clipped"),
     "init_velocity_sigma": ("init", "velocity_sigma_m_s"),
     "lost_timeout": ("track", "lost_timeout_s"),
+    "max_age": ("track", "max_age_s"),
     "gate_chi2": ("track", "gate_chi2"),
     "reinit_after": ("track", "reinit_after"),
 }

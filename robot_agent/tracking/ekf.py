@@ -21,7 +21,9 @@ Paper 2 §3.1, as we read the garbled extraction:
   "at 30 frames per second", one predict/update per camera frame (the NAO
   camera runs at 30 Hz); a frame without the ball predicts only.
 * "When the ball is not seen by the robot then the robot executes the search
-  for ball behavior": the tracker reports ``lost`` after ``lost_timeout``.
+  for ball behavior": the tracker reports ``lost`` after ``lost_timeout`` of
+  frames in which the predicted ball was in view but not seen (or after
+  ``max_age`` without any sighting).
 
 Two filters implement this:
 
@@ -53,7 +55,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Callable, Protocol
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
@@ -62,7 +64,7 @@ from team_runtime.messages import BallEstimate, ObjectKind, Perception, Pose2D
 from team_runtime.specs import CameraSpec, RobotSpec
 
 from .config import TrackerConfig, load_tracker_config
-from .projection import ProjectionError, ground_point, polar_to_cartesian_cov, range_sigma
+from .projection import ProjectionError, ground_point, image_point, polar_to_cartesian_cov, range_sigma
 
 
 class TrackerError(ValueError):
@@ -106,8 +108,10 @@ class TrackedBall:
 
     ``cov`` is the 4x4 covariance of ``(x, y, vx, vy)`` as nested tuples (m^2,
     m^2/s, m^2/s^2).  ``age`` is the time since the ball was last measured, s;
-    ``lost`` is True once ``age`` exceeds the configured timeout; ``seen`` is
-    True when the step that produced this estimate used a measurement.
+    ``lost`` is True once the ball has been missed for ``lost_timeout`` while
+    it should have been in view, or after ``max_age`` without a sighting;
+    ``seen`` is True when the step that produced this estimate used a
+    measurement.
     """
 
     x: float
@@ -369,9 +373,12 @@ class BallTracker:
         self._filter = make_filter(self.mode, self.config)
         self._initialized = False
         self._age = 0.0
+        self._missed = 0.0
         self._gated = 0
         self._last_time: float | None = None
         self._estimate: TrackedBall | None = None
+        #: the measurement that the last :meth:`update` used (None if it had none)
+        self.last_observation: BallObservation | None = None
 
     @classmethod
     def for_robot(
@@ -420,9 +427,11 @@ class BallTracker:
         self._filter = make_filter(self.mode, self.config)
         self._initialized = False
         self._age = 0.0
+        self._missed = 0.0
         self._gated = 0
         self._last_time = None
         self._estimate = None
+        self.last_observation = None
 
     @property
     def estimate(self) -> TrackedBall | None:
@@ -434,8 +443,17 @@ class BallTracker:
         dt: float,
         odometry: tuple[float, float, float] = (0.0, 0.0, 0.0),
         observation: BallObservation | None = None,
+        *,
+        visible: Callable[[float, float], bool] | None = None,
     ) -> TrackedBall | None:
         """Advance by ``dt`` seconds with odometry ``(dx, dy, dtheta)`` (previous robot frame).
+
+        ``visible(x, y)`` tells whether a ball at robot-frame ``(x, y)`` would
+        be in view now; a frame without the ball counts towards ``lost`` only
+        when the predicted ball is in view (a ball at the feet of a NAO, below
+        its camera, is not lost, it is just not seen).  Without it every frame
+        counts.  The ball is lost after ``lost_timeout`` of such frames, or
+        after ``max_age`` without any sighting.
 
         Returns the new estimate (None while the ball has never been seen).
         """
@@ -449,7 +467,11 @@ class BallTracker:
             if dt > 0 or dx or dy or dth:
                 self._filter.predict(dt, dx, dy, dth)
             self._age += dt
-            lost = self._age > self.config.lost_timeout
+            if observation is None:
+                mean, _ = self._filter.state()
+                if visible is None or visible(float(mean[0]), float(mean[1])):
+                    self._missed += dt
+            lost = self._is_lost()
             if observation is not None:
                 if lost:
                     self._filter.initialize(observation)
@@ -457,6 +479,7 @@ class BallTracker:
                     seen = True
                 elif self._filter.nis(observation) > self.config.gate_chi2:
                     self._gated += 1
+                    self._missed += dt
                     if self._gated >= self.config.reinit_after:
                         self._filter.initialize(observation)
                         self._gated = 0
@@ -473,6 +496,7 @@ class BallTracker:
             return None
         if seen:
             self._age = 0.0
+            self._missed = 0.0
         mean, cov = self._filter.state()
         cov = 0.5 * (cov + cov.T)
         self._estimate = TrackedBall(
@@ -482,13 +506,38 @@ class BallTracker:
             vy=float(mean[3]),
             cov=tuple(tuple(float(v) for v in row) for row in cov),  # type: ignore[arg-type]
             age=self._age,
-            lost=self._age > self.config.lost_timeout,
+            lost=self._is_lost(),
             seen=seen,
         )
         return self._estimate
 
+    def _is_lost(self) -> bool:
+        return self._missed > self.config.lost_timeout or self._age > self.config.max_age
+
+    def in_view(self, x: float, y: float, head_pan: float, head_nod: float) -> bool:
+        """Whether a ball at robot-frame ``(x, y)`` projects inside the image (and within range)."""
+        if math.hypot(x - self.camera_forward, y) > self.config.max_range:
+            return False
+        uv = image_point(x, y, self.ball_radius, head_pan, head_nod, self.camera, camera_forward=self.camera_forward)
+        return uv is not None and 0.0 <= uv[0] <= 1.0 and 0.0 <= uv[1] <= 1.0
+
+    def ball_observation(self, perception: Perception) -> BallObservation | None:
+        """The measurement of the biggest usable ball percept of ``perception`` (None if none).
+
+        Clipped percepts are skipped unless ``accept_clipped``: their centroid
+        is that of the visible part only.
+        """
+        balls = [
+            o for o in perception.objects
+            if o.kind == ObjectKind.BALL and (self.config.accept_clipped or not o.clipped)
+        ]
+        if not balls:
+            return None
+        best = max(balls, key=lambda o: o.area)
+        return self.observe(best.u, best.v, perception.head_pan, perception.head_nod)
+
     def update(self, perception: Perception) -> TrackedBall | None:
-        """One step from a :class:`Perception`: its odometry, head angles and biggest ball object.
+        """One step from a :class:`Perception`: its odometry, head angles and biggest usable ball object.
 
         The elapsed time is the difference of ``sim_time`` to the previous
         perception (one camera frame for the first one).
@@ -502,9 +551,11 @@ class BallTracker:
                     f"perception sim_time went backwards ({perception.sim_time} s < {self._last_time} s)"
                 )
         self._last_time = perception.sim_time
-        balls = [o for o in perception.objects if o.kind == ObjectKind.BALL]
-        obs = None
-        if balls:
-            best = max(balls, key=lambda o: o.area)
-            obs = self.observe(best.u, best.v, perception.head_pan, perception.head_nod)
-        return self.step(dt, (perception.odom_dx, perception.odom_dy, perception.odom_dtheta), obs)
+        self.last_observation = self.ball_observation(perception)
+        pan, nod = perception.head_pan, perception.head_nod
+        return self.step(
+            dt,
+            (perception.odom_dx, perception.odom_dy, perception.odom_dtheta),
+            self.last_observation,
+            visible=lambda x, y: self.in_view(x, y, pan, nod),
+        )
