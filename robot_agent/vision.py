@@ -162,6 +162,7 @@ class VisionConfig:
     robot_range_grid: np.ndarray  #: candidate forward distances of a seen robot from the lens, m
     robot_v_sigma: float  #: normalized image units
     robot_log_area_sigma: float  #: natural log of the area ratio
+    robot_edge_margin: float  #: normalized image units
     gain: float  #: fraction of the pointing error corrected per command
     idle_nod: float  #: rad, down positive
     reach_tolerance: float  #: rad
@@ -213,6 +214,7 @@ def load_vision_config(path: str | Path | None = None) -> VisionConfig:
         robot_range_grid=_range_grid(cm),
         robot_v_sigma=cm.positive("robot_v_sigma"),
         robot_log_area_sigma=cm.positive("robot_log_area_sigma"),
+        robot_edge_margin=cm.number("robot_edge_margin", 0.0, 0.5),
         gain=tr.number("gain", 0.0, 1.0),
         idle_nod=tr.angle("idle_nod_deg", -90.0, 90.0),
         reach_tolerance=tr.angle("reach_tolerance_deg", 0.0, 90.0),
@@ -391,7 +393,9 @@ def robot_from_image(obj: CameraObject, head_pan: float, head_nod: float, robot:
     centroid row and log visible area best match the blob (weights
     ``robot_v_sigma``, ``robot_log_area_sigma``) is the estimate.  A blob not
     flagged ``clipped`` must be wholly inside the frame.  Returns None when no
-    candidate explains it.
+    candidate explains it, and for a clipped blob whose centroid lies within
+    ``robot_edge_margin`` of the left or right edge: such a sliver fits a far
+    robot just leaving the image as well as a near one mostly outside it.
     """
     if obj.kind not in (ObjectKind.MATE, ObjectKind.RIVAL):
         raise ValueError(f"robot_from_image needs a mate or rival, got {obj.kind.value}")
@@ -409,6 +413,8 @@ def robot_from_image(obj: CameraObject, head_pan: float, head_nod: float, robot:
 def _fit_robot(obj: CameraObject, head_pan: float, head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple[float, float] | None:
     if not (obj.area > 0.0):
         return None
+    if obj.clipped and min(obj.u, 1.0 - obj.u) < cfg.robot_edge_margin:
+        return None  # a sliver at the side edge: a far robot mostly in view or a near one mostly out
     cam, body = robot.camera, robot.body
     ku = 0.5 / math.tan(cam.hfov / 2.0)
     kv = 0.5 / math.tan(cam.vfov / 2.0)

@@ -25,8 +25,10 @@ Planner (robot frame, x forward, y left; this project's design):
 2. Approach side: let b be the ball and r the rival nearest to the ball
    (within ``rival_consider_m``).  With n the left normal of b̂, the side is
    s = −sign(b̂ × r); a rival within ``side_hysteresis_m`` of the line keeps
-   the side chosen before (at the start: the right, as in Fig. 10a), so that
-   noise does not flip the side from frame to frame.  The attraction
+   the side chosen before (at the start: the side towards the middle of the
+   pitch, where there is room), so that noise does not flip the side from
+   frame to frame; a side whose offset point (below) lies too near a wall is
+   swapped for the other.  The attraction
    point is a = b + s·min(offset_max, gain·|b|)·n, which slides onto the ball
    as the robot closes in: the robot curves round the side away from the rival.
 3. Field: F = â + Σ_o w_o·m_o·(−ô + s_o·f_t·rot90(ô)), with the bounded
@@ -34,13 +36,18 @@ Planner (robot frame, x forward, y left; this project's design):
    tangential part that slides past the obstacle on the side s_o away from the
    target line (the approach side s when the obstacle is near that line), and
    w_o = 0 for robots farther than the ball (we stop at the ball) or behind
-   us.  Then, for each robot with a gap below g0, the component of F towards
+   us.  The walls and goal boxes (from the pitch description and the own pose
+   estimate) repel the same way from their nearest points, with the gap
+   measured from ``wall_clearance_m``.  Then, for each obstacle with a gap below g0, the component of F towards
    it is removed with a weight rising from 0 at g0 to 1 at ``block_gap_m``:
    close to a robot the field can only slide along it, never into it.
 4. Command: heading error α = atan2(F_y, F_x); turn = clamp(k_turn·α);
-   forward = v·max(0, cos α)·clamp(|b|/slow_radius, min_fraction, 1), zero
-   beyond ``turn_in_place`` (a turn on the spot keeps its direction until
-   |α| < turn_in_place / 2); strafe = clamp(k_strafe·strafe_max·sin α).
+   forward = v·max(0, cos α)·clamp(|b|/slow_radius, min_fraction, 1),
+   strafe = clamp(k_strafe·strafe_max·sin α).  Beyond ``turn_in_place`` the
+   robot instead walks along the field (forward v·cos α down to
+   ``back_fraction`` of the backward limit, strafe v·sin α) while turning to
+   face the target, so that a field pointing sideways or back never makes it
+   spin on the spot and lose the ball from view.
    The head follows the ball (:class:`robot_agent.vision.ActiveVision`),
    its pan shifted towards the direction of travel α as far as the ball stays
    ``look_ahead_margin_deg`` inside the image (so that robots on the way are
@@ -94,6 +101,7 @@ class ExpertConfig:
     reach_bearing: float
     turn_gain: float
     turn_in_place: float
+    back_fraction: float
     strafe_gain: float
     side_offset_max: float
     side_offset_gain: float
@@ -102,6 +110,7 @@ class ExpertConfig:
     repulse_influence: float
     repulse_gain: float
     block_gap: float
+    wall_clearance: float
     tangential_fraction: float
     robot_radius: float
     memory: float
@@ -129,6 +138,7 @@ def load_expert_config(path: str | Path | None = None) -> ExpertConfig:
         reach_bearing=e.angle("reach_bearing_deg", 0.0, 180.0),
         turn_gain=e.positive("turn_gain"),
         turn_in_place=e.angle("turn_in_place_deg", 0.0, 180.0),
+        back_fraction=e.number("back_fraction", 0.0, 1.0),
         strafe_gain=e.number("strafe_gain", 0.0, 10.0),
         side_offset_max=e.number("side_offset_max_m", 0.0, 10.0),
         side_offset_gain=e.number("side_offset_gain", 0.0, 10.0),
@@ -137,6 +147,7 @@ def load_expert_config(path: str | Path | None = None) -> ExpertConfig:
         repulse_influence=e.positive("repulse_influence_m"),
         repulse_gain=e.number("repulse_gain", 0.0, 100.0),
         block_gap=e.number("block_gap_m", 0.0, 10.0),
+        wall_clearance=e.positive("wall_clearance_m"),
         tangential_fraction=e.number("tangential_fraction", 0.0, 10.0),
         robot_radius=e.positive("robot_radius_m"),
         memory=e.positive("memory_s"),
@@ -163,6 +174,27 @@ class Percept:
     x: float
     y: float
     seen: float
+
+
+def _pitch_segments(pitch: PitchSpec) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """Field-frame segments that a robot cannot cross: the walls (if the pitch has them) and the goal boxes."""
+    L, W = pitch.half_length, pitch.half_width
+    g, dpt = pitch.goals.width / 2.0, pitch.goals.depth
+    segs = []
+    for sx in (1.0, -1.0):
+        back = sx * (L + dpt)
+        segs += [((back, -g), (back, g)), ((sx * L, g), (back, g)), ((sx * L, -g), (back, -g))]
+        if pitch.walls:
+            segs += [((sx * L, g), (sx * L, W)), ((sx * L, -g), (sx * L, -W))]
+    if pitch.walls:
+        segs += [((-L, W), (L, W)), ((-L, -W), (L, -W))]
+    return segs
+
+
+def _to_field(pose: Pose2D, x: float, y: float) -> tuple[float, float]:
+    """Robot-frame point (x, y) in the field frame for a robot at ``pose``."""
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    return (pose.x + c * x - s * y, pose.y + s * x + c * y)
 
 
 def _to_robot(pose: Pose2D, x: float, y: float) -> tuple[float, float]:
@@ -202,8 +234,12 @@ class ScriptedExpert:
         self._peek_side = -1.0
         self._peek_until = -math.inf  # sim time until which the expert peeks, s
         self._lost_since: float | None = None  # sim time the ball went missing, s
-        self._turn_dir: float | None = None  # committed direction of a turn on the spot
         self._alpha: float | None = None  # direction the field points to this frame, rad
+        self._walls: list[tuple[float, float]] = []  # nearest wall points this frame, robot frame
+        self._pose: Pose2D | None = None  # own pose estimate of this frame
+        self._centre = (0.0, 0.0)  # the centre spot in the robot frame this frame
+        self._side_set = False  # whether an approach side has been chosen this episode
+        self._segments = _pitch_segments(self.pitch)
         self._last_time: float | None = None
 
     def reset(self) -> None:
@@ -211,10 +247,10 @@ class ScriptedExpert:
         self.memory.clear()
         self.vision.search.stop()
         self.side = -1.0
+        self._side_set = False
         self._peek_at = None
         self._peek_until = -math.inf
         self._lost_since = None
-        self._turn_dir = None
         self._last_time = None
 
     # ------------------------------------------------------------------ perception
@@ -307,7 +343,10 @@ class ScriptedExpert:
         nx, ny = -uy, ux  # left normal of the robot-ball line
         robots = [m for m in self.memory if m.kind is not ObjectKind.BALL]
         rivals = [m for m in robots if m.kind is ObjectKind.RIVAL and math.hypot(m.x - bx, m.y - by) < c.rival_consider]
-        side = self.side
+        # default side: towards the middle of the pitch, where there is room
+        cx, cy = self._centre
+        free_side = 1.0 if ux * cy - uy * cx >= 0.0 else -1.0
+        side = self.side if self._side_set else free_side
         offset = 0.0
         if rivals:
             r = min(rivals, key=lambda m: (math.hypot(m.x - bx, m.y - by), m.x, m.y))
@@ -315,21 +354,30 @@ class ScriptedExpert:
             if abs(lateral) >= c.side_hysteresis:  # near the line: keep the side chosen before
                 side = -1.0 if lateral > 0.0 else 1.0
             offset = min(c.side_offset_max, c.side_offset_gain * db)
+            if (
+                offset > 0.0
+                and not self._inside(bx + side * offset * nx, by + side * offset * ny)
+                and self._inside(bx - side * offset * nx, by - side * offset * ny)
+            ):
+                side = -side  # no room between the ball and the wall on that side, but on the other
+            self._side_set = True
         self.side = side
         ax, ay = bx + side * offset * nx, by + side * offset * ny
         da = math.hypot(ax, ay)
         fx, fy = (ax / da, ay / da) if da > 1e-9 else (ux, uy)
         near: list[tuple[float, float, float]] = []
-        for o in robots:
-            do = math.hypot(o.x, o.y)
-            if do < 1e-9 or do > db or o.x < -c.robot_radius:
+        obstacles = [(o.x, o.y, 2.0 * c.robot_radius) for o in robots]
+        obstacles += [(x, y, c.wall_clearance) for x, y in self._walls]
+        for o_x, o_y, contact in obstacles:
+            do = math.hypot(o_x, o_y)
+            if do < 1e-9 or do > db or o_x < -c.robot_radius:
                 continue  # beyond the ball or behind us: not in the way
-            gap = max(do - 2.0 * c.robot_radius, 0.0)
+            gap = max(do - contact, 0.0)
             if gap >= c.repulse_influence:
                 continue
             m = c.repulse_gain * ((c.repulse_influence - gap) / c.repulse_influence) ** 2
-            ox, oy = o.x / do, o.y / do
-            lateral = (fx * o.y - fy * o.x) / math.hypot(fx, fy)  # left (+) of the target direction, m
+            ox, oy = o_x / do, o_y / do
+            lateral = (fx * o_y - fy * o_x) / math.hypot(fx, fy)  # left (+) of the target direction, m
             s_o = side if abs(lateral) < c.side_hysteresis else (-1.0 if lateral > 0.0 else 1.0)
             tx, ty = s_o * -oy, s_o * ox  # rot90(ô) times the side
             fx += m * (-ox + c.tangential_fraction * tx)
@@ -383,9 +431,33 @@ class ScriptedExpert:
                 return self._drive_to(Percept(ObjectKind.BALL, rx, ry, p.sim_time))
         return 0.0, 0.0, 0.0
 
+    def _inside(self, x: float, y: float) -> bool:
+        """Whether robot-frame point (x, y) lies on the pitch with room for a robot (own pose estimate)."""
+        if self._pose is None:
+            return True
+        fx, fy = _to_field(self._pose, x, y)
+        m = self.cfg.wall_clearance
+        return abs(fx) <= self.pitch.half_length - m and abs(fy) <= self.pitch.half_width - m
+
+    def _wall_points(self, pose: Pose2D) -> list[tuple[float, float]]:
+        """Nearest points (robot frame) of the walls and goal boxes within reach, by the pose estimate."""
+        out = []
+        lim = self.cfg.wall_clearance + self.cfg.repulse_influence
+        for (x0, y0), (x1, y1) in self._segments:
+            dx, dy = x1 - x0, y1 - y0
+            t = ((pose.x - x0) * dx + (pose.y - y0) * dy) / (dx * dx + dy * dy)
+            t = min(max(t, 0.0), 1.0)
+            qx, qy = x0 + t * dx, y0 + t * dy
+            if math.hypot(qx - pose.x, qy - pose.y) < lim:
+                out.append(_to_robot(pose, qx, qy))
+        return out
+
     def plan(self, p: Perception) -> tuple[float, float, float]:
         """(forward m/s, strafe m/s, turn rad/s) for the current memory; sets :attr:`behaviour`."""
         c, w = self.cfg, self.robot.walk
+        self._walls = self._wall_points(p.pose)
+        self._pose = p.pose
+        self._centre = _to_robot(p.pose, 0.0, 0.0)
         balls = [m for m in self.memory if m.kind is ObjectKind.BALL]
         if not balls:
             return self._lost(p)
@@ -395,7 +467,6 @@ class ScriptedExpert:
         if math.hypot(ball.x, ball.y) <= c.reach and abs(math.atan2(ball.y, ball.x)) <= c.reach_bearing:
             # the ball is at our feet, in front: stop pushing it, keep facing it
             self.behaviour = "reached"
-            self._turn_dir = None
             return 0.0, 0.0, _clamp(c.turn_gain * math.atan2(ball.y, ball.x), w.turn_max)
         self.behaviour = "seek_ball"
         return self._drive_to(ball)
@@ -408,17 +479,16 @@ class ScriptedExpert:
         alpha = math.atan2(fy, fx)
         self._alpha = alpha
         cruise = c.speed_fraction * w.forward_max
-        turn = _clamp(c.turn_gain * alpha, w.turn_max)
-        if abs(alpha) > c.turn_in_place:
-            # turning on the spot: keep the direction once chosen until the heading
-            # error is small, so that a field flipping behind us cannot make it dither
-            if self._turn_dir is None:
-                self._turn_dir = 1.0 if alpha >= 0.0 else -1.0
-            return 0.0, 0.0, self._turn_dir * abs(turn)
-        if self._turn_dir is not None and abs(alpha) > 0.5 * c.turn_in_place:
-            return 0.0, 0.0, self._turn_dir * abs(turn)
-        self._turn_dir = None
         slow = min(max(db / c.slow_radius, c.min_forward_fraction), 1.0)
+        if abs(alpha) > c.turn_in_place:
+            # the field points sideways or back: walk along it (the Aibo walks in any
+            # direction) while turning to face the target, so that it stays in view
+            speed = cruise * slow
+            forward = min(max(speed * math.cos(alpha), -c.back_fraction * w.backward_max), w.forward_max)
+            strafe = _clamp(speed * math.sin(alpha), w.strafe_max)
+            turn = _clamp(c.turn_gain * math.atan2(target.y, target.x), w.turn_max)
+            return forward, strafe, turn
+        turn = _clamp(c.turn_gain * alpha, w.turn_max)
         forward = min(cruise * max(0.0, math.cos(alpha)) * slow, w.forward_max)
         strafe = _clamp(c.strafe_gain * w.strafe_max * math.sin(alpha), w.strafe_max)
         return forward, strafe, turn
