@@ -285,6 +285,11 @@ def make_brain(args: argparse.Namespace) -> Any:
         from .nao_brain import NaoBrain
 
         return NaoBrain(robot, pitch, args.team, args.number, casebase=args.casebase, seed=args.seed, mode=args.mode)
+    if args.casebase:
+        try:
+            Path(args.casebase).parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise BrainConfigError(f"cannot create the folder of casebase {args.casebase}: {exc}") from None
     demonstrator = None
     if args.mode == "demonstrate" and getattr(args, "teleop", False):
         from .demonstrate import TeleopDemonstrator
