@@ -91,6 +91,7 @@ def test_field_server_and_a_scripted_client_over_zenoh(procs, free_port):
     )
     obs = Node("observer", field=name, role="monitor", bus_config=BusConfig.client_of(free_port), install_signals=False)
     truths: list[M.Truth] = []
+    events: list[M.RefereeEvent] = []
     lock = threading.Lock()
     with obs:
         def on_truth(key, payload):
@@ -100,6 +101,7 @@ def test_field_server_and_a_scripted_client_over_zenoh(procs, free_port):
                     truths.append(t)
 
         obs.bus.subscribe(obs.keys.truth(), on_truth)
+        obs.bus.subscribe(obs.keys.referee(), lambda k, p: events.append(obs.decode(k, p, M.RefereeEvent)))
         alive: set[str] = set()
         obs.bus.watch_liveliness(obs.keys.all_alive(), lambda k, a: (alive.add if a else alive.discard)(k))
         assert wait_for(lambda: f"rc/{name}/alive/field/server" in alive, 60), "the field server did not come up"
@@ -139,6 +141,8 @@ def test_field_server_and_a_scripted_client_over_zenoh(procs, free_port):
             after = truths[n_before:]
         assert min(t.tick for t in after) <= 1  # the new episode started again at tick 0
         assert ("red", 1) in {(r.team, r.number) for r in after[-1].robots}
+        assert wait_for(lambda: any(e is not None and e.kind == "scenario" and "p1_ball_rival seed=5" in e.detail for e in events), 20)
+        assert None not in events  # every referee event decoded
 
     assert procs.stop(client) == 0
     assert procs.stop(field) == 0  # SIGTERM: a clean exit with the session closed

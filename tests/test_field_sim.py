@@ -81,9 +81,10 @@ def test_every_shipped_scenario_starts_and_its_messages_encode(name):
             assert codec.decode(codec.encode(p), Perception) == p
         assert codec.decode(codec.encode(sim.truth()), Truth) == sim.truth()
         sim.step()
-    for e in sim.events():
-        if e.team:  # the codec rejects an empty team (reported to the lead); events without a team are skipped here
-            assert codec.decode(codec.encode(e)) == e
+    events = sim.events()
+    assert events and events[0].kind == "scenario"
+    for e in events:
+        assert codec.decode(codec.encode(e)) == e
 
 
 @pytest.mark.parametrize("name", PAPER_SCENARIOS)
