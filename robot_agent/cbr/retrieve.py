@@ -344,7 +344,7 @@ class Casebase:
         self.layout = layout
         self.config = config or default_config()
         self.rconfig: RetrievalConfig = self.config.retrieval
-        if discretizer is None:
+        if discretizer is None or discretizer is True:
             discretizer = layout.discretization
         if isinstance(discretizer, str):
             discretizer = Discretizer.preset(discretizer)
@@ -624,7 +624,7 @@ class Casebase:
             q = self._compiled.coded(x, ABSENT)
         else:
             q = np.where(np.isnan(x), ABSENT, x)
-        return Query(q.astype(self._dtype), mask, instance)
+        return Query(q.astype(self._dtype, copy=False), mask, instance)
 
     def discretize(self, instance: InputInstance) -> tuple[int, ...]:
         """Class index per feature (-1 for absent objects) of ``instance``."""
