@@ -85,7 +85,8 @@ class RobotArray:
         ex = cfg.execution
         self.noise_frac = np.array([ex.forward_noise_frac, ex.strafe_noise_frac, ex.turn_noise_frac])
         self.noise_floor = np.array([ex.linear_noise_floor, ex.linear_noise_floor, ex.turn_noise_floor])
-        self.bias = np.zeros((n, 2))  #: columns: strafe per forward (1), turn per metre (rad/m)
+        self._bias3 = np.zeros((n, 3))  #: per-axis factor on the forward walk speed: (0, strafe, turn)
+        self.bias = self._bias3[:, 1:]  #: view: columns strafe per forward (1), turn per metre (rad/m)
         for i, e in enumerate(entries):
             over = cfg.robots.get(f"{e.team}/{e.number}")
             bs = ex.bias_strafe_frac if over is None or over.bias_strafe_frac is None else over.bias_strafe_frac
@@ -162,13 +163,6 @@ class RobotArray:
         acc[:, 1] += dt * (sa * W[:, 0] + ca * W[:, 1])
         acc[:, 2] += dt * W[:, 2]
         return vx.tolist(), vy.tolist(), E[:, 2].tolist()
-
-    @property
-    def _bias3(self) -> np.ndarray:
-        """Bias as a per-axis factor on the forward walk speed: (0, strafe, turn)."""
-        b = np.zeros((self.n, 3))
-        b[:, 1:] = self.bias
-        return b
 
     def head_step(self, dt: float) -> None:
         lim = (self.head_speed * dt)[:, None]

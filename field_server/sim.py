@@ -291,14 +291,14 @@ class FieldSimulation:
             return f"unknown robot {cmd.team}/{cmd.number} (on the pitch: {', '.join(f'{t}/{n}' for t, n in self.ids)})"
         values = (cmd.forward, cmd.strafe, cmd.turn, cmd.head_pan, cmd.head_nod)
         try:
-            if all(map(math.isfinite, values)) and not any(type(v) is bool for v in values):
+            if all(map(math.isfinite, values)):
                 if cmd.kick is None or type(cmd.kick) is Kick:
                     return None
                 return f"kick {cmd.kick!r} is not one of {[k.value for k in Kick]}"
         except TypeError:
             pass
         names = ("forward", "strafe", "turn", "head_pan", "head_nod")
-        bad = next(n for n, v in zip(names, values) if type(v) is bool or not isinstance(v, (int, float)) or not math.isfinite(v))
+        bad = next(n for n, v in zip(names, values) if not isinstance(v, (int, float)) or not math.isfinite(v))
         return f"{bad} = {getattr(cmd, bad)!r} is not a finite number"
 
     def _apply(self, commands: Mapping[RobotId, Command]) -> None:
