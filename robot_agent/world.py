@@ -45,7 +45,7 @@ Robots
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -298,60 +298,101 @@ class WorldState:
 # --------------------------------------------------------------------------- pose filter
 
 
+Mat3 = list[list[float]]
+
+
+def _mm(a: Mat3, b: Mat3) -> Mat3:
+    return [[a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j] for j in range(3)] for i in range(3)]
+
+
+def _inv3(m: Mat3) -> Mat3:
+    (a, b, c), (d, e, f), (g, h, i) = m
+    A, B, C = e * i - f * h, -(d * i - f * g), d * h - e * g
+    det = a * A + b * B + c * C
+    if abs(det) < 1e-300:
+        raise ZeroDivisionError("singular 3x3 covariance")
+    r = 1.0 / det
+    return [
+        [A * r, -(b * i - c * h) * r, (b * f - c * e) * r],
+        [B * r, (a * i - c * g) * r, -(a * f - c * d) * r],
+        [C * r, -(a * h - b * g) * r, (a * e - b * d) * r],
+    ]
+
+
 class PoseFilter:
-    """EKF over (x, y, θ) fusing odometry and self-localization (see the module docstring)."""
+    """EKF over (x, y, θ) fusing odometry and self-localization (see the module docstring).
+
+    Plain-float 3×3 algebra (a numpy version costs ten times more per frame
+    for matrices this small); :attr:`P` is exposed as a numpy array.
+    """
 
     def __init__(self, cfg: WorldConfig):
         self.cfg = cfg
-        self.x: np.ndarray | None = None  # state (x, y, theta)
-        self.P = np.zeros((3, 3))
-        self.R = np.diag([cfg.loc_sigma_xy**2, cfg.loc_sigma_xy**2, cfg.loc_sigma_theta**2])
+        self._x: list[float] | None = None  # state (x, y, theta)
+        self._P: Mat3 = [[0.0] * 3 for _ in range(3)]
+        self._R = (cfg.loc_sigma_xy**2, cfg.loc_sigma_xy**2, cfg.loc_sigma_theta**2)
         self.outliers = 0  #: consecutive gated measurements
         self.relocalizations = 0
 
     @property
     def initialized(self) -> bool:
-        return self.x is not None
+        return self._x is not None
+
+    @property
+    def x(self) -> np.ndarray | None:
+        """The state (x m, y m, θ rad), or None before the first measurement."""
+        return None if self._x is None else np.array(self._x)
+
+    @property
+    def P(self) -> np.ndarray:
+        """The 3×3 covariance over (x, y, θ): m², m·rad, rad²."""
+        return np.array(self._P)
 
     def reset(self, pose: Pose2D | None = None) -> None:
         """Forget the estimate; restart on ``pose`` (with the measurement covariance) if given."""
         self.outliers = 0
         if pose is None:
-            self.x = None
-            self.P = np.zeros((3, 3))
+            self._x = None
+            self._P = [[0.0] * 3 for _ in range(3)]
         else:
-            self.x = np.array([pose.x, pose.y, wrap_angle(pose.theta)])
-            self.P = self.R.copy()
+            self._x = [pose.x, pose.y, wrap_angle(pose.theta)]
+            r = self._R
+            self._P = [[r[0], 0.0, 0.0], [0.0, r[1], 0.0], [0.0, 0.0, r[2]]]
 
     def predict(self, dx: float, dy: float, dtheta: float) -> None:
-        if self.x is None:
+        if self._x is None:
             return
         c = self.cfg
-        th = self.x[2]
+        x, y, th = self._x
         ct, st = math.cos(th), math.sin(th)
-        self.x = np.array([self.x[0] + ct * dx - st * dy, self.x[1] + st * dx + ct * dy, wrap_angle(th + dtheta)])
-        F = np.array([[1.0, 0.0, -st * dx - ct * dy], [0.0, 1.0, ct * dx - st * dy], [0.0, 0.0, 1.0]])
+        self._x = [x + ct * dx - st * dy, y + st * dx + ct * dy, wrap_angle(th + dtheta)]
+        # F = [[1, 0, a], [0, 1, b], [0, 0, 1]]: F P Fᵀ written out
+        a, b = -st * dx - ct * dy, ct * dx - st * dy
         step = math.hypot(dx, dy)
         s_xy = c.odom_sigma_xy_floor + c.odom_sigma_xy_fraction * step
         s_th = c.odom_sigma_theta_floor + c.odom_sigma_theta_fraction * abs(dtheta) + c.odom_sigma_theta_per_m * step
-        G = np.array([[ct, -st], [st, ct]])
-        Q = np.zeros((3, 3))
-        Q[:2, :2] = G @ (np.eye(2) * s_xy**2) @ G.T
-        Q[2, 2] = s_th**2
-        self.P = F @ self.P @ F.T + Q
+        (p00, p01, p02), (_, p11, p12), (_, _, p22) = self._P
+        q00 = p00 + 2.0 * a * p02 + a * a * p22 + s_xy**2  # Q = G diag(s², s²) Gᵀ = s² I for a rotation G
+        q01 = p01 + a * p12 + b * p02 + a * b * p22
+        q02 = p02 + a * p22
+        q11 = p11 + 2.0 * b * p12 + b * b * p22 + s_xy**2
+        q12 = p12 + b * p22
+        q22 = p22 + s_th**2
+        self._P = [[q00, q01, q02], [q01, q11, q12], [q02, q12, q22]]
 
     def update(self, pose: Pose2D) -> bool:
         """Correct with a localization measurement; returns False when it was gated out."""
-        z = np.array([pose.x, pose.y, pose.theta])
-        if not np.all(np.isfinite(z)):
+        z = (pose.x, pose.y, pose.theta)
+        if not all(math.isfinite(v) for v in z):
             raise ValueError(f"localization pose must be finite, got {pose}")
-        if self.x is None:
+        if self._x is None:
             self.reset(pose)
             return True
-        y = z - self.x
-        y[2] = wrap_angle(y[2])
-        S = self.P + self.R
-        d2 = float(y @ np.linalg.solve(S, y))
+        inn = [z[0] - self._x[0], z[1] - self._x[1], wrap_angle(z[2] - self._x[2])]
+        P = self._P
+        S = [[P[i][j] + (self._R[i] if i == j else 0.0) for j in range(3)] for i in range(3)]
+        Si = _inv3(S)
+        d2 = sum(inn[i] * Si[i][j] * inn[j] for i in range(3) for j in range(3))
         if d2 > self.cfg.gate_chi2:
             self.outliers += 1
             if self.outliers >= self.cfg.relocalize_after:
@@ -360,17 +401,18 @@ class PoseFilter:
                 return True
             return False
         self.outliers = 0
-        K = self.P @ np.linalg.inv(S)
-        self.x = self.x + K @ y
-        self.x[2] = wrap_angle(self.x[2])
-        self.P = (np.eye(3) - K) @ self.P
-        self.P = (self.P + self.P.T) / 2.0
+        K = _mm(P, Si)
+        self._x = [self._x[i] + sum(K[i][j] * inn[j] for j in range(3)) for i in range(3)]
+        self._x[2] = wrap_angle(self._x[2])
+        IK = [[(1.0 if i == j else 0.0) - K[i][j] for j in range(3)] for i in range(3)]
+        P = _mm(IK, P)
+        self._P = [[(P[i][j] + P[j][i]) / 2.0 for j in range(3)] for i in range(3)]
         return True
 
     def pose(self) -> Pose2D:
-        if self.x is None:
+        if self._x is None:
             raise RuntimeError("pose filter has no estimate yet: call update() with a localization pose first")
-        return Pose2D(float(self.x[0]), float(self.x[1]), float(self.x[2]))
+        return Pose2D(float(self._x[0]), float(self._x[1]), float(self._x[2]))
 
 
 # --------------------------------------------------------------------------- robots
@@ -519,15 +561,23 @@ class World:
     # -------------------------------------------------------------- internals
 
     def _ball_to_field(self, b: RobotBall, pose: Pose2D) -> FieldBall:
-        th = pose.theta
-        c, s = math.cos(th), math.sin(th)
-        R = np.array([[c, -s], [s, c]])
+        c, s = math.cos(pose.theta), math.sin(pose.theta)
         bx, by = pose.x + c * b.x - s * b.y, pose.y + s * b.x + c * b.y
-        v = R @ np.array([b.vx, b.vy])
-        J = np.array([-s * b.x - c * b.y, c * b.x - s * b.y])
-        P = self.pose_filter.P
-        C = R @ np.asarray(b.cov) @ R.T + P[:2, :2] + np.outer(J, J) * P[2, 2]
-        return FieldBall(bx, by, float(v[0]), float(v[1]), float(C[0, 0]), float(C[0, 1]), float(C[1, 1]), b.age, "own")
+        vx, vy = c * b.vx - s * b.vy, s * b.vx + c * b.vy
+        jx, jy = -s * b.x - c * b.y, c * b.x - s * b.y  # d(R b)/d theta
+        (a, bxy), (_, d) = b.cov
+        # R C Rᵀ for the symmetric C = [[a, bxy], [bxy, d]]
+        cxx = c * c * a - 2 * c * s * bxy + s * s * d
+        cxy = c * s * (a - d) + (c * c - s * s) * bxy
+        cyy = s * s * a + 2 * c * s * bxy + c * c * d
+        P = self.pose_filter._P
+        return FieldBall(
+            bx, by, vx, vy,
+            cxx + P[0][0] + jx * jx * P[2][2],
+            cxy + P[0][1] + jx * jy * P[2][2],
+            cyy + P[1][1] + jy * jy * P[2][2],
+            b.age, "own",
+        )
 
     def _near_known_robot(self, x: float, y: float) -> bool:
         """True when (x, y) is where we are or a mate says it is."""
@@ -622,7 +672,7 @@ class World:
             est = RobotEstimate(t.team, t.x, t.y, self.now - t.seen, src)
             (mates if t.team == self.team else rivals).append(est)
         own = self._own_ball
-        P = self.pose_filter.P
+        P = self.pose_filter._P
         return WorldState(
             tick=self.tick,
             sim_time=self.now,

@@ -443,6 +443,8 @@ class ScriptedExpert:
         """Nearest points (robot frame) of the walls and goal boxes within reach, by the pose estimate."""
         out = []
         lim = self.cfg.wall_clearance + self.cfg.repulse_influence
+        if abs(pose.x) < self.pitch.half_length - lim and abs(pose.y) < self.pitch.half_width - lim:
+            return out  # well inside the pitch: no wall or goal box within reach
         for (x0, y0), (x1, y1) in self._segments:
             dx, dy = x1 - x0, y1 - y0
             t = ((pose.x - x0) * dx + (pose.y - y0) * dy) / (dx * dx + dy * dy)
