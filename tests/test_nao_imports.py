@@ -36,6 +36,8 @@ from team_runtime.specs import load_robot
 from robot_agent.tracking import BallTracker
 t = BallTracker.for_robot(load_robot('aibo-ers7'), ball_radius=0.04)
 t.step(0.03, observation=t.observation_from_point(1.0, 0.0))
+from robot_agent.nao.controller import NaoController
+NaoController('nao', 'spl', 'blue', 1, None, 0, adaptation='rules')  # the shipped memory, rule path
 """
     mods = _loaded_after(code)
     assert "torch" not in mods

@@ -196,3 +196,26 @@ def test_bad_input_and_config_are_named(tmp_path):
     bad.write_text('mode = "joint"\n[process]\naccel_sigma_m_s2 = 0.5\n')
     with pytest.raises(TrackerConfigError, match="odom_trans_sigma_frac"):
         load_tracker_config(bad)
+
+
+def test_a_ball_out_of_view_is_predicted_not_lost():
+    """A ball below a NAO's camera (at its feet) is not in view: only max_age makes it lost."""
+    cam = load_robot("nao").camera
+    cfg = load_tracker_config().with_(lost_timeout=0.5, max_age=2.0)
+    tracker = BallTracker(cam, ball_radius=BALL_R, config=cfg, camera_forward=0.05)
+    tracker.step(0.033, observation=tracker.observation_from_point(0.6, 0.0))
+    # walking onto the ball: it slips below the image
+    for _ in range(10):
+        e = tracker.step(0.1, (0.04, 0.0, 0.0), visible=lambda x, y: tracker.in_view(x, y, 0.0, 0.5))
+    assert e.x == pytest.approx(0.2, abs=0.02)
+    assert not tracker.in_view(e.x, e.y, 0.0, 0.5)
+    assert e.age == pytest.approx(1.0) and not e.lost  # 1 s > lost_timeout, but never in view
+    for _ in range(11):
+        e = tracker.step(0.1, visible=lambda x, y: False)
+    assert e.age > cfg.max_age and e.lost
+    # the same gap with the ball in view is lost after lost_timeout
+    t2 = BallTracker(cam, ball_radius=BALL_R, config=cfg, camera_forward=0.05)
+    t2.step(0.033, observation=t2.observation_from_point(1.5, 0.0))
+    states = [t2.step(0.1, visible=lambda x, y: t2.in_view(x, y, 0.0, 0.5)) for _ in range(6)]
+    assert t2.in_view(1.5, 0.0, 0.0, 0.5)
+    assert [s.lost for s in states] == [False] * 5 + [True]

@@ -419,6 +419,34 @@ def build_memory(
     return HierarchicalCaseMemory(cases, cfg)
 
 
+def build_memory_file(
+    path: Path, seed: int, *, quick: bool = False, log: Callable[[str], None] = print
+) -> list[Path]:
+    """Offline: build the case memory (as the experiment does) and train its MLPs; save for the controller."""
+    cfg = load_nao_config()
+    rules = load_rules(cfg)
+    ex = load_experiment_config()
+    n = ex["split"]["quick_memory" if quick else "memory"]
+    rng = np.random.default_rng(seed)
+    streams = rng.spawn(4)
+    log(f"building a NAO case memory of {n} cases (seed {seed})")
+    step = max(1, n // 10)
+    memory = build_memory(
+        seed, n, cfg, rng=streams[0],
+        progress=lambda i, k: log(f"  {i}/{k} cases labelled") if i % step == 0 or i == k else None,
+    )
+    from .neural import train_adapters
+
+    spec = cfg.mlp if not quick else dataclasses.replace(cfg.mlp, max_epochs=ex["split"]["quick_max_epochs"], restarts=1)
+    mlps = train_adapters(
+        cfg, rules, streams[2], spec=spec, progress_every=50,
+        progress=lambda lv, r, e, rmse, acc: log(f"  {lv} restart {r} epoch {e}: RMSE {rmse:.4f}, rules reproduced {100 * acc:.2f}%"),
+    )
+    files = save_memory(path, memory, mlps, {"seed": seed, "quick": quick, "cases": len(memory), "built_by": "robot_agent.nao.experiment --memory-only"})
+    log(f"  wrote {', '.join(str(f) for f in files)}")
+    return files
+
+
 def geometry(cfg: NaoConfig) -> Geometry:
     pitch = load_pitch(cfg.pitch)
     return Geometry(pitch.half_length, pitch.half_length, 0.0)
@@ -458,7 +486,9 @@ def run(seed: int, out: Path, *, quick: bool = False, log: Callable[[str], None]
 
     from .neural import train_adapters  # torch from here on
 
-    spec = cfg.mlp if not quick else dataclasses.replace(cfg.mlp, max_epochs=min(cfg.mlp.max_epochs, 60), restarts=1)
+    spec = cfg.mlp if not quick else dataclasses.replace(
+        cfg.mlp, max_epochs=min(cfg.mlp.max_epochs, ex["split"]["quick_max_epochs"]), restarts=1
+    )
     log(f"  training MLPs on the mapped rules (Table 1: hidden {spec.hidden}, tanh, lr {spec.learning_rate}, "
         f"momentum {spec.momentum})")
     history: dict[str, list] = {}
@@ -534,14 +564,22 @@ def _json_default(o: Any) -> Any:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=1, help="the one seed of the run (default 1)")
     parser.add_argument("--out", type=Path, default=Path("results/nao-adaptation"), help="output folder")
-    parser.add_argument("--quick", action="store_true", help="a small smoke run (150 memory / 30 test cases)")
+    parser.add_argument("--quick", action="store_true", help="a small smoke run (100 memory / 20 test cases)")
+    parser.add_argument(
+        "--memory-only", action="store_true",
+        help="only build the case memory and train its MLPs (write OUT/nao_memory.json for the controller)",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
     if args.seed < 0:
         print(f"--seed must be >= 0, got {args.seed}", file=sys.stderr)
         return 2
-    run(args.seed, Path(args.out), quick=bool(args.quick), log=lambda s: print(s, flush=True))
+    log = lambda s: print(s, flush=True)  # noqa: E731
+    if getattr(args, "memory_only", False):
+        build_memory_file(Path(args.out) / "nao_memory.json", args.seed, quick=bool(args.quick), log=log)
+    else:
+        run(args.seed, Path(args.out), quick=bool(args.quick), log=log)
     return 0
 
 
