@@ -253,6 +253,13 @@ class FieldSimulation:
     def _invalidate(self) -> None:
         self._perc: dict[RobotId, Perception] | None = None
         self._truth: Truth | None = None
+        self._poses: np.ndarray | None = None
+
+    def _robot_poses(self) -> np.ndarray:
+        """True (N, 3) poses of the current tick, heading not wrapped (cached; do not modify)."""
+        if self._poses is None:
+            self._poses = self.world.robot_poses()
+        return self._poses
 
     # ------------------------------------------------------------ timing
 
@@ -392,12 +399,16 @@ class FieldSimulation:
             world.robot_contacts = []
         if len(world.touches) > 64:
             world.touches = world.touches[-64:]
-        xy = world.robot_poses()[:, :2]
+        self._poses = None
+        xy = self._robot_poses()[:, :2]
         acts = ref.on_tick(self.tick, self.sim_time, dt_tick, xy, self.penalized)
-        if acts:
-            self._do(acts)
         robots.finish_tick(self._rng_sense, dt_tick)
+        poses = self._poses
         self._invalidate()
+        if acts:
+            self._do(acts)  # may move robots: their poses are read again
+        else:
+            self._poses = poses
 
     def run(self, ticks: int, commands: Mapping[RobotId, Command] | None = None) -> None:
         """Step ``ticks`` times, repeating ``commands`` (their kicks only on the first tick)."""
@@ -584,7 +595,7 @@ class FieldSimulation:
         if self._truth is None:
             bx, by, vx, vy = self.world.ball_state()
             head = self.robots.head
-            poses = self.world.robot_poses()
+            poses = self._robot_poses().copy()
             poses[:, 2] = (poses[:, 2] + math.pi) % (2.0 * math.pi) - math.pi
             pl, hl, pen = poses.tolist(), head.tolist(), self.penalized.tolist()
             rts = [
@@ -608,14 +619,14 @@ class FieldSimulation:
         With ``noise=False`` the projection is exact and draws nothing from the
         camera stream (for tests and oracles).
         """
-        poses = self.world.robot_poses()
+        poses = self._robot_poses()
         bx, by, _, _ = self.world.ball_state()
         return self.rig.frame(poses, self.robots.head, (bx, by), ~self.penalized, self._rng_camera if noise else None)
 
     def perceptions(self) -> dict[RobotId, Perception]:
         """One :class:`Perception` per robot for the current tick (computed once per tick)."""
         if self._perc is None:
-            poses = self.world.robot_poses()
+            poses = self._robot_poses()
             bx, by, _, _ = self.world.ball_state()
             fr = self.rig.frame(poses, self.robots.head, (bx, by), ~self.penalized, self._rng_camera)
             rb = self.robots
