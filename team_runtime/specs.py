@@ -34,6 +34,7 @@ class CameraSpec:
     height_px: int  #: image height, px
     frame_rate_hz: float  #: camera frames per second, Hz
     height: float  #: camera height above the ground, head level, m
+    forward: float = 0.0  #: lens ahead of the body centre along the robot's x axis, m
 
 
 @dataclass(frozen=True)
@@ -197,6 +198,7 @@ def load_robot(name_or_path: str | Path) -> RobotSpec:
             r.get("camera.height_px", int),
             r.positive("camera.frame_rate_hz"),
             r.positive("camera.height_m"),
+            r.get("camera.forward_m", default=0.0),
         ),
         head=head,
         walk=WalkSpec(
