@@ -48,6 +48,7 @@ LEARNER = ("blue", 1)
 REACHED_M = 0.25  #: robot centre within this of the ball centre: "ball reached", m
 EPISODE_S = 15.0  #: simulated seconds before an episode counts as failed
 FIELD_UP_S = 60.0  #: wall seconds to wait for the field server and agents
+MATCH_SLACK_S = 5.0  #: simulated seconds the match's field server runs past the end of the match
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -322,7 +323,8 @@ def main(args: argparse.Namespace) -> int:
         agents.append(AgentSpec("blue", n, "aibo-ers7", str(cb), "learn", {"stats_out": str(out / "agents" / f"match-blue-{n}.json")}))
     for n in (1, 2, 3):
         agents.append(AgentSpec("red", n, "aibo-ers7", None, "expert", {"stats_out": str(out / "agents" / f"match-red-{n}.json")}))
-    launcher, drv = _phase(out, "match", "demo-match", "match_3v3", args.seed + 2, args.match_s, agents, log)
+    # the field server runs a little longer than the match so that its statistics can still be asked
+    launcher, drv = _phase(out, "match", "demo-match", "match_3v3", args.seed + 2, args.match_s + MATCH_SLACK_S, agents, log)
     try:
         last, t = -1, None
         next_report = 10.0
