@@ -115,8 +115,8 @@ class FieldProcess:
         """``bus``: an already open :class:`team_runtime.bus.Bus` (tests pass a ``FakeBus``); default a Zenoh session."""
         self.args = args
         cfg = load_config(args.config)
-        if args.scenario is None and not args.robots:
-            raise ValueError("give --scenario or --robots")
+        if (args.scenario is None) == (not args.robots):
+            raise ValueError("give either --scenario (its roster) or --robots (free play), not both")
         pitch = args.pitch
         sc = load_scenario(args.scenario) if args.scenario else None
         if pitch is None:
