@@ -1,0 +1,342 @@
+"""``team-runtime experiment fig10``: paper 1 Fig. 10, ball seeking trained by demonstration.
+
+Paper 1 (Herrero-Reder et al. 2017) §4.2: the robot is trained by
+demonstration in the situations of Fig. 9 (4 cases per second, §4.2; equal
+discretized inputs majority-voted, §4.1), then runs autonomously.  In a
+*trained* situation (Fig. 10 (a)) "the emergent path is almost equal to the
+trained one" and "the distance between input situations and the corresponding
+retrieved cases was lower than 0.01 in a [0, 1] scale for 82 % of the
+retrieved cases"; in an *untrained* situation (Fig. 10 (b)) that "could be
+solved as a combination of the set of trained scenarios" the distance "was
+lower than 0.01 for 60 % of retrieved cases and lower than 0.03 for 87 %".
+
+What this runs (constants in ``experiments.toml`` ``[fig10]``):
+
+1. Fig. 9 training set, our reading: starts drawn from the field server's
+   ``p1_ball_alone``, ``p1_ball_rival`` and ``p1_ball_two_rivals`` scenarios,
+   never with a robot on the straight path to the ball (that is Fig. 11's
+   untrained situation); each start demonstrated ``repeats`` times by the
+   scripted expert (:mod:`robot_agent.demonstrate.expert`, the stand-in for
+   the paper's joystick trainer) through the brain's ``demonstrate`` mode,
+   which records at 4 Hz and votes on close.
+2. Trained situation: the first ball + rival training start, replayed
+   exactly (same ball and robot poses; new walk and sensor noise) with the
+   brain in ``play`` mode (autonomous, casebase read-only), ``test_runs`` times.
+3. Untrained situation: a held-out ball + rival start, no robot on the
+   straight path, whose learner start and ball are both at least
+   ``untrained_min_offset_m`` from those of every training start.
+4. For every frame in which the seek-ball module is active, the distance of
+   its retrieval (Eq. 1, normalized weighted Manhattan in [0, 1]); the share
+   below 0.01 and 0.03.  The paths: the autonomous runs against the
+   demonstrated path (trained) and against the expert's path from the same
+   start (untrained: a reference, never recorded).
+
+Writes ``fig10.json``, ``fig10.png`` (both situations, like Fig. 10) and
+``fig10_distances.png`` (distribution of retrieval distances) into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .common import (
+    Episode,
+    ExperimentError,
+    Progress,
+    Start,
+    add_common_arguments,
+    blocks_path,
+    draw_seeds,
+    draw_start,
+    draw_scene,
+    load_config,
+    make_brain,
+    make_sim,
+    parse_rid,
+    pick,
+    pitch_axes,
+    pyplot,
+    run_episode,
+    scenario_path,
+    seed_stream,
+    stats_of,
+    table,
+    train_by_demonstration,
+    training_starts,
+    write_json,
+    zoom,
+)
+
+NAME = "fig10"
+DEFAULT_SEED = 10
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_common_arguments(p, NAME, DEFAULT_SEED)
+    p.add_argument("--runs", type=int, default=None, help="autonomous runs per test situation (default from the config)")
+
+
+def path_deviation(path: list[tuple[float, float]], reference: list[tuple[float, float]]) -> dict[str, float | None]:
+    """Mean and largest distance (m) from each point of ``path`` to the nearest point of ``reference``."""
+    if not path or not reference:
+        return {"mean_m": None, "max_m": None}
+    P, R = np.asarray(path), np.asarray(reference)
+    d = np.sqrt(((P[:, None, :] - R[None, :, :]) ** 2).sum(axis=2)).min(axis=1)
+    return {"mean_m": float(d.mean()), "max_m": float(d.max())}
+
+
+def shares(distances: list[float], levels: list[float]) -> dict[str, float | None]:
+    d = np.asarray(distances, dtype=float)
+    return {f"{lv:g}": (float((d < lv).mean()) if len(d) else None) for lv in levels}
+
+
+def pick_untrained(sim, scenario: str, trained: list[Start], rng: np.random.Generator, learner, corridor: float,
+                   min_offset: float, attempts: int = 1000) -> Start:
+    for _ in range(attempts):
+        st = draw_start(sim, scenario_path(scenario), draw_seeds(rng, 1)[0])
+        if blocks_path(st, learner, corridor):
+            continue
+        x, y, _ = st.poses[learner]
+        far = all(
+            math.hypot(x - t.poses[learner][0], y - t.poses[learner][1]) >= min_offset
+            and math.hypot(st.ball[0] - t.ball[0], st.ball[1] - t.ball[1]) >= min_offset
+            for t in trained
+        )
+        if far:
+            return st
+    raise ExperimentError(f"no untrained start of {scenario} at least {min_offset} m from every trained one in {attempts} draws")
+
+
+def situation_result(runs: list[Episode], reference: list[tuple[float, float]], levels: list[float]) -> dict[str, Any]:
+    dist = [d for r in runs for d in r.distances]
+    per_run = [shares(r.distances, levels) for r in runs]
+    out = {
+        "runs": len(runs),
+        "retrievals": len(dist),
+        "share_below": shares(dist, levels),
+        "share_below_per_run": {k: stats_of(s[k] for s in per_run) for k in per_run[0]} if per_run else {},
+        "distance": stats_of(dist),
+        "reached": sum(r.reached for r in runs),
+        "time_to_ball_s": stats_of(r.time_s for r in runs if r.reached),
+        "collisions": sum(r.collisions for r in runs),
+        "search_frames": sum(r.search_frames for r in runs),
+        "path_deviation_m": stats_of(path_deviation(r.path, reference)["mean_m"] for r in runs),
+        "episodes": [r.summary() for r in runs],
+    }
+    return out
+
+
+def plot(out: Path, trained: Start, demo_paths, trained_runs, untrained: Start, ref_path, untrained_runs, res, learner) -> Path:
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11.5, 5.0))
+    panels = [
+        (axes[0], trained, demo_paths, "demonstrated path", trained_runs, "(a) trained situation", res["trained"]),
+        (axes[1], untrained, [ref_path], "expert's path (reference, not trained)", untrained_runs, "(b) untrained situation", res["untrained"]),
+    ]
+    for ax, st, refs, ref_label, runs, title, r in panels:
+        pitch_axes(ax)
+        for k, pth in enumerate(refs):
+            if pth:
+                xs, ys = zip(*pth)
+                ax.plot(xs, ys, color="tab:green", lw=2.5 if k == 0 else 1.2, alpha=1.0 if k == 0 else 0.5, ls="--", label=ref_label)
+        for k, ep in enumerate(runs):
+            xs, ys = zip(*ep.path)
+            ax.plot(xs, ys, color="tab:blue", lw=1.8 if k == 0 else 1.0, alpha=1.0 if k == 0 else 0.55, label="emergent path (autonomous)")
+        draw_scene(ax, st, learner)
+        zoom(ax, [p for p in refs if p] + [e.path for e in runs], st)
+        s = r["share_below"]
+        ax.set_title(f"{title}\nretrievals < 0.01: {100 * (s['0.01'] or 0):.0f} %, < 0.03: {100 * (s['0.03'] or 0):.0f} %", fontsize=10)
+    handles: dict[str, Any] = {}
+    for ax in axes:
+        h, lab = ax.get_legend_handles_labels()
+        handles.update(zip(lab, h))
+    fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=4, fontsize=8, frameon=False)
+    fig.suptitle("paper 1 Fig. 10: ball seeking learnt by demonstration (truth paths)", fontsize=11)
+    fig.tight_layout(rect=(0.0, 0.08, 1.0, 1.0))
+    path = out / "fig10.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_distances(out: Path, trained_d: list[float], untrained_d: list[float], levels: list[float]) -> Path:
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for d, label, color in [(trained_d, "trained situation", "tab:blue"), (untrained_d, "untrained situation", "tab:orange")]:
+        if d:
+            x = np.sort(np.asarray(d))
+            ax.step(x, np.arange(1, len(x) + 1) / len(x), where="post", color=color, label=label)
+    for lv in levels:
+        ax.axvline(lv, color="0.5", ls=":", lw=1)
+    ax.plot([0.01], [0.82], "x", color="tab:blue", ms=9, label="paper, trained (< 0.01: 82 %)")
+    ax.plot([0.01, 0.03], [0.60, 0.87], "x", color="tab:orange", ms=9, label="paper, untrained (60 %, 87 %)")
+    ax.set_xlim(0.0, max(0.08, max(levels) * 2))
+    ax.set_ylim(0.0, 1.02)
+    ax.set_xlabel("retrieval distance (Eq. 1, [0, 1])")
+    ax.set_ylabel("share of retrievals below")
+    ax.set_title("seek-ball retrieval distances in autonomous runs")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    path = out / "fig10_distances.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(args: argparse.Namespace) -> int:
+    try:
+        cfg = load_config(NAME, args.config)
+        rng = seed_stream(args.seed)
+    except ExperimentError as exc:
+        print(f"experiment fig10: {exc}")
+        return 2
+    q = args.quick
+    learner = parse_rid(cfg["learner"])
+    reach, corridor = float(cfg["reach_m"]), float(cfg["blocking_corridor_m"])
+    situations, repeats = pick(cfg, "situations", q), int(pick(cfg, "repeats", q))
+    runs_n = args.runs if args.runs is not None else int(pick(cfg, "test_runs", q))
+    max_s = float(pick(cfg, "episode_s", q))
+    levels = [float(x) for x in cfg["levels"]]
+    if runs_n < 1 or repeats < 1:
+        print("experiment fig10: --runs and repeats must be >= 1")
+        return 2
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    db = out / "casebase.sqlite"
+    for f in out.glob("casebase.sqlite*"):
+        f.unlink()
+    progress = Progress(NAME)
+    progress(f"seed {args.seed}; results into {out}/" + (" (quick)" if q else ""))
+
+    test_sc = str(cfg["test_scenario"])
+    sim = make_sim(scenario_path(test_sc), 0)
+    starts, skipped = training_starts(sim, situations, rng, learner, corridor)
+    progress(f"Fig. 9 training set: {len(starts)} starts x {repeats} demonstrations "
+             f"({skipped} draws with a robot on the straight path left out)")
+    tr = train_by_demonstration(db, sim, starts, repeats, rng, learner=learner, reach_m=reach, max_s=max_s, progress=progress)
+    progress(f"casebase: {tr.recorded} cases recorded, {tr.after_vote} after discretization and majority vote")
+
+    k_trained = next((i for i, s in enumerate(starts) if Path(s.scenario).stem == test_sc), None)
+    if k_trained is None:
+        print(f"experiment fig10: the training set has no {test_sc} start to test as the trained situation")
+        return 2
+    trained = starts[k_trained]
+    demo_eps = tr.episodes[k_trained * repeats : (k_trained + 1) * repeats]
+    demo_paths = [e.path for e in demo_eps]
+    untrained = pick_untrained(sim, test_sc, starts, rng, learner, corridor, float(cfg["untrained_min_offset_m"]))
+
+    expert = make_brain("expert", None, learner)
+    ref_ep = run_episode(sim, expert, untrained, draw_seeds(rng, 1)[0], learner=learner, reach_m=reach, max_s=max_s)
+    expert.close()
+
+    player = make_brain("play", db, learner)
+    try:
+        trained_runs, untrained_runs = [], []
+        for label, st, bucket in (("trained", trained, trained_runs), ("untrained", untrained, untrained_runs)):
+            for i in range(runs_n):
+                ep = run_episode(sim, player, st, draw_seeds(rng, 1)[0], learner=learner, reach_m=reach, max_s=max_s)
+                bucket.append(ep)
+                sh = shares(ep.distances, levels)
+                progress(f"{label} situation, autonomous run {i + 1}/{runs_n}: "
+                         + (f"reached in {ep.time_s:.1f} s" if ep.reached else "not reached")
+                         + f", {len(ep.distances)} retrievals, < 0.01: {100 * (sh['0.01'] or 0):.0f} %, < 0.03: {100 * (sh['0.03'] or 0):.0f} %")
+        brain_stats = player.stats()
+    finally:
+        player.close()
+
+    res = {
+        "trained": situation_result(trained_runs, demo_paths[0], levels),
+        "untrained": situation_result(untrained_runs, ref_ep.path, levels),
+    }
+    res["trained"]["start"] = trained.to_dict()
+    res["untrained"]["start"] = untrained.to_dict()
+    res["untrained"]["expert_reference"] = ref_ep.summary()
+    res["trained"]["demonstrations"] = [e.summary() for e in demo_eps]
+    paper = {"trained": cfg["paper_trained_below"], "untrained": cfg["paper_untrained_below"]}
+    png = plot(out, trained, demo_paths, trained_runs, untrained, ref_ep.path, untrained_runs, res, learner)
+    png2 = plot_distances(out, [d for r in trained_runs for d in r.distances], [d for r in untrained_runs for d in r.distances], levels)
+
+    rows = []
+    for sit in ("trained", "untrained"):
+        r = res[sit]
+        for lv in levels:
+            key = f"{lv:g}"
+            ours = r["share_below"][key]
+            pp = paper[sit].get(key)
+            spread = r["share_below_per_run"].get(key, {})
+            rows.append([f"{sit}: retrievals < {key}", f"{100 * pp:.0f} %" if pp is not None else "not given",
+                         f"{100 * ours:.0f} %" if ours is not None else "n/a",
+                         f"{100 * spread['min']:.0f}-{100 * spread['max']:.0f} %" if spread.get("n") else "n/a"])
+        rows.append([f"{sit}: ball reached", "yes", f"{r['reached']}/{r['runs']}", ""])
+        t = r["time_to_ball_s"]
+        rows.append([f"{sit}: time to the ball", "not given", f"{t['mean']:.1f} s" if t["n"] else "n/a",
+                     f"{t['min']:.1f}-{t['max']:.1f} s" if t["n"] else ""])
+        dv = r["path_deviation_m"]
+        rows.append([f"{sit}: mean distance to the {'demonstrated' if sit == 'trained' else 'expert'} path",
+                     "'almost equal'" if sit == "trained" else "not given", f"{dv['mean']:.2f} m" if dv["n"] else "n/a",
+                     f"{dv['min']:.2f}-{dv['max']:.2f} m" if dv["n"] else ""])
+    print()
+    print(table(rows, ["quantity", "paper 1 §4.2", f"ours (seed {args.seed})", f"range over {runs_n} runs"]))
+    notes = differences(res, paper, tr)
+    print()
+    for n in notes:
+        print(f"- {n}")
+    summary = {
+        "experiment": NAME,
+        "paper": "Herrero-Reder et al. 2017, §4.2, Fig. 9-10",
+        "seed": args.seed,
+        "quick": q,
+        "config": {"situations": situations, "repeats": repeats, "test_runs": runs_n, "episode_s": max_s, "reach_m": reach,
+                   "levels": levels, "blocking_corridor_m": corridor, "source": cfg["_source"]},
+        "training": {"starts": len(starts), "demonstrations": len(tr.episodes), "skipped_blocking_draws": skipped,
+                     "cases_recorded": tr.recorded, "cases_after_vote": tr.after_vote,
+                     "demonstrations_reached": sum(e.reached for e in tr.episodes)},
+        "paper": paper,
+        "results": res,
+        "differences": notes,
+        "brain": {k: brain_stats.get(k) for k in ("casebase_sizes", "retrieval_ms_p50", "retrieval_ms_p99", "hierarchy_ms_p50")},
+        "plots": [str(png), str(png2)],
+        "casebase": str(db),
+        "wall_s": round(progress.elapsed, 1),
+    }
+    js = write_json(out / "fig10.json", summary)
+    progress(f"wrote {js}, {png}, {png2}")
+    return 0
+
+
+def differences(res: dict[str, Any], paper: dict[str, Any], tr) -> list[str]:
+    """Where and why our figures differ from the paper's (printed and stored)."""
+    notes = []
+    t = res["trained"]["share_below"].get("0.01")
+    u1, u3 = res["untrained"]["share_below"].get("0.01"), res["untrained"]["share_below"].get("0.03")
+    if t is not None:
+        rel = "above" if t > paper["trained"]["0.01"] else "below"
+        notes.append(
+            f"trained situation: {100 * t:.0f} % of retrievals under 0.01 ({rel} the paper's 82 %). The runs replay the "
+            "demonstrated start exactly, but walk, odometry and camera noise differ from the demonstration's, so the "
+            "scenes drift apart by a class here and there; one coarse class step of one of the 30 features is 0.0048.")
+    if u1 is not None and u3 is not None:
+        notes.append(
+            f"untrained situation: {100 * u1:.0f} % under 0.01, {100 * u3:.0f} % under 0.03 (paper 60 %, 87 %). "
+            "The untrained start is chosen away from every trained start; how close the retrievals come depends on how "
+            f"densely {tr.after_vote} voted cases cover the scenes on its way.")
+    notes.append(
+        "the trainer is a scripted potential-field expert, not a person with a joystick; the paper does not give its "
+        "number of demonstrations for Fig. 9 (its whole casebase had 25,000 raw cases), ours is "
+        f"{tr.recorded} raw cases from {len(tr.episodes)} demonstrations.")
+    return notes
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import sys
+
+    ap = argparse.ArgumentParser(prog="python -m team_runtime.experiments.fig10")
+    add_arguments(ap)
+    sys.exit(main(ap.parse_args()))
