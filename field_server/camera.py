@@ -260,7 +260,7 @@ class CameraRig:
         ext = cb[1::2] - cb[0::2]  # (2, N, M): visible width, height
         vis = P["valid"] & (ext[0] > 0.0) & (ext[1] > 0.0)
         box_area = ext[0] * ext[1]
-        clipped = np.any(box != cb, axis=0)
+        clipped = (np.minimum(box[0], box[2]) < 0.0) | (np.maximum(box[1], box[3]) > 1.0)  # partly outside the frame
         cu = 0.5 * (cb[0] + cb[1])
         cv = 0.5 * (cb[2] + cb[3])
         vis_area = box_area
