@@ -110,7 +110,12 @@ def _draw_plan(rng: np.random.Generator, p: dict, geo: Geometry) -> Plan:
         bx, by = rx - rng.uniform(*p["defender_ball_behind_m"]), ry + rng.uniform(-1.0, 1.0)
         th = math.atan2(by - ry, bx - rx) + rng.normal(0, hs)
         return Plan(Situation(rx, ry, wrap(th), gx, gy, bx, by), rng.uniform(*p["walk_in_near_m"]), (0.0, 0.0))
-    bx, by = rng.uniform(*p["ball_x"]), rng.uniform(*p["ball_y"])
+    if rng.random() < p["p_goal_mouth"]:  # close before the goal, the goalie near the shot line
+        bx, by = rng.uniform(*p["mouth_ball_x"]), rng.uniform(*p["mouth_ball_y"])
+        on_line = geo.goal_y + (by - geo.goal_y) * (geo.goal_x - gx) / (geo.goal_x - bx)
+        gy = on_line + rng.uniform(-1.0, 1.0) * p["mouth_goalie_off_line_m"]
+    else:
+        bx, by = rng.uniform(*p["ball_x"]), rng.uniform(*p["ball_y"])
     to_goal = math.atan2(geo.goal_y - by, geo.goal_x - bx)
     v = rng.random()
     rolling = False
