@@ -60,13 +60,17 @@ def run(seconds: float, seed: int, cameras: bool) -> tuple[float, float, float, 
     objects = 0
     clock, cpu_clock = time.perf_counter, time.process_time
     for _ in range(ticks):
-        cmds = scripted(sim)
+        # the field server's outputs for tick k (timed) ...
         t0, c0 = clock(), cpu_clock()
         if cameras:
             objects += sum(len(p.objects) for p in sim.perceptions().values())
         sim.truth()
         sim.events()
-        sim.step(cmds)
+        wall += clock() - t0
+        cpu += cpu_clock() - c0
+        cmds = scripted(sim)  # ... the agents' answers (not timed: other processes) ...
+        t0, c0 = clock(), cpu_clock()
+        sim.step(cmds)  # ... and the step to tick k + 1 (timed)
         wall += clock() - t0
         cpu += cpu_clock() - c0
     return sim.sim_time, wall, cpu, objects
