@@ -42,10 +42,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-from team_runtime.messages import Command, ObjectKind
+from team_runtime.messages import Command
 from team_runtime.specs import load_pitch, load_robot
 
-from ..tracking import BallTracker, ground_point, load_tracker_config, to_field
+from ..tracking import BallTracker, load_tracker_config, to_field
 from .config import LEVELS, NaoConfig, load_nao_config
 from .features import Geometry, Situation, wrap
 from .hierarchy import HierarchicalAdapter
@@ -162,6 +162,15 @@ class Observed:
     ball_error: dict[str, float]  #: m, measured minus true ball position
 
 
+def head_towards(robot, ball_radius: float, camera_forward: float, x: float, y: float) -> tuple[float, float]:
+    """Head angles that put a robot-frame ground point (a ball) at the image centre, clamped to the joints."""
+    h = robot.head
+    pan = math.atan2(y, x - camera_forward)
+    dist = math.hypot(x - camera_forward, y)
+    nod = math.atan2(robot.camera.height - ball_radius, max(dist, 1e-3))
+    return min(max(pan, h.pan_min), h.pan_max), min(max(nod, h.nod_min), h.nod_max)
+
+
 class Observer:
     """Plays a plan in the field server's physics and builds the case features from the perception."""
 
@@ -178,12 +187,7 @@ class Observer:
         self.goal_x = self.pitch.half_length
 
     def head_towards(self, x: float, y: float) -> tuple[float, float]:
-        """Head angles that put a robot-frame ground point at the image centre (clamped to the joints)."""
-        h = self.robot.head
-        pan = math.atan2(y, x - self.fwd)
-        dist = math.hypot(x - self.fwd, y)
-        nod = math.atan2(self.robot.camera.height - self.pitch.ball_radius, max(dist, 1e-3))
-        return min(max(pan, h.pan_min), h.pan_max), min(max(nod, h.nod_min), h.nod_max)
+        return head_towards(self.robot, self.pitch.ball_radius, self.fwd, x, y)
 
     def sweep(self, t: float) -> tuple[float, float]:
         """Search-ball head motion (paper 2 §3.1: search until found), see ``experiment.toml`` [observation]."""
@@ -212,7 +216,6 @@ class Observer:
         tracker = BallTracker(self.robot.camera, ball_radius=self.pitch.ball_radius, camera_forward=self.fwd)
         raw_field: tuple[float, float] | None = None
         goalie_seen: list[tuple[float, float]] = []  # every sighting; the goalie stands still
-        last = None
         for k in range(ticks):
             per = sim.perceptions()[ATTACKER]
             est = tracker.update(per)
@@ -240,7 +243,6 @@ class Observer:
                 pan, nod = self.sweep(t)
             fwd = fwd_speed if k < walk_ticks else 0.0
             sim.step({ATTACKER: Command(sim.tick, ATTACKER[0], ATTACKER[1], fwd, 0.0, 0.0, pan, nod)})
-            last = (per, est)
         # the decision is taken on the last perception; the truth is the state it describes
         per = sim.perceptions()[ATTACKER]
         est = tracker.update(per)
@@ -344,11 +346,12 @@ def track_run(seed: int, params: dict, cfg: NaoConfig) -> dict[str, Any]:
     x0, y0, th0 = params["robot_start"]
     sim.place(ball=(*params["ball_start"], *params["ball_velocity"]), robots={ATTACKER: (x0, y0, math.radians(th0))})
     tracker = BallTracker(robot.camera, ball_radius=pitch.ball_radius, camera_forward=fwd)
-    obs = Observer.__new__(Observer)
-    obs.robot, obs.pitch, obs.fwd = robot, pitch, fwd
     rows = []
     ticks = int(round(float(params["duration_s"]) * sim.frame_rate))
-    pan, nod = obs.head_towards(2.0, -0.8)
+    bx0, by0 = params["ball_start"]
+    c0, s0 = math.cos(math.radians(th0)), math.sin(math.radians(th0))
+    # the run starts with the head on the ball
+    pan, nod = head_towards(robot, pitch.ball_radius, fwd, c0 * (bx0 - x0) + s0 * (by0 - y0), -s0 * (bx0 - x0) + c0 * (by0 - y0))
     for k in range(ticks):
         per = sim.perceptions()[ATTACKER]
         truth = sim.truth()
@@ -362,7 +365,7 @@ def track_run(seed: int, params: dict, cfg: NaoConfig) -> dict[str, Any]:
                      ob.x if ob else math.nan, ob.y if ob else math.nan,
                      est.x if est else math.nan, est.y if est else math.nan))
         if est is not None and not est.lost:
-            pan, nod = obs.head_towards(est.x, est.y)
+            pan, nod = head_towards(robot, pitch.ball_radius, fwd, est.x, est.y)
         cmd = Command(sim.tick, ATTACKER[0], ATTACKER[1], params["robot_forward_m_s"], 0.0,
                       math.radians(params["robot_turn_deg_s"]), pan, nod)
         sim.step({ATTACKER: cmd})
