@@ -128,7 +128,7 @@ def test_odometry_compensation_rotates_and_translates_the_ball():
 def test_lens_offset_tracker_for_robot():
     spec = load_robot("aibo-ers7")
     tracker = BallTracker.for_robot(spec, ball_radius=0.04)
-    assert tracker.camera_forward == pytest.approx(0.13)  # tracker.toml [camera_forward_m]
+    assert tracker.camera_forward == pytest.approx(0.13)  # team_runtime/config/robots/aibo-ers7.toml camera.forward_m
     from robot_agent.tracking import image_point
 
     for _ in range(30):
@@ -158,7 +158,7 @@ def test_perception_update_and_field_frame():
     from robot_agent.tracking import image_point
 
     pan, nod = 0.2, 0.35
-    u, v = image_point(1.2, 0.4, BALL_R, pan, nod, spec.camera)
+    u, v = image_point(1.2, 0.4, BALL_R, pan, nod, spec.camera, camera_forward=spec.camera.forward)
     pose = Pose2D(1.0, -0.5, math.pi / 2)
     p = Perception(
         tick=1, sim_time=0.5, team="blue", number=1, head_pan=pan, head_nod=nod,

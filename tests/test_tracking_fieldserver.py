@@ -10,7 +10,7 @@ import pytest
 
 from field_server.camera import K_BALL
 from field_server.sim import FieldSimulation
-from robot_agent.tracking import BallTracker, ground_point, load_tracker_config
+from robot_agent.tracking import BallTracker, ground_point
 from team_runtime.specs import load_robot
 
 CASES = [("nao", "spl"), ("aibo-ers7", "four-legged")]
@@ -24,7 +24,7 @@ def _robot_frame(pose, bx, by):
 @pytest.mark.parametrize("model,pitch", CASES)
 def test_recovers_the_ground_position_of_the_field_servers_projection(model, pitch):
     spec = load_robot(model)
-    fwd = load_tracker_config().camera_forward(model)
+    fwd = spec.camera.forward  # team_runtime/config/robots/*.toml camera.forward_m
     sim = FieldSimulation(pitch, robots=[("blue", 1, model)], seed=0)
     rng = np.random.default_rng(4)
     checked = 0

@@ -78,7 +78,7 @@ def rolling_ball_frames(
         ly = -s * (bx - rx) + c * (by - ry)
         pan = math.atan2(ly, lx)
         nod = math.atan2(camera.height - ball_radius, math.hypot(lx, ly))
-        uv = image_point(lx, ly, ball_radius, pan, nod, camera)
+        uv = image_point(lx, ly, ball_radius, pan, nod, camera, camera_forward=camera.forward)
         if uv is not None:
             uv = (
                 uv[0] + rng.normal(0, pixel_sigma / camera.width_px),

@@ -142,7 +142,7 @@ class NaoController:
         self.adaptation = adaptation
         self.adapter = HierarchicalAdapter(loaded.memory, self.cfg, self.geo, load_rules(self.cfg), loaded.mlps)
         tcfg = load_tracker_config()
-        self.camera_forward = tcfg.camera_forward(self.robot.name)
+        self.camera_forward = self.robot.camera.forward
         self.tracker = BallTracker(
             self.robot.camera, ball_radius=self.pitch.ball_radius, config=tcfg, camera_forward=self.camera_forward
         )

@@ -183,7 +183,7 @@ class Observer:
         self.robot = load_robot(cfg.robot)
         self.pitch = self.sim.pitch
         self.tracker_cfg = load_tracker_config()
-        self.fwd = self.tracker_cfg.camera_forward(self.robot.name)
+        self.fwd = self.robot.camera.forward
         self.goal_x = self.pitch.half_length
 
     def head_towards(self, x: float, y: float) -> tuple[float, float]:
@@ -342,7 +342,7 @@ def track_run(seed: int, params: dict, cfg: NaoConfig) -> dict[str, Any]:
     robot = load_robot(cfg.robot)
     pitch = sim.pitch
     tcfg = load_tracker_config()
-    fwd = tcfg.camera_forward(robot.name)
+    fwd = robot.camera.forward
     x0, y0, th0 = params["robot_start"]
     sim.place(ball=(*params["ball_start"], *params["ball_velocity"]), robots={ATTACKER: (x0, y0, math.radians(th0))})
     tracker = BallTracker(robot.camera, ball_radius=pitch.ball_radius, camera_forward=fwd)

@@ -39,21 +39,14 @@ class TrackerConfig:
     max_age: float = 8.0  #: s without any sighting
     gate_chi2: float = 13.8  #: normalized innovation squared gate (2 dof)
     reinit_after: int = 3  #: consecutive gated measurements before re-initializing
-    #: lens ahead of the body centre per robot model name, m
-    camera_forward_m: tuple[tuple[str, float], ...] = (("nao", 0.05), ("aibo-ers7", 0.13))
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise TrackerConfigError(f"mode must be one of {MODES}, got {self.mode!r}")
         if not isinstance(self.accept_clipped, bool):
             raise TrackerConfigError(f"accept_clipped must be true or false, got {self.accept_clipped!r}")
-        for name, fwd in self.camera_forward_m:
-            if not isinstance(name, str) or isinstance(fwd, bool) or not isinstance(fwd, (int, float)):
-                raise TrackerConfigError(f"camera_forward_m entries must be name = metres, got {name!r} = {fwd!r}")
-            if not math.isfinite(fwd) or abs(fwd) > 1.0:
-                raise TrackerConfigError(f"camera_forward_m.{name} must be a finite offset within 1 m, got {fwd!r}")
         for f in fields(self):
-            if f.name in ("mode", "camera_forward_m", "accept_clipped"):
+            if f.name in ("mode", "accept_clipped"):
                 continue
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
@@ -72,10 +65,6 @@ class TrackerConfig:
         az = math.hypot(self.centroid_sigma_px * camera.hfov / camera.width_px, self.head_angle_sigma)
         el = math.hypot(self.centroid_sigma_px * camera.vfov / camera.height_px, self.head_angle_sigma)
         return az, el
-
-    def camera_forward(self, model: str) -> float:
-        """The lens offset ahead of the body centre of robot model ``model`` (0 when not listed), m."""
-        return dict(self.camera_forward_m).get(model, 0.0)
 
     def with_(self, **changes: Any) -> "TrackerConfig":
         """A copy with some fields changed (validated again)."""
@@ -122,10 +111,6 @@ def load_tracker_config(path: str | Path | None = None) -> TrackerConfig:
                 raise TrackerConfigError(f"{source}: missing key {'.'.join(keys)!r}")
             node = node[k]
         values[name] = node
-    fwd = data.get("camera_forward_m", {})
-    if not isinstance(fwd, dict):
-        raise TrackerConfigError(f"{source}: 'camera_forward_m' must be a table of model = metres")
-    values["camera_forward_m"] = tuple(sorted(fwd.items()))
     try:
         return TrackerConfig(**values)
     except TrackerConfigError as exc:

@@ -358,8 +358,9 @@ class BallTracker:
         ball_radius: float,
         config: TrackerConfig | None = None,
         mode: str | None = None,
-        camera_forward: float = 0.0,
+        camera_forward: float | None = None,
     ):
+        camera_forward = camera.forward if camera_forward is None else camera_forward
         if not (math.isfinite(camera_forward) and abs(camera_forward) <= 1.0):
             raise TrackerError(f"camera_forward must be a finite offset within 1 m, got {camera_forward!r}")
         if not (math.isfinite(ball_radius) and 0.0 <= ball_radius < camera.height):
@@ -384,12 +385,8 @@ class BallTracker:
     def for_robot(
         cls, robot: RobotSpec, *, ball_radius: float, config: TrackerConfig | None = None, mode: str | None = None
     ) -> "BallTracker":
-        """A tracker for robot model ``robot`` (its camera, and its lens offset from the config)."""
-        config = config if config is not None else load_tracker_config()
-        return cls(
-            robot.camera, ball_radius=ball_radius, config=config, mode=mode,
-            camera_forward=config.camera_forward(robot.name),
-        )
+        """A tracker for robot model ``robot`` (its camera with the lens offset ``camera.forward``)."""
+        return cls(robot.camera, ball_radius=ball_radius, config=config, mode=mode)
 
     # -- observations -------------------------------------------------------
     def observation_from_point(self, x: float, y: float) -> BallObservation:
