@@ -5,7 +5,7 @@ A match file (TOML)::
     [match]
     field = "match1"            # the <field> segment of every key
     pitch = "four-legged"       # or "spl"
-    scenario = "match-3v3"      # a field-server scenario name or TOML path
+    scenario = "match_3v3"      # a field-server scenario name, or a TOML path relative to this file
     mode = "lockstep"           # or "realtime"
     seed = 1
     duration_s = 60.0           # simulated seconds; the field server ends then
@@ -121,13 +121,16 @@ def load_match(path: str | Path) -> MatchSpec:
             cb = str((p.parent / cb).resolve()) if not os.path.isabs(cb) else cb
         extra = {k: v for k, v in a.items() if k not in ("team", "number", "model", "casebase", "mode")}
         agents.append(AgentSpec(team, number, a.get("model", "aibo-ers7"), cb, amode, extra))
+    scenario = need(m, "scenario", str, "[match]")
+    if scenario.endswith(".toml") and not os.path.isabs(scenario):
+        scenario = str((p.parent / scenario).resolve())  # a scenario file next to the match file
     duration = need(m, "duration_s", float, "[match]")
     if duration <= 0:
         raise MatchFileError(f"{p}: [match].duration_s must be > 0")
     return MatchSpec(
         field=m.get("field", "match"),
         pitch=m.get("pitch", "four-legged"),
-        scenario=need(m, "scenario", str, "[match]"),
+        scenario=scenario,
         mode=mode,
         seed=m.get("seed", 0),
         duration_s=duration,
