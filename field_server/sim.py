@@ -78,6 +78,9 @@ _KINDS = tuple(ObjectKind(k) for k in KIND_NAMES)
 _CAMOBJ, _PERCEPTION, _POSE = maker(CameraObject), maker(Perception), maker(Pose2D)
 _ROBOTTRUTH, _TRUTH = maker(RobotTruth), maker(Truth)
 _TEAMS = ("blue", "red")
+PARKING_MARGIN_M = 1.0  #: penalized robots wait this far beyond the carpet's side edge, m (outside the world)
+PARKING_SPACING_M = 0.5  #: and this far apart, m
+MAX_TOUCH_RECORDS = 64  #: ball touches kept for play_kick's report
 
 
 class CommandError(ValueError):
@@ -152,6 +155,10 @@ class FieldSimulation:
         if not roster:
             raise ValueError("a simulation needs at least one robot")
         seen = set()
+        slots = len(self.cfg.referee.formation_x)
+        for team in _TEAMS:
+            if sum(1 for e in roster if e[0] == team) > slots:
+                raise ValueError(f"team {team} has more robots than the {slots} kick-off formation slots (referee.formation)")
         for entry in roster:
             if len(entry) != 3:
                 raise ValueError(f"robot entry {entry!r} is not (team, number, model)")
@@ -397,8 +404,8 @@ class FieldSimulation:
                 ref._event(self.tick, self.sim_time, "collision", "", f"{ta}/{na} {tb}/{nb}")
                 self.stats["collisions"] += 1
             world.robot_contacts = []
-        if len(world.touches) > 64:
-            world.touches = world.touches[-64:]
+        if len(world.touches) > MAX_TOUCH_RECORDS:
+            world.touches = world.touches[-MAX_TOUCH_RECORDS:]
         self._poses = None
         xy = self._robot_poses()[:, :2]
         acts = ref.on_tick(self.tick, self.sim_time, dt_tick, xy, self.penalized)
@@ -444,11 +451,8 @@ class FieldSimulation:
             for p, n in enumerate(nums):
                 if team == kicking_team and p == len(nums) - 1:
                     x, y = -rc.kickoff_distance, 0.0
-                elif p < len(rc.formation_x):
-                    x, y = rc.formation_x[p] * L2, rc.formation_y[p] * W2
                 else:
-                    q = p - len(rc.formation_x)
-                    x, y = (-0.7 + 0.1 * (q // 5)) * L2, (-0.8 + 0.4 * (q % 5)) * W2
+                    x, y = rc.formation_x[p] * L2, rc.formation_y[p] * W2
                 out[(team, n)] = (s * x, s * y, heading)
         return out
 
@@ -464,8 +468,9 @@ class FieldSimulation:
     def _penalize(self, i: int) -> None:
         self.penalized[i] = True
         self.world.set_robot_solid(i, False)
-        # parked off the carpet: penalized robots are out of the game (SPL rules)
-        self.world.place_robot(i, 0.0, self.pitch.carpet_width / 2.0 + 1.0 + 0.5 * i, 0.0)
+        # parked off the carpet, one spot each: penalized robots are out of the game (SPL rules);
+        # they collide with nothing, so the spot only has to be outside everything
+        self.world.place_robot(i, 0.0, self.pitch.carpet_width / 2.0 + PARKING_MARGIN_M + PARKING_SPACING_M * i, 0.0)
         self.robots.walk[i] = 0.0
 
     def _unpenalize(self, i: int) -> None:
