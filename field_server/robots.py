@@ -141,28 +141,26 @@ class RobotArray:
         field-frame ``vx``, ``vy`` (m/s) and ``w`` (rad/s); the walk-engine
         odometry of the tick is accumulated.
         """
-        standing = self.frozen | (self.busy_until > t0)
-        target = self.target.copy()
-        target[standing] = 0.0
+        busy = self.busy_until > t0
+        target = np.where((self.frozen | busy)[:, None], 0.0, self.target)
         step = self.accel * dt
         W = self.walk + np.minimum(np.maximum(target - self.walk, -step), step)
-        W[self.busy_until > t0] = 0.0  # a kick motion stands on both feet
+        if busy.any():
+            W[busy] = 0.0  # a kick motion stands on both feet
         self.walk = W
-        E = W + (self.noise_floor + self.noise_frac * np.abs(W)) * self.z
-        E[~W.any(axis=1)] = 0.0  # a robot that stands does not jitter away
-        E += W[:, :1] * self._bias3
-        th = theta0 + (0.5 * dt) * E[:, 2]
-        c, s_ = np.cos(th), np.sin(th)
-        vx = c * E[:, 0] - s_ * E[:, 1]
-        vy = s_ * E[:, 0] + c * E[:, 1]
+        sigma = self.noise_floor + self.noise_frac * np.abs(W)
+        sigma *= W.any(axis=1)[:, None]  # a robot that stands does not jitter away
+        E = W + sigma * self.z + W[:, :1] * self._bias3
+        half = 0.5 * dt
+        # rotate the robot-frame velocity into the field frame at mid-tick (complex multiply)
+        v = (E[:, 0] + 1j * E[:, 1]) * np.exp(1j * (theta0 + half * E[:, 2]))
         # odometry: the walk-engine velocity integrated in the frame of the last perception
         acc = self.odom_acc
-        ath = acc[:, 2] + (0.5 * dt) * W[:, 2]
-        ca, sa = np.cos(ath), np.sin(ath)
-        acc[:, 0] += dt * (ca * W[:, 0] - sa * W[:, 1])
-        acc[:, 1] += dt * (sa * W[:, 0] + ca * W[:, 1])
+        d = (dt * W[:, 0] + (1j * dt) * W[:, 1]) * np.exp(1j * (acc[:, 2] + half * W[:, 2]))
+        acc[:, 0] += d.real
+        acc[:, 1] += d.imag
         acc[:, 2] += dt * W[:, 2]
-        return vx.tolist(), vy.tolist(), E[:, 2].tolist()
+        return v.real.tolist(), v.imag.tolist(), E[:, 2].tolist()
 
     def head_step(self, dt: float) -> None:
         lim = (self.head_speed * dt)[:, None]
