@@ -143,6 +143,7 @@ class CameraRig:
         z1 = np.array([r] + [e.spec.body.height for e in entries] + [l.z1 for l in landmarks])
         self.zq = np.stack((z0, z1, z0, z1))  #: heights of the four silhouette points (4, M)
         self.zmid = 0.5 * (z0 + z1)
+        self._DZ = self.zq[:, None, :] - self.cam_h[None, :, None]  #: heights of the points above the lens (4, N, M)
         self._ox = np.zeros(self.m)
         self._oy = np.zeros(self.m)
         self._ox[1 + n :] = [l.x for l in landmarks]
@@ -163,7 +164,10 @@ class CameraRig:
         self._noise_u = cfg.pixel_noise_px / self.wpx
         self._noise_v = cfg.pixel_noise_px / self.hpx
         self._viewers1 = np.arange(n + 1)
-        self._min_area_col = self.min_area[:, None]
+        # tangent-plane constants: frame half-extents tan(fov/2), image-area factor, detection threshold
+        self._half4 = np.stack([0.5 / self.ku, 0.5 / self.ku, 0.5 / self.kv, 0.5 / self.kv])[:, :, None]
+        self._kuv = self.ku * self.kv  # image fraction per unit tangent-plane area (du = ku dQu, dv = kv dQv)
+        self._min_area_q = (self.min_area / self._kuv)[:, None]
         self._self_mask = np.zeros((n, self.m), dtype=bool)
         self._self_mask[np.arange(n), 1 + np.arange(n)] = True
 
@@ -174,8 +178,11 @@ class CameraRig:
 
         ``poses`` (N, 3) true body poses, ``head`` (N, 2) true pan, nod,
         ``active`` (N,) robots on the pitch (penalized robots neither see nor
-        are seen).  Returns ``box`` (4, N, M): u0, u1, v0, v1 of the full
-        image bounding box (normalized; may exceed [0, 1]), ``fill`` (M,),
+        are seen).  Returns ``box`` (4, N, M): the full image bounding box in
+        the tangent plane of each camera (``Qu`` = left / depth, ``Qv`` = up /
+        depth: min Qu, max Qu, min Qv, max Qv; the frame is
+        ``|Qu| <= tan(hfov/2)``, ``|Qv| <= tan(vfov/2)``, and
+        ``u = 1/2 - Qu / (2 tan(hfov/2))``, ``v = 1/2 - Qv / (2 tan(vfov/2))``),
         ``valid`` (N, M): in front of the lens, not oneself, both active;
         ``dist`` (N, M): horizontal distance lens - object centre, m.
         """
@@ -214,27 +221,25 @@ class CameraRig:
         wi = w * inv
         A = a_c - _SG * (wi * b_c)
         Bq = b_c + _SG * (wi * a_c)
-        DZ = self.zq[:, None, :] - self.cam_h[None, :, None]
+        DZ = self._DZ
         Xr = A * cph - DZ * sph
         X = np.maximum(Xr, near)
-        Qu = Bq / X  # tangent units: u = 1/2 - ku Qu, v = 1/2 - kv Qv
+        Qu = Bq / X  # tangent-plane coordinates: left positive, up positive
         Qv = (A * sph + DZ * cph) / X
-        ku, kv = self.ku[:, None], self.kv[:, None]
         box = np.empty((4, n, self.m))
-        box[0] = 0.5 - ku * Qu.max(axis=0)
-        box[1] = 0.5 - ku * Qu.min(axis=0)
-        box[2] = 0.5 - kv * Qv.max(axis=0)
-        box[3] = 0.5 - kv * Qv.min(axis=0)
+        Qu.min(axis=0, out=box[0])
+        Qu.max(axis=0, out=box[1])
+        Qv.min(axis=0, out=box[2])
+        Qv.max(axis=0, out=box[3])
         # the ball: exact sphere image radius rho = r / sqrt(X^2 - r^2) about its centre
         rb = self.r_ball
         bx_ = Xr[0, :, 0]
         rho = rb / np.sqrt(np.maximum(bx_ * bx_ - rb * rb, near * near))
-        hu, hv = self.ku * rho, self.kv * rho
-        uc, vc = 0.5 - self.ku * Qu[0, :, 0], 0.5 - self.kv * Qv[0, :, 0]
-        box[0, :, 0] = uc - hu
-        box[1, :, 0] = uc + hu
-        box[2, :, 0] = vc - hv
-        box[3, :, 0] = vc + hv
+        qu, qv = Qu[0, :, 0], Qv[0, :, 0]
+        box[0, :, 0] = qu - rho
+        box[1, :, 0] = qu + rho
+        box[2, :, 0] = qv - rho
+        box[3, :, 0] = qv + rho
         xc = 0.5 * (Xr[0] + Xr[3])  # depth of the centre: the mean of opposite corners
         valid = (xc > near) & ~self._self_mask
         if not active.all():
@@ -255,12 +260,12 @@ class CameraRig:
         """Detections of every viewer, sorted by kind then distance (then object column)."""
         cfg, n, m = self.cfg, self.n, self.m
         P = self.project(poses, head, ball_xy, active)
-        box, dist = P["box"], P["dist"]
-        cb = np.minimum(np.maximum(box, 0.0), 1.0)
+        box, dist = P["box"], P["dist"]  # in the tangent plane (u = 1/2 - ku Qu, v = 1/2 - kv Qv)
+        cb = np.minimum(np.maximum(box, -self._half4), self._half4)  # cut to the frame
         ext = cb[1::2] - cb[0::2]  # (2, N, M): visible width, height
         vis = P["valid"] & (ext[0] > 0.0) & (ext[1] > 0.0)
         box_area = ext[0] * ext[1]
-        clipped = (np.minimum(box[0], box[2]) < 0.0) | (np.maximum(box[1], box[3]) > 1.0)  # partly outside the frame
+        clipped = (ext[0] < box[1] - box[0]) | (ext[1] < box[3] - box[2])  # partly outside the frame
         cu = 0.5 * (cb[0] + cb[1])
         cv = 0.5 * (cb[2] + cb[3])
         vis_area = box_area
@@ -284,13 +289,16 @@ class CameraRig:
                 clipped.ravel()[t] = True
         area = vis_area  # (box_area is not needed any more: scaling in place is safe)
         area[:, 0] *= math.pi / 4.0  # the ball's image is the ellipse inside its box
-        det = vis & (area >= self._min_area_col)  # min_area > 0: wholly hidden objects drop out too
+        det = vis & (area >= self._min_area_q)  # min_area > 0: wholly hidden objects drop out too
 
         # ---- gather, noise, miss, sort (flat indices f = viewer * M + object)
         f = np.flatnonzero(det)
         ii = f // m
         kind = self._kind_tab[f]
-        U, V, A, D = cu.ravel()[f], cv.ravel()[f], area.ravel()[f], dist.ravel()[f]
+        U = 0.5 - self.ku[ii] * cu.ravel()[f]
+        V = 0.5 - self.kv[ii] * cv.ravel()[f]
+        A = self._kuv[ii] * area.ravel()[f]
+        D = dist.ravel()[f]
         if rng is not None and len(f):
             z = rng.standard_normal((3, len(f)))
             U = U + self._noise_u[ii] * z[0]
