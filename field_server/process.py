@@ -53,7 +53,6 @@ import queue
 import threading
 import time
 from collections import Counter
-from pathlib import Path
 from typing import Any
 
 from team_runtime import codec

@@ -69,7 +69,7 @@ from ._fast import maker
 from .camera import KIND_NAMES, CameraRig, Frame
 from .config import FieldConfig, load_config
 from .physics import PhysicsWorld
-from .pitch import FieldGeometry, wrap
+from .pitch import FieldGeometry
 from .referee import Action, Referee, Rules
 from .robots import RobotArray, RobotEntry, RobotId
 from .scenario import Scenario, ScenarioError, draw_start, load_scenario
