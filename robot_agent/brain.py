@@ -27,12 +27,13 @@ the keyboard drives; cases recorded at 4 Hz, majority-voted on close),
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from team_runtime.messages import Command, GameState, Kick, ObjectKind, Perception, TeamWorld
+from team_runtime.messages import CameraObject, Command, GameState, Kick, ObjectKind, Perception, TeamWorld
 from team_runtime.specs import PitchSpec, RobotSpec, SpecError, load_pitch, load_robot
 
 from .cbr import Case, MotionVector, Provenance, Solution
@@ -40,7 +41,7 @@ from .cbr.store import StoreError
 from .experience import ExperienceLearner
 from .hierarchy import Decision, Hierarchy, HierarchyConfigError, load_hierarchy_config, situation
 from .tracking import BallTracker, TrackerError
-from .vision import ActiveVision
+from .vision import ActiveVision, point_to_image, robot_from_image
 from .world import World
 
 DEMO_BEHAVIOUR = "seek_ball"  #: the behaviour a demonstration trains unless told otherwise
@@ -86,6 +87,13 @@ class AiboBrain:
         self.tracker = BallTracker.for_robot(robot, ball_radius=pitch.ball_radius)
         self.world = World(team, number, robot)
         self.vision = ActiveVision(robot, ball_radius=pitch.ball_radius)
+        self.permanence = self.config.permanence
+        vc = self.vision.cfg
+        #: half the apparent width of a seen robot across the line of sight, m (vision.robot_blob's box model)
+        self._robot_half_width = vc.robot_cross_section_fraction * (robot.body.length + robot.body.width) / 4.0
+        #: image area fraction of a disc of radius 1 m at 1 m (pinhole camera), for the predicted ball percept
+        self._disc_area = math.pi / (4.0 * math.tan(robot.camera.hfov / 2.0) * math.tan(robot.camera.vfov / 2.0))
+        self.hidden_ball = False  #: the last step predicted a ball hidden behind a robot
         self.learners: dict[str, ExperienceLearner] = {}
         if mode == "learn":
             for m in self.hierarchy.reactive:
@@ -142,7 +150,7 @@ class AiboBrain:
 
     # -------------------------------------------------------------- the loop
 
-    def _track(self, p: Perception):
+    def _track(self, p: Perception, occluders: list[tuple[float, float, float]] | None = None):
         dt = 0.0 if self._last_time is None else max(0.0, p.sim_time - self._last_time)
         self._last_time = p.sim_time
         balls = [o for o in p.objects if o.kind is ObjectKind.BALL]
@@ -153,12 +161,61 @@ class AiboBrain:
                 obs = self.tracker.observe(b.u, b.v, p.head_pan, p.head_nod)
             except TrackerError:
                 self.counts["bad_ball_percepts"] += 1
-        return self.tracker.step(dt, (p.odom_dx, p.odom_dy, p.odom_dtheta), obs)
+        visible = None
+        if occluders:
+            def visible(x: float, y: float) -> bool:  # a ball hidden behind a seen robot is not missed
+                return self._ball_image(p, x, y) is not None and not self._hidden(x, y, occluders)
+        return self.tracker.step(dt, (p.odom_dx, p.odom_dy, p.odom_dtheta), obs, visible=visible)
+
+    # -------------------------------------------------------------- object permanence
+
+    def _occluders(self, p: Perception) -> list[tuple[float, float, float]]:
+        """(range from the lens m, bearing rad, half angle rad) of each robot located in this frame."""
+        out = []
+        fwd = self.vision.camera_forward
+        half = self._robot_half_width + self.pitch.ball_radius + self.permanence.occlusion_margin
+        for o in p.objects:
+            if o.kind not in (ObjectKind.MATE, ObjectKind.RIVAL):
+                continue
+            xy = robot_from_image(o, p.head_pan, p.head_nod, self.robot, self.vision.cfg)
+            if xy is None:
+                continue
+            d = math.hypot(xy[0] - fwd, xy[1])
+            if d > 1e-6:
+                out.append((d, math.atan2(xy[1], xy[0] - fwd), math.atan(half / d)))
+        return out
+
+    def _hidden(self, x: float, y: float, occluders: list[tuple[float, float, float]]) -> bool:
+        fwd = self.vision.camera_forward
+        d = math.hypot(x - fwd, y)
+        b = math.atan2(y, x - fwd)
+        return any(dr < d and abs(math.remainder(b - br, math.tau)) < ha for dr, br, ha in occluders)
+
+    def _ball_image(self, p: Perception, x: float, y: float) -> tuple[float, float] | None:
+        uv = point_to_image(x, y, self.pitch.ball_radius, p.head_pan, p.head_nod, self.robot.camera, self.vision.camera_forward)
+        if uv is None or not (0.0 <= uv[0] <= 1.0 and 0.0 <= uv[1] <= 1.0):
+            return None
+        return uv
+
+    def _predicted_ball(self, p: Perception, ball, occluders) -> CameraObject | None:
+        """The percept of a tracked ball that a nearer robot hides (hierarchy.toml [object_permanence])."""
+        if ball is None or ball.lost or not occluders or any(o.kind is ObjectKind.BALL for o in p.objects):
+            return None
+        if not self._hidden(ball.x, ball.y, occluders):
+            return None
+        uv = self._ball_image(p, ball.x, ball.y)
+        if uv is None:
+            return None
+        fwd = self.vision.camera_forward
+        d2 = (ball.x - fwd) ** 2 + ball.y**2 + (self.robot.camera.height - self.pitch.ball_radius) ** 2
+        area = min(1.0, self._disc_area * self.pitch.ball_radius**2 / d2)
+        return CameraObject(ObjectKind.BALL, uv[0], uv[1], area, True)
 
     def step(self, p: Perception, state: GameState = GameState.PLAYING) -> Command:
         if p.team != self.team or p.number != self.number:
             raise ValueError(f"perception of {p.team}/{p.number} given to the brain of {self.team}/{self.number}")
-        ball = self._track(p)
+        occluders = self._occluders(p) if self.permanence.enabled else None
+        ball = self._track(p, occluders)
         ws = self.world.update(p, ball)
         est = (ball.x, ball.y) if ball is not None and not ball.lost else None
         lost = ball is None or ball.lost
@@ -180,8 +237,14 @@ class AiboBrain:
         rivals = [(r.x, r.y) for r in ws.rivals]
         ball_field = (ws.ball.x, ws.ball.y) if ws.ball is not None else None
         sit = situation(self.config.params, self.pitch, self.team, ws.pose, est, ball_field, mates, rivals)
+        seen = p
+        hidden = self._predicted_ball(p, ball, occluders) if occluders else None
+        self.hidden_ball = hidden is not None
+        if hidden is not None:  # the modules see the predicted ball behind the robot that hides it
+            seen = dataclasses.replace(p, objects=p.objects + (hidden,))
+            self.counts["hidden_ball_frames"] += 1
         t0 = time.perf_counter()
-        dec = self.hierarchy.step(p, sit)
+        dec = self.hierarchy.step(seen, sit)
         self.retrieval_s.append(time.perf_counter() - t0)
         self.last_decision = dec
         self.behaviour = dec.behaviour

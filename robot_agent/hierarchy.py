@@ -85,11 +85,20 @@ class SituationParams:
 
 
 @dataclass(frozen=True)
+class ObjectPermanence:
+    """A ball hidden behind a seen robot is predicted, not lost (hierarchy.toml [object_permanence])."""
+
+    enabled: bool = False
+    occlusion_margin: float = 0.05  #: m, added to the robot's half width and the ball radius
+
+
+@dataclass(frozen=True)
 class HierarchyConfig:
     name: str
     params: SituationParams
     modules: tuple[ModuleDecl, ...]
     source: str
+    permanence: ObjectPermanence = ObjectPermanence()
 
     @property
     def reactive(self) -> tuple[ModuleDecl, ...]:
@@ -168,7 +177,16 @@ def load_hierarchy_config(path: str | Path | None = None) -> HierarchyConfig:
     for low in highers[0].lower:
         if low not in names or next(m for m in mods if m.name == low).level != 0:
             raise HierarchyConfigError(f"{source}: module {highers[0].name!r} lists unknown lower module {low!r}")
-    return HierarchyConfig(h.get("name", "hierarchy"), params, tuple(mods), source)
+    op = data.get("object_permanence", {})
+    if not isinstance(op, dict) or set(op) - {"enabled", "occlusion_margin_m"}:
+        raise HierarchyConfigError(f"{source}: [object_permanence] takes enabled and occlusion_margin_m only")
+    enabled = op.get("enabled", False)
+    margin = op.get("occlusion_margin_m", ObjectPermanence.occlusion_margin)
+    if not isinstance(enabled, bool):
+        raise HierarchyConfigError(f"{source}: [object_permanence].enabled must be true or false")
+    if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not math.isfinite(margin) or margin < 0:
+        raise HierarchyConfigError(f"{source}: [object_permanence].occlusion_margin_m must be a number >= 0")
+    return HierarchyConfig(h.get("name", "hierarchy"), params, tuple(mods), source, ObjectPermanence(enabled, float(margin)))
 
 
 # ------------------------------------------------------------------ representations
