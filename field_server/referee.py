@@ -204,7 +204,7 @@ class Referee:
             if t >= until - 1e-9:
                 del self.penalty_until[i]
                 acts.append(Action("unpenalize", self.teams[i], robot=i))
-        if self.rules.penalties and not self.geo.pitch.walls and self.state is not GameState.FINISHED:
+        if self.rules.penalties and not self.geo.pitch.walls and self.state is GameState.PLAYING:
             m = cfg.leave_field_margin
             out = (np.abs(robot_xy[:, 0]) > self.geo.pitch.half_length + m) | (np.abs(robot_xy[:, 1]) > self.geo.pitch.half_width + m)
             for i in np.nonzero(out & ~penalized)[0].tolist():

@@ -128,8 +128,8 @@ class FieldSimulation:
         self._specs: dict[str, RobotSpec] = {}
         self.scenario: Scenario | None = None
         self._free_roster = list(robots) if robots is not None else None
-        if robots is None and sc is None:
-            raise ValueError("give robots=[(team, number, model), ...] or a scenario")
+        if (robots is None) == (sc is None):
+            raise ValueError("give either robots=[(team, number, model), ...] (free play) or a scenario (its roster), not both")
         self._seed(seed)
         self._roster: list[tuple[str, int, str]] | None = None
         self.reset(scenario=sc, seed=None)
