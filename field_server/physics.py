@@ -34,7 +34,7 @@ try:  # pymunk's own cffi bindings: ~5x cheaper than the Body property wrappers
     from pymunk._chipmunk_cffi import lib as _cp
 
     _FAST = all(
-        hasattr(_cp, f) for f in ("cpBodySetVelocity", "cpBodySetAngularVelocity", "cpBodyGetPosition", "cpBodyGetAngle", "cpBodyGetVelocity")
+        hasattr(_cp, f) for f in ("cpBodySetVelocity", "cpBodySetAngularVelocity", "cpBodyGetPosition", "cpBodyGetAngle", "cpBodyGetVelocity", "cpSpaceStep")
     )
 except ImportError:  # pragma: no cover - another pymunk layout
     _cp, _FAST = None, False
@@ -107,6 +107,7 @@ class PhysicsWorld:
             self._index[box] = i
         self._ptrs = [b._body for b in self.bodies] if _FAST else []
         self._ball_ptr = ball._body if _FAST else None
+        self._space_ptr = space._space if _FAST else None
         self.last_touch: int | None = None  #: index of the robot that last touched the ball
         self.touches: list[int] = []  #: robots touching the ball, in order, since :meth:`clear_records`
         self.robot_contacts: list[tuple[int, int]] = []  #: robot-robot contact beginnings
@@ -170,19 +171,23 @@ class PhysicsWorld:
         s = math.hypot(vx, vy)
         if s > 0.0:
             ns = min(s - self._decel_dt, self._max_speed)
-            if ns <= self._stop:
-                self.ball.velocity = (0.0, 0.0)
+            k = 0.0 if ns <= self._stop else ns / s
+            if _FAST:
+                _cp.cpBodySetVelocity(self._ball_ptr, (vx * k, vy * k))
             else:
-                k = ns / s
                 self.ball.velocity = (vx * k, vy * k)
-        # spin about the vertical axis plays no role on a carpet
         if _FAST:
-            _cp.cpBodySetAngularVelocity(self._ball_ptr, 0.0)
+            _cp.cpBodySetAngularVelocity(self._ball_ptr, 0.0)  # spin about the vertical axis plays no role on a carpet
+            # pymunk's Space.step wrapper only adds bookkeeping for bodies added or removed during a
+            # step and for post-step callbacks; this world has neither, so call Chipmunk directly
+            space, dt = self._space_ptr, self._sub_dt
+            for _ in self._substeps:
+                _cp.cpSpaceStep(space, dt)
         else:
             self.ball.angular_velocity = 0.0
-        step, dt = self.space.step, self._sub_dt
-        for _ in self._substeps:
-            step(dt)
+            step, dt = self.space.step, self._sub_dt
+            for _ in self._substeps:
+                step(dt)
 
     def ball_state(self) -> tuple[float, float, float, float]:
         (x, y), (vx, vy) = self.ball.position, self.ball.velocity

@@ -113,9 +113,12 @@ class RobotArray:
     def set_command(self, i: int, forward: float, strafe: float, turn: float, pan: float, nod: float) -> None:
         self.set_commands([i], [(forward, strafe, turn, pan, nod)])
 
-    def set_commands(self, idx: list[int], values: list[tuple[float, float, float, float, float]]) -> None:
-        """Walk targets (clamped to the walk limits) and head targets (clamped to the joint limits)."""
-        v = np.array(values, dtype=float).reshape(len(idx), 5)
+    def set_commands(self, idx: list[int], values) -> None:
+        """Walk targets (clamped to the walk limits) and head targets (clamped to the joint limits).
+
+        ``values``: per robot ``(forward, strafe, turn, pan, nod)``, a list or a (k, 5) array.
+        """
+        v = np.asarray(values, dtype=float).reshape(len(idx), 5)
         ix = np.array(idx, dtype=int)
         self.target[ix] = np.minimum(np.maximum(v[:, :3], self.lo[ix]), self.hi[ix])
         self.head_target[ix] = np.minimum(np.maximum(v[:, 3:], self.head_lo[ix]), self.head_hi[ix])

@@ -81,6 +81,10 @@ _TEAMS = ("blue", "red")
 PARKING_MARGIN_M = 1.0  #: penalized robots wait this far beyond the carpet's side edge, m (outside the world)
 PARKING_SPACING_M = 0.5  #: and this far apart, m
 MAX_TOUCH_RECORDS = 64  #: ball touches kept for play_kick's report
+#: A robot walking at v sends the ball off at most (1 + e) v (restitution e <= 1); this factor on
+#: the fastest walk also covers execution noise and robots pushed by robots.
+BALL_PUSH_FACTOR = 4.0
+LINE_CHECK_MARGIN_M = 0.05  #: extra distance at which the per-step goal/out checks switch on, m
 
 
 class CommandError(ValueError):
@@ -184,6 +188,9 @@ class FieldSimulation:
         self.world = PhysicsWorld(self.pitch, self.geometry, [e.spec for e in entries], self.cfg.physics)
         self.rig = CameraRig(entries, self.geometry.landmarks, self.pitch.ball_radius, self.cfg.camera)
         self.footprint = {e.rid: 0.5 * math.hypot(e.spec.body.length, e.spec.body.width) for e in entries}
+        self._push_speed = BALL_PUSH_FACTOR * max(
+            max(e.spec.walk.forward_max, e.spec.walk.backward_max, e.spec.walk.strafe_max) for e in entries
+        )
         self._roster = list(roster)
 
     # ------------------------------------------------------------ reset
@@ -317,13 +324,25 @@ class FieldSimulation:
 
     def _apply(self, commands: Mapping[RobotId, Command]) -> None:
         idx, vals = [], []
+        index = self.index
         for key, cmd in commands.items():
-            why = self.validate_command(key, cmd)
-            if why:
-                raise CommandError(why)
-            idx.append(self.index[(cmd.team, cmd.number)])
+            rid = (cmd.team, cmd.number) if type(cmd) is Command else None
+            i = index.get(rid)
+            if i is None or key != rid or (cmd.kick is not None and type(cmd.kick) is not Kick):
+                raise CommandError(self.validate_command(key, cmd) or f"bad command for {key!r}")
+            idx.append(i)
             vals.append((cmd.forward, cmd.strafe, cmd.turn, cmd.head_pan, cmd.head_nod))
-        self.robots.set_commands(idx, vals)
+        try:
+            v = np.array(vals, dtype=float)
+            finite = bool(np.isfinite(v).all())
+        except (TypeError, ValueError):
+            finite = False
+        if not finite:
+            for key, cmd in commands.items():
+                why = self.validate_command(key, cmd)
+                if why:
+                    raise CommandError(why)
+        self.robots.set_commands(idx, v)
         if self.state is not GameState.PLAYING:
             return
         t = self.sim_time
@@ -394,7 +413,12 @@ class FieldSimulation:
                 if acts:
                     self._do(acts)
 
-        world.advance(end - start, on_step)
+        # the goal and out checks after every physics step are only needed when the ball
+        # could reach a line during this tick: its speed, or a robot's push, bounds its travel
+        bx, by, bvx, bvy = world.ball_state()
+        reach = (math.hypot(bvx, bvy) + self._push_speed) * dt_tick + LINE_CHECK_MARGIN_M + self.pitch.ball_radius
+        near_line = self.pitch.half_length - abs(bx) <= reach or self.pitch.half_width - abs(by) <= reach
+        world.advance(end - start, on_step if near_line and ref.state is GameState.PLAYING else None)
         self._steps = end
         robots.head_step(dt_tick)
         self.tick += 1
