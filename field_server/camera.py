@@ -52,6 +52,8 @@ from typing import Sequence
 
 import numpy as np
 
+from team_runtime.messages import ObjectKind
+
 from .config import CameraConfig
 from .pitch import Landmark
 from .robots import RobotEntry
@@ -94,6 +96,7 @@ class Frame:
     tag: list[str]
     distance: list[float]
     index: list[int]
+    kind_enum: list = ()  #: the kinds as :class:`ObjectKind` members, for building messages
 
     def of(self, i: int) -> list[Seen]:
         a, b = self.starts[i], self.starts[i + 1]
@@ -157,10 +160,12 @@ class CameraRig:
         kt[:, 1 : 1 + n] = np.where(self.team[:, None] == self.team[None, :], K_MATE, K_RIVAL)
         kt[:, 1 + n :] = np.where(self.cls[1 + n :] == C_GOAL, K_GOAL, K_BEACON)[None, :]
         self._kind_tab = kt.ravel()
+        self._kind_obj_tab = np.array([ObjectKind(KIND_NAMES[k]) for k in range(len(KIND_NAMES))], dtype=object)[self._kind_tab]
         tt = np.repeat(self._tag_of[None, :], n, axis=0)
         goal_cols = np.nonzero(self.cls == C_GOAL)[0]
         tt[:, goal_cols] = np.where(self.side[goal_cols][None, :] == self.attack_side[:, None], self._t_opp, self._t_own)
         self._tag_tab = tt.ravel()
+        self._tag_obj_tab = np.array(self._tag_names, dtype=object)[self._tag_tab]
         self._noise_u = cfg.pixel_noise_px / self.wpx
         self._noise_v = cfg.pixel_noise_px / self.hpx
         self._viewers1 = np.arange(n + 1)
@@ -309,7 +314,6 @@ class CameraRig:
                 f, ii, kind, U, V, A, D = f[keep], ii[keep], kind[keep], U[keep], V[keep], A[keep], D[keep]
         order = np.lexsort((f, D, kind, ii))
         f = f[order]
-        names = self._tag_names
         return Frame(
             np.searchsorted(ii[order], self._viewers1).tolist(),
             kind[order].tolist(),
@@ -317,9 +321,10 @@ class CameraRig:
             np.minimum(np.maximum(V[order], 0.0), 1.0).tolist(),
             np.minimum(A[order], 1.0).tolist(),
             clipped.ravel()[f].tolist(),
-            [names[x] for x in self._tag_tab[f].tolist()],
+            self._tag_obj_tab[f].tolist(),
             D[order].tolist(),
             (f % m).tolist(),
+            self._kind_obj_tab[f].tolist(),
         )
 
     @staticmethod

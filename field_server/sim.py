@@ -55,7 +55,6 @@ from team_runtime.messages import (
     Command,
     GameState,
     Kick,
-    ObjectKind,
     Perception,
     Pose2D,
     RefereeEvent,
@@ -66,7 +65,7 @@ from team_runtime.messages import (
 from team_runtime.specs import PitchSpec, RobotSpec, load_pitch, load_robot
 
 from ._fast import maker
-from .camera import KIND_NAMES, CameraRig, Frame
+from .camera import CameraRig, Frame
 from .config import FieldConfig, load_config
 from .physics import PhysicsWorld
 from .pitch import FieldGeometry
@@ -74,7 +73,6 @@ from .referee import Action, Referee, Rules
 from .robots import RobotArray, RobotEntry, RobotId
 from .scenario import Scenario, ScenarioError, draw_start, load_scenario
 
-_KINDS = tuple(ObjectKind(k) for k in KIND_NAMES)
 _CAMOBJ, _PERCEPTION, _POSE = maker(CameraObject), maker(Perception), maker(Pose2D)
 _ROBOTTRUTH, _TRUTH = maker(RobotTruth), maker(Truth)
 _TEAMS = ("blue", "red")
@@ -662,11 +660,7 @@ class FieldSimulation:
             est = poses + rb.loc_err
             est[:, 2] = (est[:, 2] + math.pi) % (2.0 * math.pi) - math.pi
             t = self.sim_time
-            kinds = _KINDS
-            obj = [
-                _CAMOBJ(kinds[k], u, v, a, c, g)
-                for k, u, v, a, c, g in zip(fr.kind, fr.u, fr.v, fr.area, fr.clipped, fr.tag)
-            ]
+            obj = list(map(_CAMOBJ, fr.kind_enum, fr.u, fr.v, fr.area, fr.clipped, fr.tag))
             st = fr.starts
             odom = rb.odom.tolist()
             hm = rb.head_meas.tolist()
