@@ -65,6 +65,8 @@ KIND_NAMES = ("ball", "mate", "rival", "goal", "beacon")
 _CLASS_NAMES = {"ball": C_BALL, "robot": C_ROBOT, "goal": C_GOAL, "beacon": C_BEACON}
 _TINY = 1e-12
 _SG = np.array([1.0, 1.0, -1.0, -1.0])[:, None, None]  #: left/right silhouette edge of the four points
+_MAX_BITS = 62  #: cells per axis that fit the bits of an int64 in the occlusion union
+_POW2 = np.left_shift(np.int64(1), np.arange(_MAX_BITS, dtype=np.int64))
 
 
 class Seen(NamedTuple):
@@ -364,7 +366,15 @@ class CameraRig:
         mid *= 0.5
         mq = mid[:, q]  # (2, R, K-1) cell centres seen by each rectangle
         inside = (mq > lo[:, :, None]) & (mq < hi[:, :, None])
-        cov = np.logical_or.reduceat(inside[0][:, :, None] & inside[1][:, None, :], first, axis=0)  # (Q, K-1, K-1)
+        if K - 1 <= _MAX_BITS:
+            # each rectangle's v-cells as the bits of one integer; a u-cell's covered v-cells are the
+            # OR over the target's rectangles that span that u-cell (no (R, K, K) arrays)
+            bits = _POW2[: K - 1]
+            vbits = inside[1] @ bits
+            cover = np.bitwise_or.reduceat(np.where(inside[0], vbits[:, None], 0), first, axis=0)  # (Q, K-1)
+            cov = (cover[:, :, None] & bits) != 0  # (Q, K-1, K-1)
+        else:  # pragma: no cover - more than 30 occluders on one object
+            cov = np.logical_or.reduceat(inside[0][:, :, None] & inside[1][:, None, :], first, axis=0)
         cell = w[0][:, :, None] * w[1][:, None, :]
         cell[cov] = 0.0  # free area per cell
         fu = cell.sum(axis=2)
