@@ -92,6 +92,7 @@ class RobotArray:
             bs = ex.bias_strafe_frac if over is None or over.bias_strafe_frac is None else over.bias_strafe_frac
             bt = ex.bias_turn_per_m if over is None or over.bias_turn_per_m is None else over.bias_turn_per_m
             self.bias[i] = (bs, bt)
+        self._loc_cache: dict[float, tuple[float, np.ndarray]] = {}
         self.reset_state()
 
     def reset_state(self) -> None:
@@ -176,25 +177,29 @@ class RobotArray:
         """Close a tick: noisy odometry of the tick, head measurement, localization error update."""
         o = self.cfg.odometry
         acc = self.odom_acc
+        z = rng.standard_normal((self.n, 8))  # 3 odometry, 2 head encoders, 3 localization
         dist = np.hypot(acc[:, 0], acc[:, 1])
-        zz = rng.standard_normal((self.n, 6))
-        scale = 1.0 + o.scale_error_frac
-        odom = np.empty((self.n, 3))
-        odom[:, 0] = acc[:, 0] * scale + o.trans_noise_frac * dist * zz[:, 0]
-        odom[:, 1] = acc[:, 1] * scale + o.trans_noise_frac * dist * zz[:, 1]
-        odom[:, 2] = (
-            acc[:, 2] * scale
-            + o.drift_per_m * dist
-            + (o.rot_noise_frac * np.abs(acc[:, 2]) + o.rot_noise_per_m * dist) * zz[:, 2]
-        )
+        sigma = np.empty((self.n, 3))
+        sigma[:, 0] = o.trans_noise_frac * dist
+        sigma[:, 1] = sigma[:, 0]
+        sigma[:, 2] = o.rot_noise_frac * np.abs(acc[:, 2]) + o.rot_noise_per_m * dist
+        odom = acc * (1.0 + o.scale_error_frac) + sigma * z[:, :3]
+        odom[:, 2] += o.drift_per_m * dist
         self.odom = odom
-        self.odom_acc = np.zeros((self.n, 3))
-        self.head_meas = self.head + self.cfg.head_noise * zz[:, 3:5]
-        lc = self.cfg.localization
-        rho = math.exp(-dt_tick / lc.correlation_time)
-        k = math.sqrt(1.0 - rho * rho)
-        sig = np.array([lc.sigma_xy, lc.sigma_xy, lc.sigma_theta])
-        self.loc_err = rho * self.loc_err + k * sig * rng.standard_normal((self.n, 3))
+        acc.fill(0.0)
+        self.head_meas = self.head + self.cfg.head_noise * z[:, 3:5]
+        rho, ksig = self._loc_step(dt_tick)
+        self.loc_err = rho * self.loc_err + ksig * z[:, 5:8]
+
+    def _loc_step(self, dt: float) -> tuple[float, np.ndarray]:
+        """Gauss-Markov update factors for a tick of ``dt``: exp(-dt/tau) and sqrt(1 - rho^2) * sigma."""
+        got = self._loc_cache.get(dt)
+        if got is None:
+            lc = self.cfg.localization
+            rho = math.exp(-dt / lc.correlation_time)
+            got = (rho, math.sqrt(1.0 - rho * rho) * np.array([lc.sigma_xy, lc.sigma_xy, lc.sigma_theta]))
+            self._loc_cache[dt] = got
+        return got
 
     def init_localization(self, rng: np.random.Generator) -> None:
         """Draw the stationary localization error (at a reset)."""
