@@ -51,7 +51,9 @@ def test_fig10_quick_result_is_complete_and_sane(fig10):
     assert 0 < tr["cases_after_vote"] <= tr["cases_recorded"]
     for sit in ("trained", "untrained"):
         s = r["results"][sit]
-        assert s["runs"] == r["config"]["test_runs"] == len(s["episodes"])
+        assert s["situations"] == r["config"]["test_situations"] >= 1
+        assert s["runs"] == r["config"]["test_runs"] * s["situations"] == len(s["episodes"])
+        assert all(share(v) for v in s["share_below_per_situation"]["0.01"])
         assert s["retrievals"] == sum(e["retrievals"] for e in s["episodes"]) > 0
         below = s["share_below"]
         assert set(below) == {"0.01", "0.03"} and all(share(v) for v in below.values())
@@ -62,7 +64,7 @@ def test_fig10_quick_result_is_complete_and_sane(fig10):
         for e in s["episodes"]:
             assert e["time_s"] is None or 0.0 < e["time_s"] <= r["config"]["episode_s"] + 1e-9
     # the untrained start is really away from every trained one
-    assert r["results"]["untrained"]["start"] != r["results"]["trained"]["start"]
+    assert not set(map(str, r["results"]["untrained"]["starts"])) & set(map(str, r["results"]["trained"]["starts"]))
     assert r["paper"]["trained"]["0.01"] == pytest.approx(0.82)
     assert len(r["differences"]) >= 2
     assert all(png_ok(p) for p in r["plots"]) and len(r["plots"]) == 2
@@ -75,7 +77,7 @@ def test_fig10_is_reproducible_from_its_seed(fig10, tmp_path):
     again = json.loads((tmp_path / "fig10.json").read_text())
     assert again["training"] == first["training"]
     assert again["results"]["trained"]["share_below"] == first["results"]["trained"]["share_below"]
-    assert again["results"]["untrained"]["start"] == first["results"]["untrained"]["start"]
+    assert again["results"]["untrained"]["starts"] == first["results"]["untrained"]["starts"]
 
 
 def test_fig11_quick_result_is_complete_and_sane(tmp_path):

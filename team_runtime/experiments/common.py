@@ -225,6 +225,7 @@ class Episode:
     ball: tuple[float, float] = (0.0, 0.0)
     others: list[tuple[str, float, float]] = field(default_factory=list)
     distances: list[float] = field(default_factory=list)  #: seek-ball retrieval distance of each frame it was active
+    case_ids: list[int] = field(default_factory=list)  #: the retrieved seek-ball case of those frames
     frames: int = 0
     search_frames: int = 0
 
@@ -263,6 +264,7 @@ def run_episode(sim, brain, start: Start, noise_seed: int, *, learner: tuple[str
             seek = dec.lower[0]
             if seek.active and seek.retrieval is not None:
                 ep.distances.append(float(seek.retrieval.distance))
+                ep.case_ids.append(int(seek.retrieval.case_id))
             if not seek.active:
                 ep.search_frames += 1
         sim.step({learner: cmd})

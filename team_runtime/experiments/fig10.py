@@ -19,17 +19,20 @@ What this runs (constants in ``experiments.toml`` ``[fig10]``):
    scripted expert (:mod:`robot_agent.demonstrate.expert`, the stand-in for
    the paper's joystick trainer) through the brain's ``demonstrate`` mode,
    which records at 4 Hz and votes on close.
-2. Trained situation: the first ball + rival training start, replayed
-   exactly (same ball and robot poses; new walk and sensor noise) with the
-   brain in ``play`` mode (autonomous, casebase read-only), ``test_runs`` times.
-3. Untrained situation: a held-out ball + rival start, no robot on the
-   straight path, whose learner start and ball are both at least
+2. Trained situations: the first ``test_situations`` ball + rival training
+   starts, each replayed exactly (same ball and robot poses; new walk and
+   sensor noise) with the brain in ``play`` mode (autonomous, casebase
+   read-only), ``test_runs`` times.
+3. Untrained situations: as many held-out ball + rival starts, no robot on
+   the straight path, whose learner start and ball are both at least
    ``untrained_min_offset_m`` from those of every training start.
 4. For every frame in which the seek-ball module is active, the distance of
    its retrieval (Eq. 1, normalized weighted Manhattan in [0, 1]); the share
-   below 0.01 and 0.03.  The paths: the autonomous runs against the
-   demonstrated path (trained) and against the expert's path from the same
-   start (untrained: a reference, never recorded).
+   below 0.01 and 0.03, pooled over all runs of one kind, with the range
+   over situations.  The paths (first situation of each kind, like Fig. 10):
+   the autonomous runs against the demonstrated path (trained) and against
+   the expert's path from the same start (untrained: a reference, never
+   recorded).
 
 Writes ``fig10.json``, ``fig10.png`` (both situations, like Fig. 10) and
 ``fig10_distances.png`` (distribution of retrieval distances) into ``--out``.
@@ -113,23 +116,27 @@ def pick_untrained(sim, scenario: str, trained: list[Start], rng: np.random.Gene
     raise ExperimentError(f"no untrained start of {scenario} at least {min_offset} m from every trained one in {attempts} draws")
 
 
-def situation_result(runs: list[Episode], reference: list[tuple[float, float]], levels: list[float]) -> dict[str, Any]:
+def situation_result(sits: list[list[Episode]], references: list[list[tuple[float, float]]], levels: list[float]) -> dict[str, Any]:
+    """Pooled over all runs of all situations of one kind, with the spread over situations."""
+    runs = [e for eps in sits for e in eps]
     dist = [d for r in runs for d in r.distances]
-    per_run = [shares(r.distances, levels) for r in runs]
-    out = {
+    per_sit = [shares([d for e in eps for d in e.distances], levels) for eps in sits]
+    dev = [path_deviation(e.path, ref)["mean_m"] for eps, ref in zip(sits, references) for e in eps]
+    return {
+        "situations": len(sits),
         "runs": len(runs),
         "retrievals": len(dist),
         "share_below": shares(dist, levels),
-        "share_below_per_run": {k: stats_of(s[k] for s in per_run) for k in per_run[0]} if per_run else {},
+        "share_below_per_situation": {k: [s[k] for s in per_sit] for k in (per_sit[0] if per_sit else {})},
+        "share_below_spread": {k: stats_of(s[k] for s in per_sit) for k in (per_sit[0] if per_sit else {})},
         "distance": stats_of(dist),
         "reached": sum(r.reached for r in runs),
         "time_to_ball_s": stats_of(r.time_s for r in runs if r.reached),
         "collisions": sum(r.collisions for r in runs),
         "search_frames": sum(r.search_frames for r in runs),
-        "path_deviation_m": stats_of(path_deviation(r.path, reference)["mean_m"] for r in runs),
+        "path_deviation_m": stats_of(dev),
         "episodes": [r.summary() for r in runs],
     }
-    return out
 
 
 def plot(out: Path, trained: Start, demo_paths, trained_runs, untrained: Start, ref_path, untrained_runs, res, learner) -> Path:
@@ -150,8 +157,9 @@ def plot(out: Path, trained: Start, demo_paths, trained_runs, untrained: Start, 
             ax.plot(xs, ys, color="tab:blue", lw=1.8 if k == 0 else 1.0, alpha=1.0 if k == 0 else 0.55, label="emergent path (autonomous)")
         draw_scene(ax, st, learner)
         zoom(ax, [p for p in refs if p] + [e.path for e in runs], st)
-        s = r["share_below"]
-        ax.set_title(f"{title}\nretrievals < 0.01: {100 * (s['0.01'] or 0):.0f} %, < 0.03: {100 * (s['0.03'] or 0):.0f} %", fontsize=10)
+        s = shares([d for e in runs for d in e.distances], [0.01, 0.03])
+        ax.set_title(f"{title} (first of {r['situations']})\nretrievals < 0.01: {100 * (s['0.01'] or 0):.0f} %, "
+                     f"< 0.03: {100 * (s['0.03'] or 0):.0f} %", fontsize=10)
     handles: dict[str, Any] = {}
     for ax in axes:
         h, lab = ax.get_legend_handles_labels()
@@ -223,45 +231,50 @@ def main(args: argparse.Namespace) -> int:
     tr = train_by_demonstration(db, sim, starts, repeats, rng, learner=learner, reach_m=reach, max_s=max_s, progress=progress)
     progress(f"casebase: {tr.recorded} cases recorded, {tr.after_vote} after discretization and majority vote")
 
-    k_trained = next((i for i, s in enumerate(starts) if Path(s.scenario).stem == test_sc), None)
-    if k_trained is None:
+    n_sit = int(pick(cfg, "test_situations", q))
+    trained_idx = [i for i, s in enumerate(starts) if Path(s.scenario).stem == test_sc][:n_sit]
+    if not trained_idx:
         print(f"experiment fig10: the training set has no {test_sc} start to test as the trained situation")
         return 2
-    trained = starts[k_trained]
-    demo_eps = tr.episodes[k_trained * repeats : (k_trained + 1) * repeats]
-    demo_paths = [e.path for e in demo_eps]
-    untrained = pick_untrained(sim, test_sc, starts, rng, learner, corridor, float(cfg["untrained_min_offset_m"]))
+    trained = [starts[i] for i in trained_idx]
+    demo_eps = [tr.episodes[i * repeats : (i + 1) * repeats] for i in trained_idx]
+    untrained = []
+    for _ in range(len(trained)):
+        untrained.append(pick_untrained(sim, test_sc, starts + untrained, rng, learner, corridor, float(cfg["untrained_min_offset_m"])))
 
     expert = make_brain("expert", None, learner)
-    ref_ep = run_episode(sim, expert, untrained, draw_seeds(rng, 1)[0], learner=learner, reach_m=reach, max_s=max_s)
+    ref_eps = [run_episode(sim, expert, st, draw_seeds(rng, 1)[0], learner=learner, reach_m=reach, max_s=max_s) for st in untrained]
     expert.close()
 
     player = make_brain("play", db, learner)
+    runs: dict[str, list[list[Episode]]] = {"trained": [], "untrained": []}
     try:
-        trained_runs, untrained_runs = [], []
-        for label, st, bucket in (("trained", trained, trained_runs), ("untrained", untrained, untrained_runs)):
-            for i in range(runs_n):
-                ep = run_episode(sim, player, st, draw_seeds(rng, 1)[0], learner=learner, reach_m=reach, max_s=max_s)
-                bucket.append(ep)
-                sh = shares(ep.distances, levels)
-                progress(f"{label} situation, autonomous run {i + 1}/{runs_n}: "
-                         + (f"reached in {ep.time_s:.1f} s" if ep.reached else "not reached")
-                         + f", {len(ep.distances)} retrievals, < 0.01: {100 * (sh['0.01'] or 0):.0f} %, < 0.03: {100 * (sh['0.03'] or 0):.0f} %")
+        for label, sits in (("trained", trained), ("untrained", untrained)):
+            for k, st in enumerate(sits):
+                eps = [run_episode(sim, player, st, draw_seeds(rng, 1)[0], learner=learner, reach_m=reach, max_s=max_s)
+                       for _ in range(runs_n)]
+                runs[label].append(eps)
+                sh = shares([d for e in eps for d in e.distances], levels)
+                progress(f"{label} situation {k + 1}/{len(sits)}, {runs_n} autonomous run(s): reached {sum(e.reached for e in eps)}, "
+                         f"{sum(len(e.distances) for e in eps)} retrievals, < 0.01: {100 * (sh['0.01'] or 0):.0f} %, "
+                         f"< 0.03: {100 * (sh['0.03'] or 0):.0f} %")
         brain_stats = player.stats()
     finally:
         player.close()
 
     res = {
-        "trained": situation_result(trained_runs, demo_paths[0], levels),
-        "untrained": situation_result(untrained_runs, ref_ep.path, levels),
+        "trained": situation_result(runs["trained"], [d[0].path for d in demo_eps], levels),
+        "untrained": situation_result(runs["untrained"], [e.path for e in ref_eps], levels),
     }
-    res["trained"]["start"] = trained.to_dict()
-    res["untrained"]["start"] = untrained.to_dict()
-    res["untrained"]["expert_reference"] = ref_ep.summary()
-    res["trained"]["demonstrations"] = [e.summary() for e in demo_eps]
+    res["trained"]["starts"] = [st.to_dict() for st in trained]
+    res["untrained"]["starts"] = [st.to_dict() for st in untrained]
+    res["untrained"]["expert_reference"] = [e.summary() for e in ref_eps]
+    res["trained"]["demonstrations"] = [[e.summary() for e in d] for d in demo_eps]
     paper = {"trained": cfg["paper_trained_below"], "untrained": cfg["paper_untrained_below"]}
-    png = plot(out, trained, demo_paths, trained_runs, untrained, ref_ep.path, untrained_runs, res, learner)
-    png2 = plot_distances(out, [d for r in trained_runs for d in r.distances], [d for r in untrained_runs for d in r.distances], levels)
+    png = plot(out, trained[0], [e.path for e in demo_eps[0]], runs["trained"][0], untrained[0], ref_eps[0].path,
+               runs["untrained"][0], res, learner)
+    png2 = plot_distances(out, [d for eps in runs["trained"] for e in eps for d in e.distances],
+                          [d for eps in runs["untrained"] for e in eps for d in e.distances], levels)
 
     rows = []
     for sit in ("trained", "untrained"):
@@ -270,11 +283,11 @@ def main(args: argparse.Namespace) -> int:
             key = f"{lv:g}"
             ours = r["share_below"][key]
             pp = paper[sit].get(key)
-            spread = r["share_below_per_run"].get(key, {})
+            spread = r["share_below_spread"].get(key, {})
             rows.append([f"{sit}: retrievals < {key}", f"{100 * pp:.0f} %" if pp is not None else "not given",
                          f"{100 * ours:.0f} %" if ours is not None else "n/a",
                          f"{100 * spread['min']:.0f}-{100 * spread['max']:.0f} %" if spread.get("n") else "n/a"])
-        rows.append([f"{sit}: ball reached", "yes", f"{r['reached']}/{r['runs']}", ""])
+        rows.append([f"{sit}: ball reached (runs)", "yes", f"{r['reached']}/{r['runs']}", ""])
         t = r["time_to_ball_s"]
         rows.append([f"{sit}: time to the ball", "not given", f"{t['mean']:.1f} s" if t["n"] else "n/a",
                      f"{t['min']:.1f}-{t['max']:.1f} s" if t["n"] else ""])
@@ -283,7 +296,7 @@ def main(args: argparse.Namespace) -> int:
                      "'almost equal'" if sit == "trained" else "not given", f"{dv['mean']:.2f} m" if dv["n"] else "n/a",
                      f"{dv['min']:.2f}-{dv['max']:.2f} m" if dv["n"] else ""])
     print()
-    print(table(rows, ["quantity", "paper 1 §4.2", f"ours (seed {args.seed})", f"range over {runs_n} runs"]))
+    print(table(rows, ["quantity", "paper 1 §4.2", f"ours (seed {args.seed}, pooled)", f"range over the {len(trained)} situations"]))
     notes = differences(res, paper, tr)
     print()
     for n in notes:
@@ -293,7 +306,8 @@ def main(args: argparse.Namespace) -> int:
         "paper": "Herrero-Reder et al. 2017, §4.2, Fig. 9-10",
         "seed": args.seed,
         "quick": q,
-        "config": {"situations": situations, "repeats": repeats, "test_runs": runs_n, "episode_s": max_s, "reach_m": reach,
+        "config": {"situations": situations, "repeats": repeats, "test_situations": len(trained), "test_runs": runs_n,
+                   "episode_s": max_s, "reach_m": reach,
                    "levels": levels, "blocking_corridor_m": corridor, "source": cfg["_source"]},
         "training": {"starts": len(starts), "demonstrations": len(tr.episodes), "skipped_blocking_draws": skipped,
                      "cases_recorded": tr.recorded, "cases_after_vote": tr.after_vote,
@@ -316,17 +330,21 @@ def differences(res: dict[str, Any], paper: dict[str, Any], tr) -> list[str]:
     notes = []
     t = res["trained"]["share_below"].get("0.01")
     u1, u3 = res["untrained"]["share_below"].get("0.01"), res["untrained"]["share_below"].get("0.03")
+    sp = res["trained"]["share_below_spread"].get("0.01", {})
     if t is not None:
         rel = "above" if t > paper["trained"]["0.01"] else "below"
         notes.append(
-            f"trained situation: {100 * t:.0f} % of retrievals under 0.01 ({rel} the paper's 82 %). The runs replay the "
-            "demonstrated start exactly, but walk, odometry and camera noise differ from the demonstration's, so the "
-            "scenes drift apart by a class here and there; one coarse class step of one of the 30 features is 0.0048.")
+            f"trained situations: {100 * t:.0f} % of retrievals under 0.01 ({rel} the paper's 82 %; "
+            f"{100 * (sp.get('min') or 0):.0f}-{100 * (sp.get('max') or 0):.0f} % between situations). The runs replay a "
+            "demonstrated start exactly, but walk, odometry and camera noise differ from the demonstration's, and the "
+            "robot drives by the voted cases, not by the expert, so the scenes drift apart by a class here and there; one "
+            "coarse class step of one of the 30 features is 0.0048. The paper reports one situation.")
     if u1 is not None and u3 is not None:
         notes.append(
-            f"untrained situation: {100 * u1:.0f} % under 0.01, {100 * u3:.0f} % under 0.03 (paper 60 %, 87 %). "
-            "The untrained start is chosen away from every trained start; how close the retrievals come depends on how "
-            f"densely {tr.after_vote} voted cases cover the scenes on its way.")
+            f"untrained situations: {100 * u1:.0f} % under 0.01, {100 * u3:.0f} % under 0.03 (paper 60 %, 87 %). "
+            "Each untrained start is chosen away from every trained start; how close the retrievals come depends on how "
+            f"densely {tr.after_vote} voted cases cover the scenes on its way (a ball seen alone, for instance, is "
+            "matched far more closely than a ball with a rival).")
     notes.append(
         "the trainer is a scripted potential-field expert, not a person with a joystick; the paper does not give its "
         "number of demonstrations for Fig. 9 (its whole casebase had 25,000 raw cases), ours is "

@@ -106,7 +106,7 @@ def plot(out: Path, start, before: Episode, after: Episode, ref: Episode, res: d
     draw_scene(ax, start, learner)
     zoom(ax, [before.path, after.path, ref.path], start)
     ax.set_title(f"(a) ball behind a rival: one draw (seed {start.seed})", fontsize=10)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc="lower left")
     n = res["before"]["episodes"]
     idx = np.arange(n)
     for ax, key, ylabel, title in [
@@ -218,7 +218,12 @@ def main(args: argparse.Namespace) -> int:
     cb = Casebase.open(db_after, "seek_ball")
     try:
         size_after = len(cb)
-        own = sum(c.provenance is Provenance.OWN_EXPERIENCE for c in cb)
+        own_cases = [c for c in cb if c.provenance is Provenance.OWN_EXPERIENCE]
+        own = len(own_cases)
+        own_ids = {c.id for c in own_cases}
+        retained_cases = [{"id": c.id, "eta": c.efficiency, "pan": c.instance.pan, "nod": c.instance.nod,
+                           "objects": {slot: [o.x, o.y, o.area, o.clipped] for slot, o in c.instance.objects},
+                           "motion_rot_tr_st": list(c.solution.motion.as_tuple())} for c in own_cases]
         eta_threshold = cb.config.eta_threshold
     finally:
         cb.close()
@@ -229,6 +234,11 @@ def main(args: argparse.Namespace) -> int:
     player.close()
 
     res = {"expert": outcome(ref, episode_s), "before": outcome(before, episode_s), "after": outcome(after, episode_s)}
+    # how much the retained cases drive the robot after learning, and in which episodes
+    use = [sum(i in own_ids for i in e.case_ids) / len(e.case_ids) if e.case_ids else 0.0 for e in after]
+    res["after"]["own_experience_retrieval_share"] = stats_of(use)
+    res["after"]["own_experience_retrieval_share_with_collision"] = stats_of(u for u, e in zip(use, after) if e.collisions)
+    res["after"]["own_experience_retrieval_share_without_collision"] = stats_of(u for u, e in zip(use, after) if not e.collisions)
     paired = [a.collisions - b.collisions for a, b in zip(after, before)]
     res["paired_collision_change"] = stats_of(paired)
     k_show = int(np.argmax([e.collisions + (0 if e.reached else 0.5) for e in before]))
@@ -267,6 +277,7 @@ def main(args: argparse.Namespace) -> int:
                      "cases_before": tr.after_vote, "skipped_blocking_draws": skipped},
         "evaluation": {"draws": [s.to_dict() for s in evals], "noise_seeds": noise, "draws_with_rival_on_the_path": blocking},
         "learning": {"episodes": learning, "candidates": dict(reasons), "retained": own, "cases_after": size_after,
+                     "retained_cases": retained_cases,
                      "eta_threshold": eta_threshold, "eta_of_judged_candidates": stats_of(etas),
                      "brain": {k: learn_stats.get(k) for k in ("counts", "retrieval_ms_p50", "hierarchy_ms_p50")}},
         "results": res,
@@ -295,10 +306,12 @@ def differences(res, reasons, etas, threshold, own, blocking, n_eval) -> list[st
             "demonstrations keep every rival off the straight path at the start, but the expert curves round rivals "
             "near the ball, so the casebase already holds scenes with a rival ahead and a detour as their answer.")
     if a["collisions"]["mean"] is not None and b["collisions"]["mean"] is not None and a["collisions"]["mean"] > b["collisions"]["mean"]:
+        u = a.get("own_experience_retrieval_share", {})
         notes.append(
-            "after learning the robot collides more often than before: the few retained own-experience cases were "
-            "judged near the ball (eta is only high there) and are then retrieved, as the nearest cases, in scenes with "
-            "the rival in front, where their more direct motion runs into it.")
+            "after learning the robot collides more often than before: the retained own-experience cases were judged "
+            "in other scenes (eta is only high near the ball) and are then retrieved, as the nearest cases, with the "
+            "rival in front, where their motion runs into it"
+            + (f" (they answer {100 * u['mean']:.0f} % of the seek-ball retrievals after learning)." if u.get("n") else "."))
     judged = reasons.get("retained", 0) + reasons.get("low_eta", 0)
     if judged:
         e = stats_of(etas)

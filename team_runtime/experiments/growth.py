@@ -263,13 +263,14 @@ def main(args: argparse.Namespace) -> int:
         scenes.append(row)
         all_X.append(Xt)
         all_M.append(Mt)
-        all_Q.extend(queries)
+        all_Q.append(queries)
     X, M = np.concatenate(all_X), np.concatenate(all_M)
+    mixed = [q for qs in all_Q for q in qs[: max(1, n_q // len(all_Q))]]  # queries of every scene
     total: dict[str, Any] = {"raw_cases": int(len(X))}
     for preset in PRESETS:
         cb = Casebase.from_arrays(layout, X, M, discretizer=preset)
         cb.vote(apply=True)
-        total[preset] = {"after_vote": len(cb), "timing": time_retrieval(cb, all_Q[: n_q], rounds)}
+        total[preset] = {"after_vote": len(cb), "timing": time_retrieval(cb, mixed, rounds)}
     progress(f"all three scenes: {len(X)} raw -> {total['coarse']['after_vote']} (coarse), {total['fine']['after_vote']} (fine)")
     res = {"scenes": scenes, "total": total}
     paper = {k: cfg[k] for k in ("paper_cases_coarse", "paper_raw_total", "paper_after_vote_total", "paper_fine_one_stage_s", "paper_fine_two_stage_s")}
@@ -329,13 +330,15 @@ def differences(res: dict[str, Any], paper: dict[str, Any], demo_s: float) -> li
     ]
     if len(c) == 3 and not (c[0] < c[1] < c[2]):
         notes.append("the order of the scenes differs from the paper's (ball + 1 rival < ball + 2 rivals < ball + rival + mate).")
+    agree = min(r[p]["timing"]["two_stage_finds_global_nearest"] for r in s for p in PRESETS)
     f1 = max(r["fine"]["timing"]["one_stage_us"] for r in s)
     f2 = max(r["fine"]["timing"]["two_stage_us"] for r in s)
     notes.append(
         f"retrieval time: fine 1-stage up to {f1:.0f} us and 2-stage up to {f2:.0f} us per query here, against the "
         "paper's 0.07 s and < 0.03 s on the Aibo's 576 MHz MIPS CPU with the casebase in its own code; the ratio "
-        "1-stage / 2-stage is the comparable part. 2-stage retrieval is exact within the Jaccard-best masks (Eq. 1), "
-        "not always the global nearest (last column of the table).")
+        f"1-stage / 2-stage is the comparable part. 2-stage retrieval is exact within the Jaccard-best masks (Eq. 1); it "
+        f"returned the global (1-stage) nearest case for {100 * agree:.0f} % of the queries (a mask mismatch costs a whole "
+        "feature per missing object, so the nearest case nearly always shares the query's mask).")
     return notes
 
 
