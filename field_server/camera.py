@@ -5,7 +5,7 @@ geometry of every object (ball, the other robots, the two goals, the beacons)
 at once with numpy, as (viewers x objects) arrays.
 
 Camera pose (paper 1 §3.1 uses the head's PAN and NOD; our messages' nod is
-the camera pitch, down positive): the lens sits ``camera_forward`` ahead of
+the camera pitch, down positive): the lens sits ``camera.forward_m`` (robot spec) ahead of
 the body centre along the body axis, at the model's camera height, looking
 along yaw ``theta + pan`` and pitched down by ``nod``.  With ``a`` forward,
 ``b`` left and ``dz`` up relative to the lens in the yawed frame::
@@ -127,7 +127,7 @@ class CameraRig:
         self.hpx = np.array([float(c.height_px) for c in cams])
         self.min_area = np.maximum(cfg.min_area_px, _TINY) / (self.wpx * self.hpx)  #: per viewer, image fraction
         self.cam_h = np.array([c.height for c in cams])
-        self.cam_fwd = np.array([e.params.camera_forward for e in entries])
+        self.cam_fwd = np.array([c.forward for c in cams])  # lens ahead of the body centre (robot spec camera.forward_m)
         self.team = np.array([0 if e.team == "blue" else 1 for e in entries])
         self.attack_side = np.where(self.team == 0, 1, -1)
         self.r_ball = float(ball_radius)

@@ -95,7 +95,6 @@ class KickPrimitive:
 class ModelParams:
     """Per robot model (``model.<name>`` in the TOML)."""
 
-    camera_forward: float  #: m
     kick_reach: float  #: m
     kick_lateral_reach: float  #: m
     kick_duration: float  #: s
@@ -246,7 +245,6 @@ def _model(r: _R, name: str) -> ModelParams:
     if unknown:
         raise ConfigError(f"{r.source}: model {name!r} has unknown kicks {sorted(unknown)}")
     return ModelParams(
-        camera_forward=sub.num("m.camera_forward_m", -1.0, 1.0),
         kick_reach=sub.pos("m.kick_reach_m"),
         kick_lateral_reach=sub.pos("m.kick_lateral_reach_m"),
         kick_duration=sub.nonneg("m.kick_duration_s"),

@@ -52,7 +52,7 @@ import math
 import queue
 import threading
 import time
-from collections import Counter
+from collections import Counter, deque
 from typing import Any
 
 from team_runtime import codec
@@ -107,6 +107,18 @@ def parse_robots(specs: list[str]) -> list[tuple[str, int, str]]:
     return out
 
 
+RTT_WINDOW = 20_000  #: round trips kept for the statistics (the newest)
+
+
+def _percentiles_ms(values: list[float]) -> dict[str, float | int | None]:
+    """p50/p99 (nearest rank) of round trips in s, as ms."""
+    if not values:
+        return {"p50": None, "p99": None, "count": 0}
+    v = sorted(values)
+    pick = lambda q: 1e3 * v[max(0, min(len(v) - 1, math.ceil(q * len(v)) - 1))]  # noqa: E731
+    return {"p50": pick(0.50), "p99": pick(0.99), "count": len(v)}
+
+
 class FieldProcess:
     """The field server's main loop; see the module docstring."""
 
@@ -146,6 +158,9 @@ class FieldProcess:
         self._rate: list[float] = []
         self._pubs: dict[str, Any] = {}
         self._t0 = time.monotonic()
+        #: per robot: (tick, wall time) of the perception last published, for the round trip
+        self._sent: dict[tuple[str, int], tuple[int, float]] = {}
+        self.rtt_s: deque = deque(maxlen=RTT_WINDOW)  #: perception published -> its command received, s
 
     # ------------------------------------------------------------ bus edges
 
@@ -229,6 +244,7 @@ class FieldProcess:
             "rejected_total": sum(rejected.values()),
             "kicks": sim.stats["kicks"],
             "wall_s": time.monotonic() - self._t0,
+            "command_rtt_ms": _percentiles_ms(list(self.rtt_s)),
         }
 
     # ------------------------------------------------------------ inbox
@@ -274,6 +290,10 @@ class FieldProcess:
             self._reject(key, why)
             return
         rid = (cmd.team, cmd.number)
+        sent = self._sent.get(rid)
+        if sent is not None and sent[0] == cmd.tick:
+            self.rtt_s.append(time.perf_counter() - sent[1])
+            del self._sent[rid]  # one round trip per perception
         if self.lockstep:
             ans = self.coord.answer(rid, cmd.tick)
             self.counts[ans.value] += 1
@@ -295,6 +315,7 @@ class FieldProcess:
         self._pub(k.clock(), True).put(codec.encode(sim.clock(lockstep=self.lockstep)))
         for (team, n), p in sim.perceptions().items():
             self._pub(k.perception(team, n), self.lockstep).put(codec.encode(p))
+            self._sent[(team, n)] = (p.tick, time.perf_counter())
         self._pub(k.truth(), False).put(codec.encode(sim.truth()))
         ref = self._pub(k.referee(), True)
         for e in sim.events():

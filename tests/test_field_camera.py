@@ -28,7 +28,7 @@ def objs(sim, rid=B1):
 def test_a_ball_on_the_optical_axis_projects_to_the_centre_with_the_analytic_area(model, pitch, d):
     sim = quiet(pitch, [("blue", 1, model)])
     spec = load_robot(model)
-    fwd = sim.cfg.model(spec.name).camera_forward
+    fwd = spec.camera.forward
     r, h = sim.pitch.ball_radius, spec.camera.height
     nod = math.atan2(h - r, d)  # pitch the optical axis down onto the ball's centre
     sim.place(ball=(fwd + d, 0.0), robots={B1: (0.0, 0.0, 0.0)}, heads={B1: (0.0, nod)})
@@ -59,7 +59,7 @@ def test_image_directions_u_right_v_down():
 def test_an_object_at_the_edge_of_the_field_of_view_is_clipped_and_beyond_it_omitted():
     sim = quiet("spl", [("blue", 1, "nao")])
     spec = load_robot("nao")
-    fwd = sim.cfg.model("nao").camera_forward
+    fwd = spec.camera.forward
     d = 1.5
     full = None
     # camera level (nod 0): a ball at bearing b from the lens has its centre at u = 1/2 - tan(b) / (2 tan(hfov / 2))
