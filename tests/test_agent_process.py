@@ -105,6 +105,10 @@ def test_trained_agent_reaches_the_ball_and_mates_share_their_world(procs, free_
         me = w.worlds[1]
         tr = next(r for r in w.truth.robots if (r.team, r.number) == ("blue", 1))
         assert math.hypot(me.pose.x - tr.pose.x, me.pose.y - tr.pose.y) < 0.5  # its own pose estimate is sane
+        stats = json.loads(w.bus.query(w.keys.ctl("stats"), None, timeout=10)[0][1])
+        rtt = stats["command_rtt_ms"]  # perception published -> its command back, at the field server
+        assert rtt["count"] > 0 and 0 < rtt["p50"] <= rtt["p99"]
+        assert stats["rejected_total"] == 0
     finally:
         w.close()
     for a in (a1, a2):
