@@ -45,7 +45,7 @@ from .ping import percentile
 TRAINED = ("p1_ball_alone", "p1_ball_rival", "p1_ball_two_rivals", "p1_ball_rival_mate")  #: paper 1 Fig. 9
 UNTRAINED = ("p1_ball_behind_rival",)  #: paper 1 Fig. 11
 LEARNER = ("blue", 1)
-REACHED_M = 0.25  #: robot centre within this of the ball centre: "ball reached", m
+REACHED_M = 0.28  #: "ball reached": centre distance of learner and ball within Aibo half length 0.16 + ball radius 0.04 + kick reach 0.08, m
 EPISODE_S = 15.0  #: simulated seconds before an episode counts as failed
 FIELD_UP_S = 60.0  #: wall seconds to wait for the field server and agents
 MATCH_SLACK_S = 5.0  #: simulated seconds the match's field server runs past the end of the match

@@ -16,7 +16,7 @@ from team_runtime.specs import load_pitch, load_robot
 ROBOT = load_robot("aibo-ers7")
 PITCH = load_pitch("four-legged")
 ME = ("blue", 1)
-REACHED_M = 0.25  #: centre distance robot-ball counted as "reached"
+REACHED_M = 0.28  #: centre distance robot-ball counted as "reached": half length + ball radius + kick reach, m
 
 
 def ball_distance(sim: FieldSimulation) -> float:

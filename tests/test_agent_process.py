@@ -99,7 +99,7 @@ def test_trained_agent_reaches_the_ball_and_mates_share_their_world(procs, free_
     a2 = _agent(procs, free_port, field, 2, "expert", None, tmp_path / "a2.json")
     w = Watcher(field, free_port)
     try:
-        assert wait_for(lambda: w.distance() < 0.25, timeout=120), f"blue/1 did not reach the ball: {w.distance():.2f} m, truth {w.truth}"
+        assert wait_for(lambda: w.distance() < 0.28, timeout=120), f"blue/1 did not reach the ball: {w.distance():.2f} m, truth {w.truth}"
         assert w.truth.sim_time < 30.0
         assert wait_for(lambda: {1, 2} <= set(w.worlds), timeout=30)
         me = w.worlds[1]
