@@ -106,6 +106,9 @@ def test_fig11_quick_result_is_complete_and_sane(tmp_path):
     assert len(lr["episodes"]) == r["config"]["learn_episodes"]
     assert lr["cases_after"] == r["training"]["cases_before"] + lr["retained"]
     assert lr["retained"] == lr["candidates"].get("retained", 0)
+    et = lr["eta_terms"]
+    assert et["frames"] > 0 and sum(b["frames"] for b in et["by_ball_area"]) == et["frames"]
+    assert all(share(et[k]) for k in ("smoothness_mean", "safety_mean", "directness_mean", "eta_above_threshold_share"))
     assert all(png_ok(p) for p in r["plots"])
 
 

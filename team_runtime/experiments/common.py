@@ -241,11 +241,12 @@ def learner_distance(truth, learner: tuple[str, int]) -> tuple[float, tuple[floa
 
 
 def run_episode(sim, brain, start: Start, noise_seed: int, *, learner: tuple[str, int], reach_m: float,
-                max_s: float, mode: str = "") -> Episode:
+                max_s: float, mode: str = "", observer=None) -> Episode:
     """Play one episode from ``start`` until the ball is reached or ``max_s`` simulated seconds.
 
     Collision events of the referee that name the learner are counted and
     passed to the brain (``brain.collided``), as the agent process does.
+    ``observer(brain, command)``, if given, is called after every brain step.
     """
     place_start(sim, start, noise_seed)
     brain.reset()
@@ -259,6 +260,8 @@ def run_episode(sim, brain, start: Start, noise_seed: int, *, learner: tuple[str
     for _ in range(ticks):
         p = sim.perceptions()[learner]
         cmd = brain.step(p, sim.state)
+        if observer is not None:
+            observer(brain, cmd)
         dec = getattr(brain, "last_decision", None)
         if brain.mode in ("learn", "play") and dec is not None and dec.lower:
             seek = dec.lower[0]

@@ -199,9 +199,26 @@ def main(args: argparse.Namespace) -> int:
     learn_noise = draw_seeds(rng, n_learn)
     brain = make_brain("learn", db_after, learner)
     learning = []
+    terms: list[tuple[float, float, float, float]] = []  # (ball area, F_sm, F_sf, F_dir) of every seek-ball frame
+
+    def observe(b, cmd) -> None:
+        from robot_agent.brain import normalize_motion
+        from robot_agent.cbr import efficiency_of
+
+        dec = b.last_decision
+        if dec is None or not dec.lower or not dec.lower[0].active:
+            return
+        seek = dec.lower[0]
+        ball = seek.instance.object("ball")
+        if ball is None:
+            return
+        t = efficiency_of(seek.instance, normalize_motion(cmd.forward, cmd.strafe, cmd.turn, b.robot),
+                          b.hierarchy.module("seek_ball").layout, b.robot)
+        terms.append((ball.area, t.smoothness, t.safety, t.directness))
+
     try:
         for k, (st, ns) in enumerate(zip(learn_starts, learn_noise)):
-            ep = run_episode(sim, brain, st, ns, learner=learner, reach_m=reach, max_s=episode_s)
+            ep = run_episode(sim, brain, st, ns, learner=learner, reach_m=reach, max_s=episode_s, observer=observe)
             retained = brain.learners["seek_ball"].retained
             learning.append({**ep.summary(), "retained_so_far": retained})
             if k + 1 == n_learn or (k + 1) % max(1, n_learn // 6) == 0:
@@ -227,6 +244,27 @@ def main(args: argparse.Namespace) -> int:
         eta_threshold = cb.config.eta_threshold
     finally:
         cb.close()
+
+    # what eta (Eq. 3-4) is made of while the robot learns: each term's mean, and directness against the ball's size
+    T = np.asarray(terms) if terms else np.zeros((0, 4))
+    eta_frames = T[:, 1:].mean(axis=1) if len(T) else np.zeros(0)
+    bins = [0.0, 0.02, 0.05, 0.1, 0.2, 1.0]
+    by_size = []
+    for lo, hi in zip(bins, bins[1:]):
+        m = (T[:, 0] >= lo) & (T[:, 0] < hi) if len(T) else np.zeros(0, dtype=bool)
+        by_size.append({"ball_area": [lo, hi], "frames": int(m.sum()),
+                        "directness_mean": float(T[m, 3].mean()) if m.any() else None,
+                        "eta_above_threshold_share": float((eta_frames[m] > eta_threshold).mean()) if m.any() else None})
+    eta_terms = {"frames": int(len(T)),
+                 "smoothness_mean": float(T[:, 1].mean()) if len(T) else None,
+                 "safety_mean": float(T[:, 2].mean()) if len(T) else None,
+                 "directness_mean": float(T[:, 3].mean()) if len(T) else None,
+                 "eta_above_threshold_share": float((eta_frames > eta_threshold).mean()) if len(T) else None,
+                 "by_ball_area": by_size}
+    if len(T):
+        progress(f"eta terms over {len(T)} learning frames: smoothness {eta_terms['smoothness_mean']:.2f}, safety "
+                 f"{eta_terms['safety_mean']:.2f}, directness {eta_terms['directness_mean']:.2f}; eta > {eta_threshold} in "
+                 f"{100 * eta_terms['eta_above_threshold_share']:.1f} % of the frames")
 
     # 4. after
     player = make_brain("play", db_after, learner)
@@ -262,7 +300,7 @@ def main(args: argparse.Namespace) -> int:
     rows.append(["cases retained by own experience", "not given", f"{own}", f"of {reasons.get('retained', 0) + reasons.get('low_eta', 0)} judged"])
     print()
     print(table(rows, ["quantity", "paper 1 §4.2, Fig. 11", f"ours (seed {args.seed}, {n_eval} draws)", "range"]))
-    notes = differences(res, reasons, etas, eta_threshold, own, blocking, n_eval)
+    notes = differences(res, reasons, etas, eta_threshold, own, blocking, n_eval, eta_terms)
     print()
     for n in notes:
         print(f"- {n}")
@@ -277,7 +315,7 @@ def main(args: argparse.Namespace) -> int:
                      "cases_before": tr.after_vote, "skipped_blocking_draws": skipped},
         "evaluation": {"draws": [s.to_dict() for s in evals], "noise_seeds": noise, "draws_with_rival_on_the_path": blocking},
         "learning": {"episodes": learning, "candidates": dict(reasons), "retained": own, "cases_after": size_after,
-                     "retained_cases": retained_cases,
+                     "retained_cases": retained_cases, "eta_terms": eta_terms,
                      "eta_threshold": eta_threshold, "eta_of_judged_candidates": stats_of(etas),
                      "brain": {k: learn_stats.get(k) for k in ("counts", "retrieval_ms_p50", "hierarchy_ms_p50")}},
         "results": res,
@@ -290,7 +328,7 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
-def differences(res, reasons, etas, threshold, own, blocking, n_eval) -> list[str]:
+def differences(res, reasons, etas, threshold, own, blocking, n_eval, eta_terms=None) -> list[str]:
     b, a = res["before"], res["after"]
     notes = [
         f"{blocking} of {n_eval} evaluation draws have the rival on the learner's straight path to the ball "
@@ -315,13 +353,21 @@ def differences(res, reasons, etas, threshold, own, blocking, n_eval) -> list[st
     judged = reasons.get("retained", 0) + reasons.get("low_eta", 0)
     if judged:
         e = stats_of(etas)
+        terms = ""
+        if eta_terms and eta_terms.get("frames"):
+            small = next((b for b in eta_terms["by_ball_area"] if b["frames"]), None)
+            big = next((b for b in reversed(eta_terms["by_ball_area"]) if b["frames"]), None)
+            terms = (f" Over the learning frames the terms average smoothness {eta_terms['smoothness_mean']:.2f}, safety "
+                     f"{eta_terms['safety_mean']:.2f}, directness {eta_terms['directness_mean']:.2f}; directness is "
+                     f"{small['directness_mean']:.2f} for a ball of normalized area {small['ball_area'][0]}-{small['ball_area'][1]} "
+                     f"and {big['directness_mean']:.2f} for {big['ball_area'][0]}-{big['ball_area'][1]}.")
         notes.append(
             f"learning by own experience retained {own} of {judged} judged candidates (threshold eta > {threshold}; "
             f"candidates' mean eta {e['mean']:.2f}, max {e['max']:.2f}); {reasons.get('collision', 0)} were abandoned by a "
             "collision. With this project's reading of Eq. 4 the directness term exp(-0.05 (1 - s)/(s (1 - |theta|/pi))) "
             "is near 0 while the ball's normalized image area s is small (the ball farther than about 0.8 m), so eta "
-            "stays below about 0.7 for most of an approach and only near-ball candidates can be retained: the paper's "
-            "robot, whose threshold is not published, retained enough to learn the detour.")
+            "stays below the threshold for most of an approach and only near-ball candidates can be retained." + terms
+            + " The paper does not publish its threshold; its robot retained enough to learn the detour.")
     return notes
 
 
