@@ -295,7 +295,7 @@ def mean_of(stats: dict[str, Any], *path: str) -> float | None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lockstep-s", type=float, default=60.0, help="simulated seconds of the lockstep 3 v 3 match (default 60)")
-    ap.add_argument("--baseline-s", type=float, default=60.0, help="simulated seconds of the field server alone (default 60)")
+    ap.add_argument("--baseline-s", type=float, default=180.0, help="simulated seconds of the field server alone (default 180)")
     ap.add_argument("--realtime-s", type=float, default=15.0, help="wall seconds of the realtime 3 v 3 match (default 15)")
     ap.add_argument("--profile-ticks", type=int, default=600, help="ticks of the in-process profile (default 600)")
     ap.add_argument("--quick", action="store_true", help="a short smoke run")
