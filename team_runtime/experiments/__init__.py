@@ -46,8 +46,3 @@ def main(args: argparse.Namespace) -> int:
     ns = sub.parse_args(args.rest)
     return int(module.main(ns) or 0)
 
-
-if __name__ == "__main__":
-    ap = argparse.ArgumentParser(prog="python -m team_runtime.experiments")
-    add_arguments(ap)
-    sys.exit(main(ap.parse_args()))
