@@ -3,7 +3,7 @@
 Pure core (no Zenoh): :class:`field_server.sim.FieldSimulation` with
 :func:`field_server.config.load_config` and the scenarios in
 ``field_server/scenarios/``.  The process edge is :mod:`field_server.process`
-(``team-runtime field``).  See ``docs/field.md``.
+(``team-runtime field``).  See the README, section "Field server".
 """
 
 __all__ = ["FieldSimulation", "load_config"]
