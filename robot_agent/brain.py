@@ -29,7 +29,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-from collections import Counter
+from collections import Counter, deque
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +44,7 @@ from .tracking import BallTracker, TrackerError
 from .vision import ActiveVision, point_to_image, robot_from_image
 from .world import World
 
+LATENCY_WINDOW = 100_000  #: latency samples kept for the statistics (about 55 min at 30 Hz)
 DEMO_BEHAVIOUR = "seek_ball"  #: the behaviour a demonstration trains unless told otherwise
 
 
@@ -84,8 +85,15 @@ class AiboBrain:
         self.robot, self.pitch, self.team, self.number, self.mode = robot, pitch, team, number, mode
         self.config = load_hierarchy_config(hierarchy)
         self.hierarchy = Hierarchy.open(self.config, robot, casebase)
+        try:
+            self._setup(robot, pitch, mode, demo_behaviour, demonstrator)
+        except BaseException:
+            self.hierarchy.close()
+            raise
+
+    def _setup(self, robot: RobotSpec, pitch: PitchSpec, mode: str, demo_behaviour: str, demonstrator: Any) -> None:
         self.tracker = BallTracker.for_robot(robot, ball_radius=pitch.ball_radius)
-        self.world = World(team, number, robot)
+        self.world = World(self.team, self.number, robot)
         self.vision = ActiveVision(robot, ball_radius=pitch.ball_radius)
         self.permanence = self.config.permanence
         vc = self.vision.cfg
@@ -121,7 +129,7 @@ class AiboBrain:
         self.behaviour = "seek"
         self.counts: Counter = Counter()
         self.last_decision: Decision | None = None
-        self.retrieval_s: list[float] = []
+        self.retrieval_s: deque = deque(maxlen=LATENCY_WINDOW)  #: hierarchy step wall times, s (the newest)
 
     # -------------------------------------------------------------- inputs
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import time
 import tomllib
+from collections import deque
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -48,6 +49,8 @@ from .cbr import (
     load_behaviours,
 )
 from .cbr.adapt import potential_field
+
+LATENCY_WINDOW = 100_000  #: retrieval times kept per module (about 55 min at 30 Hz)
 
 #: The goal role of the behaviour layouts, resolved to the field server's goal tag.
 ROLES = {"opponent": "goal_opponent", "own": "goal_own"}
@@ -241,7 +244,7 @@ class ReactiveModule:
         self.layout = decl.layout
         self.requires, self.provides = decl.requires, decl.provides
         self.name = decl.name
-        self.retrieve_s: list[float] = []  #: wall time of each retrieval, s (for latency reports)
+        self.retrieve_s: deque = deque(maxlen=LATENCY_WINDOW)  #: wall time of each retrieval, s (the newest, for latency reports)
 
     def instance(self, p: Perception) -> InputInstance:
         return self.layout.instance_from_camera(p.objects, p.head_pan, p.head_nod, self.robot.head, ROLES)

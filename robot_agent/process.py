@@ -14,6 +14,7 @@ import argparse
 import json
 import sys
 import time
+from collections import deque
 from pathlib import Path
 
 from team_runtime import codec
@@ -26,6 +27,7 @@ from team_runtime.node import Node
 MODES = ("learn", "demonstrate", "play", "expert")
 TEAM_WORLD_EVERY = 3  #: publish the team-world message every this many ticks (10 Hz at 30 Hz frames)
 IDLE_POLL_S = 0.05
+LATENCY_WINDOW = 100_000  #: brain step times kept for the statistics (about 55 min at 30 Hz)
 EPISODE_GUARD_S = 0.5  #: a scenario event this close to our newest perception time is the episode we are in  #: inbox wait when nothing arrives, s
 
 
@@ -60,7 +62,7 @@ class AgentProcess:
         self.lockstep = True
         self.state = M.GameState.INITIAL
         self._last_sim_time: float | None = None
-        self.stats = {"perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0, "skipped_stale": 0, "step_s": []}
+        self.stats = {"perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0, "skipped_stale": 0, "step_s": deque(maxlen=LATENCY_WINDOW)}
 
     def run(self) -> int:
         with self.node as node:

@@ -21,7 +21,6 @@ escapes the decoder, whatever the bytes.
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
 from enum import Enum
 from typing import Any, Callable

@@ -35,12 +35,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import codec
 from . import messages as M
 from .bus import BusConfig
 from .launcher import AgentSpec, Launcher, MatchSpec, failures
 from .node import Node
-from .ping import percentile
 
 TRAINED = ("p1_ball_alone", "p1_ball_rival", "p1_ball_two_rivals", "p1_ball_rival_mate")  #: paper 1 Fig. 9
 UNTRAINED = ("p1_ball_behind_rival",)  #: paper 1 Fig. 11
@@ -350,7 +348,6 @@ def main(args: argparse.Namespace) -> int:
     reached = [e for e in play_eps if e.reached]
     retained = sum(learn_stats.get("brain", {}).get("retained_own_experience", {}).values())
     retained_match = sum(sum(s.get("brain", {}).get("retained_own_experience", {}).values()) for s in match_stats.values())
-    hier = [s.get("brain", {}).get("hierarchy_ms_p50") for s in [learn_stats]]
     rtt = field_stats_play.get("command_rtt_ms", {}) or {}
     summary = {
         "seed": args.seed,

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import sys
 
 #: experiment name -> (module, one-line help)
 EXPERIMENTS: dict[str, tuple[str, str]] = {

@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -303,7 +302,7 @@ def main(args: argparse.Namespace) -> int:
         print(f"- {n}")
     summary = {
         "experiment": NAME,
-        "paper": "Herrero-Reder et al. 2017, §4.2, Fig. 9-10",
+        "reference": "Herrero-Reder et al. 2017, §4.2, Fig. 9-10",
         "seed": args.seed,
         "quick": q,
         "config": {"situations": situations, "repeats": repeats, "test_situations": len(trained), "test_runs": runs_n,
