@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import shutil
 import statistics
@@ -60,10 +59,10 @@ ROBOTS = [(t, n) for t in ("blue", "red") for n in (1, 2, 3)]
 
 
 def pct(values: list[float], q: float) -> float | None:
-    if not values:
-        return None
-    s = sorted(values)
-    return s[max(0, min(len(s) - 1, math.ceil(q / 100.0 * len(s)) - 1))]
+    """Nearest-rank percentile (team_runtime.latency), None when there are no samples."""
+    from team_runtime.latency import percentile
+
+    return percentile(sorted(values), q) if values else None
 
 
 class Probe:

@@ -59,6 +59,7 @@ from team_runtime import codec
 from team_runtime import messages as M
 from team_runtime.bus import add_bus_arguments, config_from_args
 from team_runtime.keys import KeyExprError, parse
+from team_runtime.latency import percentiles_ms
 from team_runtime.lockstep import Answer, LockstepCoordinator, Watchdog
 from team_runtime.node import Node
 
@@ -108,15 +109,6 @@ def parse_robots(specs: list[str]) -> list[tuple[str, int, str]]:
 
 
 RTT_WINDOW = 20_000  #: round trips kept for the statistics (the newest)
-
-
-def _percentiles_ms(values: list[float]) -> dict[str, float | int | None]:
-    """p50/p99 (nearest rank) of round trips in s, as ms."""
-    if not values:
-        return {"p50": None, "p99": None, "count": 0}
-    v = sorted(values)
-    pick = lambda q: 1e3 * v[max(0, min(len(v) - 1, math.ceil(q * len(v)) - 1))]  # noqa: E731
-    return {"p50": pick(0.50), "p99": pick(0.99), "count": len(v)}
 
 
 class FieldProcess:
@@ -244,7 +236,7 @@ class FieldProcess:
             "rejected_total": sum(rejected.values()),
             "kicks": sim.stats["kicks"],
             "wall_s": time.monotonic() - self._t0,
-            "command_rtt_ms": _percentiles_ms(list(self.rtt_s)),
+            "command_rtt_ms": percentiles_ms(self.rtt_s),
         }
 
     # ------------------------------------------------------------ inbox

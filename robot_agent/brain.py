@@ -29,10 +29,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import time
 from collections import Counter, deque
 from pathlib import Path
 from typing import Any
 
+from team_runtime.latency import percentiles_ms
 from team_runtime.messages import CameraObject, Command, GameState, Kick, ObjectKind, Perception, TeamWorld
 from team_runtime.specs import PitchSpec, RobotSpec, SpecError, load_pitch, load_robot
 
@@ -239,8 +241,6 @@ class AiboBrain:
             if self.recorder is not None:
                 self.recorder.offer(p, cmd)
             return cmd
-        import time
-
         mates = [(m.x, m.y) for m in ws.mates]
         rivals = [(r.x, r.y) for r in ws.rivals]
         ball_field = (ws.ball.x, ws.ball.y) if ws.ball is not None else None
@@ -325,14 +325,12 @@ class AiboBrain:
             out["retained_own_experience"] = {k: lr.retained for k, lr in self.learners.items()}
             out["candidates"] = {k: len(lr.events) for k, lr in self.learners.items()}
         if self.retrieval_s:
-            s = sorted(self.retrieval_s)
-            out["hierarchy_ms_p50"] = 1e3 * s[len(s) // 2]
-            out["hierarchy_ms_p99"] = 1e3 * s[min(len(s) - 1, int(0.99 * len(s)))]
+            lat = percentiles_ms(self.retrieval_s)
+            out["hierarchy_ms_p50"], out["hierarchy_ms_p99"] = lat["p50"], lat["p99"]
         seek = next((m for m in self.hierarchy.reactive if m.name == DEMO_BEHAVIOUR), None)
         if seek is not None and seek.retrieve_s:
-            s = sorted(seek.retrieve_s)
-            out["retrieval_ms_p50"] = 1e3 * s[len(s) // 2]
-            out["retrieval_ms_p99"] = 1e3 * s[min(len(s) - 1, int(0.99 * len(s)))]
+            lat = percentiles_ms(seek.retrieve_s)
+            out["retrieval_ms_p50"], out["retrieval_ms_p99"] = lat["p50"], lat["p99"]
         if self.mode == "demonstrate" and self.demo_casebase is not None:
             out["after_vote"] = len(self.demo_casebase)
         return out

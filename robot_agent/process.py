@@ -21,6 +21,7 @@ from team_runtime import codec
 from team_runtime import messages as M
 from team_runtime.bus import BusConfig, add_bus_arguments, config_from_args
 from team_runtime.keys import parse
+from team_runtime.latency import percentiles_ms
 from team_runtime.lockstep import LockstepParticipant
 from team_runtime.node import Node
 
@@ -183,10 +184,9 @@ class AgentProcess:
     def _write_stats(self) -> None:
         if not self.args.stats_out:
             return
-        steps = sorted(self.stats.pop("step_s"))
+        lat = percentiles_ms(self.stats.pop("step_s"))
         out = dict(self.stats)
-        out["step_ms_p50"] = 1e3 * steps[len(steps) // 2] if steps else None
-        out["step_ms_p99"] = 1e3 * steps[min(len(steps) - 1, int(0.99 * len(steps)))] if steps else None
+        out["step_ms_p50"], out["step_ms_p99"] = lat["p50"], lat["p99"]
         out["rejected"] = dict(self.node.rejected)
         out["brain"] = self.brain.stats()
         Path(self.args.stats_out).parent.mkdir(parents=True, exist_ok=True)

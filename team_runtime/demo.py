@@ -222,12 +222,9 @@ def _agent_stats(path: Path) -> dict[str, Any]:
 
 
 def plot_episode(ep: Episode, path: Path, title: str, pitch_half: tuple[float, float] = (2.7, 2.0)) -> None:
-    import matplotlib
+    from .experiments.common import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    fig, ax = pyplot().subplots(figsize=(6.4, 4.8))
     hx, hy = pitch_half
     ax.plot([-hx, hx, hx, -hx, -hx], [-hy, -hy, hy, hy, -hy], color="0.6", lw=1)
     xs, ys = zip(*ep.path) if ep.path else ((), ())
@@ -248,9 +245,7 @@ def plot_episode(ep: Episode, path: Path, title: str, pitch_half: tuple[float, f
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(args: argparse.Namespace) -> int:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import signal
 import subprocess
@@ -23,6 +22,7 @@ import time
 from . import codec
 from . import messages as M
 from .bus import BusConfig, add_bus_arguments, free_port
+from .latency import percentile
 from .node import Node
 
 
@@ -50,14 +50,6 @@ def _echo(args: argparse.Namespace) -> int:
         while not node.stopping.wait(0.2):
             pass
     return 0
-
-
-def percentile(sorted_values: list[float], q: float) -> float:
-    """Nearest-rank percentile of already sorted values (q in [0, 100])."""
-    if not sorted_values:
-        return math.nan
-    k = max(0, min(len(sorted_values) - 1, math.ceil(q / 100.0 * len(sorted_values)) - 1))
-    return sorted_values[k]
 
 
 def main(args: argparse.Namespace) -> int:

@@ -394,6 +394,9 @@ def legend_unique(ax, **kw) -> None:
     ax.legend(uniq.values(), uniq.keys(), **kw)
 
 
+PLOT_DPI = 110  #: resolution of every PNG the experiments and the demo write
+
+
 def pyplot():
     import matplotlib
 
@@ -401,3 +404,11 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save_figure(fig: Any, path: Path, rect: tuple[float, float, float, float] | None = None) -> Path:
+    """Lay out, write as PNG and close a matplotlib figure; returns ``path``."""
+    fig.tight_layout(**({"rect": rect} if rect else {}))
+    fig.savefig(path, dpi=PLOT_DPI)
+    pyplot().close(fig)
+    return path

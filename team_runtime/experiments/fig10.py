@@ -65,6 +65,7 @@ from .common import (
     pitch_axes,
     pyplot,
     run_episode,
+    save_figure,
     scenario_path,
     seed_stream,
     stats_of,
@@ -165,11 +166,7 @@ def plot(out: Path, trained: Start, demo_paths, trained_runs, untrained: Start, 
         handles.update(zip(lab, h))
     fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=4, fontsize=8, frameon=False)
     fig.suptitle("paper 1 Fig. 10: ball seeking learnt by demonstration (truth paths)", fontsize=11)
-    fig.tight_layout(rect=(0.0, 0.08, 1.0, 1.0))
-    path = out / "fig10.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "fig10.png", rect=(0.0, 0.08, 1.0, 1.0))
 
 
 def plot_distances(out: Path, trained_d: list[float], untrained_d: list[float], levels: list[float]) -> Path:
@@ -190,11 +187,7 @@ def plot_distances(out: Path, trained_d: list[float], untrained_d: list[float], 
     ax.set_title("seek-ball retrieval distances in autonomous runs")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
-    path = out / "fig10_distances.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "fig10_distances.png")
 
 
 def main(args: argparse.Namespace) -> int:

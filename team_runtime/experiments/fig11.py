@@ -59,6 +59,7 @@ from .common import (
     pitch_axes,
     pyplot,
     run_episode,
+    save_figure,
     scenario_path,
     seed_stream,
     stats_of,
@@ -132,11 +133,7 @@ def plot(out: Path, start, before: Episode, after: Episode, ref: Episode, res: d
         ax.legend(fontsize=8)
     axes[2].set_ylim(0, episode_s * 1.08)
     fig.suptitle("paper 1 Fig. 11: behaviour improvement by learning by own experience", fontsize=11)
-    fig.tight_layout()
-    path = out / "fig11.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "fig11.png")
 
 
 def main(args: argparse.Namespace) -> int:

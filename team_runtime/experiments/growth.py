@@ -62,6 +62,7 @@ from .common import (
     pick,
     place_start,
     pyplot,
+    save_figure,
     seed_stream,
     table,
     write_json,
@@ -204,11 +205,7 @@ def plot(out: Path, res: dict[str, Any], labels: list[str], paper: dict[str, Any
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     fig.suptitle("paper 1 Fig. 12: casebase size against the scene's objects, 1- vs 2-stage retrieval", fontsize=11)
-    fig.tight_layout()
-    path = out / "growth.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, out / "growth.png")
 
 
 def main(args: argparse.Namespace) -> int:
