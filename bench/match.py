@@ -4,11 +4,11 @@ DESIGN.md targets: the whole match over Zenoh, 3 v 3, real CBR agents, in
 lockstep at >= 10 x real time on 2 cores; in realtime mode the perception →
 command round trip at the field server p50 <= 2 ms, p99 <= 10 ms.
 
-Phases, all in one run (real processes started by :class:`team_runtime.launcher.Launcher`,
+Phases, all in one run (real processes started by :class:`team_runtime.apps.launcher.Launcher`,
 each ended by its own pid):
 
 0. a seek-ball casebase trained in-process by demonstration (the scripted
-   expert in a few Fig. 9 situations, :mod:`team_runtime.experiments.common`),
+   expert in a few Fig. 9 situations, :mod:`team_runtime.apps.experiments.common`),
    copied for every agent;
 1. **baseline**: the field server alone (no agents) in lockstep on the 3 v 3
    match: simulated seconds per wall second of the field server with its
@@ -48,7 +48,7 @@ from pathlib import Path
 from typing import Any
 
 SEED = 20170213  #: one seed for the whole run (paper 1's online date)
-SCENARIO = Path(__file__).resolve().parent.parent / "team_runtime" / "experiments" / "scenarios" / "match_3v3_playing.toml"
+SCENARIO = Path(__file__).resolve().parent.parent / "team_runtime" / "apps" / "experiments" / "scenarios" / "match_3v3_playing.toml"
 FRAME_HZ = 30.0  #: control ticks per simulated second (Aibo camera, team_runtime/config/robots/aibo-ers7.toml)
 TARGET_X_REALTIME = 10.0  #: DESIGN.md: whole match over Zenoh, 3 v 3, lockstep
 TARGET_RTT_P50_MS, TARGET_RTT_P99_MS = 2.0, 10.0  #: DESIGN.md: perception -> command at the field server, realtime
@@ -163,7 +163,7 @@ class Probe:
 
 def run_phase(name: str, mode: str, agents, sim_s: float | None, wall_s: float | None, seed: int, round_trip: bool = False,
               log=print) -> dict[str, Any]:
-    from team_runtime.launcher import Launcher, MatchSpec, failures
+    from team_runtime.apps.launcher import Launcher, MatchSpec, failures
 
     field = f"bench-{name}"
     extra: dict[str, Any] = {} if agents else {"wait_agents": 0}
@@ -210,7 +210,7 @@ def train(folder: Path, seed: int, log) -> Path:
     """A small seek-ball casebase by demonstration, in-process (experiments' helpers)."""
     import numpy as np
 
-    from team_runtime.experiments.common import Progress, make_sim, train_by_demonstration, training_starts
+    from team_runtime.apps.experiments.common import Progress, make_sim, train_by_demonstration, training_starts
 
     db = folder / "seed.sqlite"
     rng = np.random.default_rng(seed)
@@ -307,7 +307,7 @@ def main(argv=None) -> int:
     folder = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench-match-"))
     folder.mkdir(parents=True, exist_ok=True)
     print(f"# 3 v 3 match benchmark over Zenoh; seed {SEED}; {os.cpu_count()} CPUs, load average {load0:.2f} at start; files in {folder}")
-    from team_runtime.launcher import AgentSpec
+    from team_runtime.apps.launcher import AgentSpec
 
     seed_db = train(folder, SEED, print)
 

@@ -26,7 +26,6 @@ the keyboard drives; cases recorded at 4 Hz, majority-voted on close),
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
 import time
@@ -36,12 +35,12 @@ from typing import Any
 
 from team_runtime.latency import percentiles_ms
 from team_runtime.messages import CameraObject, Command, GameState, Kick, ObjectKind, Perception, TeamWorld
-from team_runtime.specs import PitchSpec, RobotSpec, SpecError, load_pitch, load_robot
+from team_runtime.specs import PitchSpec, RobotSpec
 
 from .cbr import Case, MotionVector, Provenance, Solution
-from .cbr.store import StoreError
+from .errors import BrainConfigError
 from .experience import ExperienceLearner
-from .hierarchy import Decision, Hierarchy, HierarchyConfigError, load_hierarchy_config, situation
+from .hierarchy import Decision, Hierarchy, load_hierarchy_config, situation
 from .tracking import BallTracker, TrackerError
 from .vision import ActiveVision, point_to_image, robot_from_image
 from .world import World
@@ -50,8 +49,6 @@ LATENCY_WINDOW = 100_000  #: latency samples kept for the statistics (about 55 m
 DEMO_BEHAVIOUR = "seek_ball"  #: the behaviour a demonstration trains unless told otherwise
 
 
-class BrainConfigError(ValueError):
-    """The agent cannot start with these options (names what is wrong)."""
 
 
 def normalize_motion(forward: float, strafe: float, turn: float, robot: RobotSpec) -> MotionVector:
@@ -341,31 +338,3 @@ class AiboBrain:
             res = self.demo_casebase.vote(apply=True)
             self.counts["vote_removed"] += len(res.removed_ids)
         self.hierarchy.close()
-
-
-def make_brain(args: argparse.Namespace) -> Any:
-    """The brain for ``team-runtime agent`` options (Aibo hierarchy, or the NAO controller)."""
-    try:
-        robot = load_robot(args.model)
-        pitch = load_pitch(args.pitch)
-    except SpecError as exc:
-        raise BrainConfigError(str(exc)) from None
-    if robot.name == "nao":
-        from .nao_brain import NaoBrain
-
-        return NaoBrain(robot, pitch, args.team, args.number, casebase=args.casebase, seed=args.seed, mode=args.mode)
-    if args.casebase:
-        try:
-            Path(args.casebase).parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise BrainConfigError(f"cannot create the folder of casebase {args.casebase}: {exc}") from None
-    demonstrator = None
-    if args.mode == "demonstrate" and getattr(args, "teleop", False):
-        from .demonstrate import TeleopDemonstrator
-
-        demonstrator = TeleopDemonstrator(robot, pitch)
-    try:
-        return AiboBrain(robot, pitch, args.team, args.number, mode=args.mode, casebase=args.casebase,
-                         hierarchy=args.hierarchy, demo_behaviour=getattr(args, "behaviour", DEMO_BEHAVIOUR), demonstrator=demonstrator)
-    except (HierarchyConfigError, StoreError) as exc:
-        raise BrainConfigError(str(exc)) from None

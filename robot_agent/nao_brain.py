@@ -18,13 +18,14 @@ from typing import Any
 from team_runtime.messages import Command, GameState, Perception, TeamWorld
 from team_runtime.specs import PitchSpec, RobotSpec
 
+from .errors import BrainConfigError
+
 NAO_MODES = ("play", "learn")  #: paper 2 adapts online but does not retain cases: both modes play
 
 
 class NaoBrain:
     def __init__(self, robot: RobotSpec, pitch: PitchSpec, team: str, number: int, *, casebase: str | Path | None = None,
                  seed: int = 0, mode: str = "play", adaptation: str | None = None):
-        from .brain import BrainConfigError
         from .nao.config import NaoConfigError
         from .nao.controller import NaoController
 

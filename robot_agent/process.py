@@ -16,6 +16,7 @@ import sys
 import time
 from collections import deque
 from pathlib import Path
+from typing import Any
 
 from team_runtime import codec
 from team_runtime import messages as M
@@ -24,6 +25,13 @@ from team_runtime.keys import parse
 from team_runtime.latency import percentiles_ms
 from team_runtime.lockstep import LockstepParticipant
 from team_runtime.node import Node
+from team_runtime.specs import SpecError, load_pitch, load_robot
+
+from .brain import DEMO_BEHAVIOUR, AiboBrain
+from .cbr.store import StoreError
+from .errors import BrainConfigError
+from .hierarchy import HierarchyConfigError
+from .nao_brain import NaoBrain
 
 MODES = ("learn", "demonstrate", "play", "expert")
 TEAM_WORLD_EVERY = 3  #: publish the team-world message every this many ticks (10 Hz at 30 Hz frames)
@@ -194,8 +202,6 @@ class AgentProcess:
 
 
 def main(args: argparse.Namespace) -> int:
-    from .brain import BrainConfigError, make_brain
-
     if not 1 <= args.number <= M.MAX_ROBOT_NUMBER:
         print(f"agent: --number must be 1..{M.MAX_ROBOT_NUMBER}, got {args.number}", file=sys.stderr)
         return 2
@@ -209,3 +215,29 @@ def main(args: argparse.Namespace) -> int:
         print(f"agent: {exc}", file=sys.stderr)
         return 2
     return AgentProcess(args, brain, config_from_args(args)).run()
+
+
+def make_brain(args: argparse.Namespace) -> Any:
+    """The brain for ``team-runtime agent`` options (Aibo hierarchy, or the NAO controller)."""
+    try:
+        robot = load_robot(args.model)
+        pitch = load_pitch(args.pitch)
+    except SpecError as exc:
+        raise BrainConfigError(str(exc)) from None
+    if robot.name == "nao":
+        return NaoBrain(robot, pitch, args.team, args.number, casebase=args.casebase, seed=args.seed, mode=args.mode)
+    if args.casebase:
+        try:
+            Path(args.casebase).parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise BrainConfigError(f"cannot create the folder of casebase {args.casebase}: {exc}") from None
+    demonstrator = None
+    if args.mode == "demonstrate" and getattr(args, "teleop", False):
+        from .demonstrate import TeleopDemonstrator
+
+        demonstrator = TeleopDemonstrator(robot, pitch)
+    try:
+        return AiboBrain(robot, pitch, args.team, args.number, mode=args.mode, casebase=args.casebase,
+                         hierarchy=args.hierarchy, demo_behaviour=getattr(args, "behaviour", DEMO_BEHAVIOUR), demonstrator=demonstrator)
+    except (HierarchyConfigError, StoreError) as exc:
+        raise BrainConfigError(str(exc)) from None

@@ -40,7 +40,7 @@ class Procs:
         return p
 
     def cli(self, *args: str, **kw) -> subprocess.Popen:
-        return self.start("-m", "team_runtime.cli", *args, **kw)
+        return self.start("-m", "team_runtime.apps.cli", *args, **kw)
 
     def stop(self, p: subprocess.Popen, sig: int = signal.SIGTERM, timeout: float = 15.0) -> int:
         if p.poll() is None:
@@ -62,6 +62,13 @@ def procs():
     ps = Procs()
     yield ps
     ps.stop_all()
+
+
+def pytest_collection_modifyitems(items) -> None:
+    """A test that starts processes through the ``procs`` fixture is a multi-process test."""
+    for item in items:
+        if "procs" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.multiprocess)
 
 
 def wait_for(predicate, timeout: float = 20.0, poll: float = 0.05) -> bool:

@@ -16,7 +16,7 @@ Both use the qualitative features of ``nao.toml``, so a rule set that
 encodes the convention can be exact on true features; what makes the
 measured accuracy less than 100 % is the measurement (raw percepts or the
 EKF).  The skill and the primitive have physical truth: see
-:mod:`robot_agent.nao.oracle`.
+:mod:`team_runtime.apps.experiments.nao_oracle`.
 """
 
 from __future__ import annotations

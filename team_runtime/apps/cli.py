@@ -1,0 +1,76 @@
+"""``team-runtime``: one command line for every process and tool.
+
+Subcommands are registered here by module path and imported only when they
+run, so ``team-runtime --help`` is instant and an Aibo agent never imports
+torch.  Each subcommand module exposes ``add_arguments(parser)`` and
+``main(args) -> int``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+#: name -> (module, one-line help)
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("team_runtime.apps.demo", "the main job: train Aibo ball seeking by demonstration, then play and learn (lockstep)"),
+    "field": ("field_server.process", "run the field server (pitch physics, cameras, referee; hosts the Zenoh router)"),
+    "agent": ("robot_agent.process", "run one robot agent (EKF, world model, CBR hierarchy)"),
+    "launch": ("team_runtime.apps.launcher", "start a field server and every agent of a match file as processes"),
+    "router": ("team_runtime.apps.router", "run a standalone Zenoh router (several hosts; see deploy/)"),
+    "ping": ("team_runtime.apps.ping", "smoke test: two nodes in two processes exchange typed messages, print round trips"),
+    "casebase": ("team_runtime.apps.casebase", "inspect, export and maintain a casebase file"),
+    "experiment": ("team_runtime.apps.experiments", "regenerate the papers' experiments (fig10, fig11, growth, nao-adaptation)"),
+}
+
+
+def _root_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="team-runtime",
+        description="Distributed runtime for teams of soccer robots that learn behaviours by case-based reasoning.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="subcommands:\n"
+        + "\n".join(f"  {name:<11} {help_}" for name, (_, help_) in SUBCOMMANDS.items())
+        + "\n\n'team-runtime SUBCOMMAND --help' shows a subcommand's options.",
+    )
+    p.add_argument("subcommand", nargs="?", choices=sorted(SUBCOMMANDS), metavar="SUBCOMMAND")
+    p.add_argument("--version", action="store_true", help="print the version and exit")
+    return p
+
+
+def build_subparser(name: str) -> tuple[argparse.ArgumentParser, object]:
+    module_name, help_ = SUBCOMMANDS[name]
+    module = importlib.import_module(module_name)
+    sub = argparse.ArgumentParser(prog=f"team-runtime {name}", description=help_)
+    sub.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="logging level (default INFO)")
+    module.add_arguments(sub)
+    return sub, module
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    root = _root_parser()
+    if not argv or argv[0] not in SUBCOMMANDS:
+        args = root.parse_args(argv[:1] + [a for a in argv[1:] if a in ("-h", "--help")])
+        if args.version:
+            from importlib.metadata import version
+
+            print(version("robocup-cbr-team-runtime"))
+            return 0
+        root.print_help()
+        return 2
+    name = argv[0]
+    sub, module = build_subparser(name)
+    args = sub.parse_args(argv[1:])
+    from team_runtime.node import setup_logging
+
+    setup_logging(args.log_level)
+    try:
+        return int(module.main(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,415 @@
+"""Shared parts of paper 1's experiments: configuration, episodes, training, plots, output.
+
+Every experiment drives :class:`field_server.sim.FieldSimulation` and the
+agent's :class:`robot_agent.brain.AiboBrain` in process, one control tick
+(camera frame, 30 Hz) at a time, exactly as the agent process would but
+without Zenoh.  ``field_server`` and ``robot_agent`` are imported inside the
+functions only (``team_runtime`` must not import them at module level).
+
+Seeds: an experiment's ``--seed`` seeds one ``numpy.random.Generator``
+(:func:`seed_stream`) from which every episode's simulation seed is drawn,
+so a run is reproducible from that one number.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from field_server.sim import FieldSimulation
+from robot_agent.brain import AiboBrain
+from robot_agent.cbr import Casebase
+from team_runtime.specs import load_pitch, load_robot
+
+SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+SEED_SPAN = 2**31 - 1  #: simulation seeds are drawn from [0, SEED_SPAN)
+
+
+class ExperimentError(ValueError):
+    """An experiment cannot run with these options (names what is wrong)."""
+
+
+# ------------------------------------------------------------------ configuration
+
+
+def load_config(section: str, path: str | Path | None = None) -> dict[str, Any]:
+    """``[common]`` merged with ``[section]`` of ``experiments.toml`` (or ``path``)."""
+    if path is None:
+        text = (resources.files("team_runtime.apps.experiments") / "experiments.toml").read_text(encoding="utf-8")
+        source = "team_runtime/apps/experiments/experiments.toml"
+    else:
+        p = Path(path)
+        if not p.is_file():
+            raise ExperimentError(f"experiment config {p} does not exist")
+        text, source = p.read_text(encoding="utf-8"), str(p)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ExperimentError(f"{source}: not valid TOML: {exc}") from None
+    if section not in data:
+        raise ExperimentError(f"{source}: no [{section}] section")
+    out = dict(data.get("common", {}))
+    out.update(data[section])
+    out["_source"] = source
+    return out
+
+
+def pick(cfg: dict[str, Any], key: str, quick: bool) -> Any:
+    """``cfg["quick_<key>"]`` in quick mode when present, else ``cfg[key]``."""
+    if quick and f"quick_{key}" in cfg:
+        return cfg[f"quick_{key}"]
+    if key not in cfg:
+        raise ExperimentError(f"{cfg.get('_source', 'experiments.toml')}: missing key {key!r}")
+    return cfg[key]
+
+
+def scenario_path(name: str) -> str:
+    """A scenario of ``team_runtime/apps/experiments/scenarios`` by name, else the name itself (a field_server scenario or a path)."""
+    p = SCENARIO_DIR / f"{name}.toml"
+    return str(p) if p.is_file() else name
+
+
+def parse_rid(text: str) -> tuple[str, int]:
+    team, _, num = text.partition("/")
+    if team not in ("blue", "red") or not num.isdigit():
+        raise ExperimentError(f"robot id {text!r} is not TEAM/N")
+    return team, int(num)
+
+
+def seed_stream(seed: int) -> np.random.Generator:
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ExperimentError(f"--seed must be a non-negative integer, got {seed!r}")
+    return np.random.default_rng(seed)
+
+
+def draw_seeds(rng: np.random.Generator, n: int) -> list[int]:
+    return [int(s) for s in rng.integers(0, SEED_SPAN, size=n)]
+
+
+def add_common_arguments(p, name: str, default_seed: int) -> None:
+    p.add_argument("--seed", type=int, default=default_seed, help=f"seed of the whole run (default {default_seed})")
+    p.add_argument("--out", default=f"results/{name}", help=f"results folder (default results/{name})")
+    p.add_argument("--quick", action="store_true", help="a short run for the test suite (well under a minute)")
+    p.add_argument("--config", default=None, help="experiment constants TOML (default: team_runtime/apps/experiments/experiments.toml)")
+
+
+# ------------------------------------------------------------------ progress and output
+
+
+class Progress:
+    """Progress lines on stdout, each with the wall time since the start."""
+
+    def __init__(self, name: str, stream: Any = None):
+        self.name, self.stream = name, stream or sys.stdout
+        self.t0 = time.monotonic()
+
+    @property
+    def elapsed(self) -> float:
+        return time.monotonic() - self.t0
+
+    def __call__(self, msg: str) -> None:
+        print(f"[{self.name} {self.elapsed:6.1f} s] {msg}", file=self.stream, flush=True)
+
+
+def write_json(path: Path, obj: Any) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(obj, indent=2, default=_json_default) + "\n")
+    return path
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serializable: {type(o).__name__}")
+
+
+def table(rows: Sequence[Sequence[Any]], header: Sequence[str]) -> str:
+    cells = [[str(h) for h in header]] + [[_cell(v) for v in r] for r in rows]
+    w = [max(len(r[i]) for r in cells) for i in range(len(header))]
+    lines = ["  ".join(c.ljust(w[i]) for i, c in enumerate(r)) for r in cells]
+    lines.insert(1, "  ".join("-" * x for x in w))
+    return "\n".join(lines)
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return "n/a"
+    if isinstance(v, float):
+        return f"{v:.3g}" if abs(v) < 1000 else f"{v:,.0f}"
+    if isinstance(v, int) and not isinstance(v, bool):
+        return f"{v:,}"
+    return str(v)
+
+
+def stats_of(values: Iterable[float]) -> dict[str, Any]:
+    """Mean, standard deviation, median, min, max and count (None when empty)."""
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=float)
+    if not len(v):
+        return {"n": 0, "mean": None, "std": None, "median": None, "min": None, "max": None}
+    return {"n": int(len(v)), "mean": float(v.mean()), "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
+            "median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
+
+
+# ------------------------------------------------------------------ simulation helpers
+
+
+@dataclass(frozen=True)
+class Start:
+    """A start to replay exactly: ball, robot poses and head angles (truth at tick 0)."""
+
+    scenario: str
+    seed: int
+    ball: tuple[float, float]
+    poses: dict[tuple[str, int], tuple[float, float, float]]
+    heads: dict[tuple[str, int], tuple[float, float]]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"scenario": self.scenario, "seed": self.seed, "ball": list(self.ball),
+                "robots": {f"{t}/{n}": list(p) for (t, n), p in self.poses.items()}}
+
+
+def draw_start(sim, scenario: str, seed: int) -> Start:
+    """Reset ``sim`` to a draw of ``scenario`` with ``seed`` and capture it."""
+    sim.reset(scenario, seed=seed)
+    t = sim.truth()
+    poses = {(r.team, r.number): (r.pose.x, r.pose.y, r.pose.theta) for r in t.robots}
+    heads = {(r.team, r.number): (r.head_pan, r.head_nod) for r in t.robots}
+    return Start(scenario, seed, (t.ball_x, t.ball_y), poses, heads)
+
+
+def place_start(sim, start: Start, noise_seed: int) -> None:
+    """Reset ``sim`` with ``noise_seed`` (walk, sensor and camera noise) and place ``start`` exactly."""
+    sim.reset(start.scenario, seed=noise_seed)
+    sim.place(ball=start.ball, robots=start.poses, heads=start.heads)
+    sim.events()  # the reset's scenario event is not part of the episode
+
+
+def blocks_path(start: Start, learner: tuple[str, int], corridor_m: float) -> bool:
+    """Whether a robot stands on the learner's straight path to the ball (a Fig. 11 situation)."""
+    x0, y0, _ = start.poses[learner]
+    bx, by = start.ball
+    ux, uy = bx - x0, by - y0
+    L2 = ux * ux + uy * uy
+    if L2 <= 0.0:
+        return False
+    for rid, (x, y, _) in start.poses.items():
+        if rid == learner:
+            continue
+        px, py = x - x0, y - y0
+        f = (px * ux + py * uy) / L2
+        lateral = abs(px * uy - py * ux) / math.sqrt(L2)
+        if 0.0 < f < 1.0 and lateral < corridor_m:
+            return True
+    return False
+
+
+@dataclass
+class Episode:
+    """One episode of the learner: its true path, retrievals, collisions, outcome."""
+
+    scenario: str
+    seed: int
+    mode: str
+    reached: bool = False
+    time_s: float | None = None
+    collisions: int = 0
+    path: list[tuple[float, float]] = field(default_factory=list)
+    ball: tuple[float, float] = (0.0, 0.0)
+    others: list[tuple[str, float, float]] = field(default_factory=list)
+    distances: list[float] = field(default_factory=list)  #: seek-ball retrieval distance of each frame it was active
+    case_ids: list[int] = field(default_factory=list)  #: the retrieved seek-ball case of those frames
+    frames: int = 0
+    search_frames: int = 0
+
+    def summary(self) -> dict[str, Any]:
+        return {"scenario": self.scenario, "seed": self.seed, "mode": self.mode, "reached": self.reached,
+                "time_s": self.time_s, "collisions": self.collisions, "frames": self.frames,
+                "retrievals": len(self.distances), "search_frames": self.search_frames}
+
+
+def learner_distance(truth, learner: tuple[str, int]) -> tuple[float, tuple[float, float]]:
+    r = next(x for x in truth.robots if (x.team, x.number) == learner)
+    return math.hypot(r.pose.x - truth.ball_x, r.pose.y - truth.ball_y), (r.pose.x, r.pose.y)
+
+
+def run_episode(sim, brain, start: Start, noise_seed: int, *, learner: tuple[str, int], reach_m: float,
+                max_s: float, mode: str = "", observer=None) -> Episode:
+    """Play one episode from ``start`` until the ball is reached or ``max_s`` simulated seconds.
+
+    Collision events of the referee that name the learner are counted and
+    passed to the brain (``brain.collided``), as the agent process does.
+    ``observer(brain, command)``, if given, is called after every brain step.
+    """
+    place_start(sim, start, noise_seed)
+    brain.reset()
+    name = f"{learner[0]}/{learner[1]}"
+    t0 = sim.truth()
+    ep = Episode(start.scenario, start.seed, mode or brain.mode, ball=start.ball,
+                 others=[(r.team, r.pose.x, r.pose.y) for r in t0.robots if (r.team, r.number) != learner])
+    d, xy = learner_distance(t0, learner)
+    ep.path.append(xy)
+    ticks = int(math.ceil(max_s * sim.frame_rate))
+    for _ in range(ticks):
+        p = sim.perceptions()[learner]
+        cmd = brain.step(p, sim.state)
+        if observer is not None:
+            observer(brain, cmd)
+        dec = getattr(brain, "last_decision", None)
+        if brain.mode in ("learn", "play") and dec is not None and dec.lower:
+            seek = dec.lower[0]
+            if seek.active and seek.retrieval is not None:
+                ep.distances.append(float(seek.retrieval.distance))
+                ep.case_ids.append(int(seek.retrieval.case_id))
+            if not seek.active:
+                ep.search_frames += 1
+        sim.step({learner: cmd})
+        ep.frames += 1
+        for e in sim.events():
+            if e.kind == "collision" and name in e.detail.split():
+                ep.collisions += 1
+                brain.collided(e.sim_time)
+        d, xy = learner_distance(sim.truth(), learner)
+        ep.path.append(xy)
+        if d <= reach_m:
+            ep.reached, ep.time_s = True, sim.sim_time
+            break
+    return ep
+
+
+def make_brain(mode: str, casebase: str | Path | None, learner: tuple[str, int] = ("blue", 1)):
+
+    return AiboBrain(load_robot("aibo-ers7"), load_pitch("four-legged"), learner[0], learner[1], mode=mode,
+                     casebase=str(casebase) if casebase is not None else None)
+
+
+def make_sim(scenario: str, seed: int):
+
+    return FieldSimulation(scenario=scenario, seed=seed)
+
+
+@dataclass
+class Training:
+    """What :func:`train_by_demonstration` did."""
+
+    starts: list[Start]
+    episodes: list[Episode]
+    recorded: int
+    after_vote: int
+    skipped_blocking: int
+
+
+def training_starts(sim, situations: Sequence[Sequence[Any]], rng: np.random.Generator, learner: tuple[str, int],
+                    corridor_m: float) -> tuple[list[Start], int]:
+    """Draw the Fig. 9 training starts: ``[[scenario, count], ...]``, never a robot on the straight path."""
+    starts: list[Start] = []
+    skipped = 0
+    for entry in situations:
+        scenario, count = str(entry[0]), int(entry[1])
+        got = 0
+        while got < count:
+            st = draw_start(sim, scenario_path(scenario), draw_seeds(rng, 1)[0])
+            if blocks_path(st, learner, corridor_m):
+                skipped += 1
+                continue
+            starts.append(st)
+            got += 1
+    return starts, skipped
+
+
+def train_by_demonstration(casebase: Path, sim, starts: Sequence[Start], repeats: int, rng: np.random.Generator, *,
+                           learner: tuple[str, int], reach_m: float, max_s: float, progress: Progress) -> Training:
+    """Demonstrate every start ``repeats`` times with the scripted expert (§4.2), then vote (§4.1)."""
+    brain = make_brain("demonstrate", casebase, learner)
+    episodes: list[Episode] = []
+    try:
+        total = len(starts) * repeats
+        k = 0
+        for st in starts:
+            for _ in range(repeats):
+                ep = run_episode(sim, brain, st, draw_seeds(rng, 1)[0], learner=learner, reach_m=reach_m, max_s=max_s)
+                episodes.append(ep)
+                k += 1
+                if k == total or k % max(1, total // 8) == 0:
+                    progress(f"demonstration {k}/{total}: {brain.recorded} cases recorded at 4 Hz")
+        recorded = brain.recorded
+    finally:
+        brain.close()  # majority vote into the casebase
+
+    cb = Casebase.open(casebase, "seek_ball")
+    try:
+        after = len(cb)
+    finally:
+        cb.close()
+    return Training(list(starts), episodes, recorded, after, 0)
+
+
+# ------------------------------------------------------------------ plots
+
+
+PITCH_HALF = (2.7, 2.0)  #: four-legged field half length and width, m (team_runtime/config/pitches/four-legged.toml)
+
+
+def pitch_axes(ax, half: tuple[float, float] = PITCH_HALF) -> None:
+    hx, hy = half
+    ax.plot([-hx, hx, hx, -hx, -hx], [-hy, -hy, hy, hy, -hy], color="0.6", lw=1)
+    ax.axvline(0.0, color="0.85", lw=0.8)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def draw_scene(ax, start: Start, learner: tuple[str, int]) -> None:
+    ax.plot(*start.ball, "o", color="deeppink", ms=9, label="ball", zorder=5)
+    for rid, (x, y, th) in start.poses.items():
+        if rid == learner:
+            ax.plot(x, y, "o", color="tab:blue", ms=6, label="start", zorder=5)
+            continue
+        rival = rid[0] != learner[0]
+        ax.plot(x, y, "s", color="k" if rival else "tab:cyan", ms=11, label="rival" if rival else "mate", zorder=4)
+        ax.arrow(x, y, 0.2 * math.cos(th), 0.2 * math.sin(th), color="0.3", width=0.005, head_width=0.05)
+
+
+def zoom(ax, paths: Iterable[Sequence[tuple[float, float]]], start: Start, margin: float = 0.4) -> None:
+    pts = [p for path in paths for p in path] + [start.ball] + [(x, y) for x, y, _ in start.poses.values()]
+    xs, ys = [p[0] for p in pts], [p[1] for p in pts]
+    ax.set_xlim(min(xs) - margin, max(xs) + margin)
+    ax.set_ylim(min(ys) - margin, max(ys) + margin)
+
+
+def legend_unique(ax, **kw) -> None:
+    h, lab = ax.get_legend_handles_labels()
+    uniq = dict(zip(lab, h))
+    ax.legend(uniq.values(), uniq.keys(), **kw)
+
+
+PLOT_DPI = 110  #: resolution of every PNG the experiments and the demo write
+
+
+def pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig: Any, path: Path, rect: tuple[float, float, float, float] | None = None) -> Path:
+    """Lay out, write as PNG and close a matplotlib figure; returns ``path``."""
+    fig.tight_layout(**({"rect": rect} if rect else {}))
+    fig.savefig(path, dpi=PLOT_DPI)
+    pyplot().close(fig)
+    return path
