@@ -6,7 +6,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test test-fast setup clean bench
+.PHONY: run test test-fast setup browser clean bench
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,7 +19,14 @@ setup: $(STAMP)
 run: $(STAMP)
 	$(BIN)/team-runtime demo
 
-test: $(STAMP)
+# The monitor's page test drives Debian's headless Chromium; install it when missing
+# (CI runs as root on a fresh machine; elsewhere sudo is used when present).
+browser:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium >/dev/null; }
+
+test: $(STAMP) browser
 	$(BIN)/python -m pytest -q
 
 # The quick loop while working: no multi-process and no slow tests.
