@@ -12,6 +12,13 @@ import argparse
 import importlib
 import sys
 
+from team_runtime.bus import BusError
+from team_runtime.options import OneLineParser, UsageError
+from team_runtime.specs import SpecError
+
+#: errors any command may raise that are the user's input, not a bug: printed as one line, exit code 2
+USER_ERRORS: tuple[type[BaseException], ...] = (UsageError, BusError, SpecError)
+
 #: name -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("team_runtime.apps.demo", "the main job: train Aibo ball seeking by demonstration, then play and learn (lockstep)"),
@@ -26,7 +33,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 
 
 def _root_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="team-runtime",
         description="Distributed runtime for teams of soccer robots that learn behaviours by case-based reasoning.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -42,7 +49,7 @@ def _root_parser() -> argparse.ArgumentParser:
 def build_subparser(name: str) -> tuple[argparse.ArgumentParser, object]:
     module_name, help_ = SUBCOMMANDS[name]
     module = importlib.import_module(module_name)
-    sub = argparse.ArgumentParser(prog=f"team-runtime {name}", description=help_)
+    sub = OneLineParser(prog=f"team-runtime {name}", description=help_)
     sub.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="logging level (default INFO)")
     module.add_arguments(sub)
     return sub, module
@@ -68,6 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     setup_logging(args.log_level)
     try:
         return int(module.main(args) or 0)
+    except USER_ERRORS as exc:
+        print(f"team-runtime {name}: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         return 130
 

@@ -16,6 +16,8 @@ from __future__ import annotations
 import argparse
 import importlib
 
+from team_runtime.options import OneLineParser
+
 #: experiment name -> (module, one-line help)
 EXPERIMENTS: dict[str, tuple[str, str]] = {
     "fig10": ("team_runtime.apps.experiments.fig10", "paper 1 Fig. 10: ball seeking trained by demonstration, trained vs untrained situation"),
@@ -35,7 +37,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def build_parser(name: str) -> tuple[argparse.ArgumentParser, object]:
     module_name, help_ = EXPERIMENTS[name]
     module = importlib.import_module(module_name)
-    sub = argparse.ArgumentParser(prog=f"team-runtime experiment {name}", description=help_)
+    sub = OneLineParser(prog=f"team-runtime experiment {name}", description=help_)
     module.add_arguments(sub)
     return sub, module
 
