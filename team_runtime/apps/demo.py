@@ -39,6 +39,7 @@ from team_runtime import messages as M
 from team_runtime.bus import BusConfig
 from team_runtime.node import Node
 
+from . import outdir
 from .launcher import AgentSpec, Launcher, MatchSpec, failures
 
 TRAINED = ("p1_ball_alone", "p1_ball_rival", "p1_ball_two_rivals", "p1_ball_rival_mate")  #: paper 1 Fig. 9
@@ -48,6 +49,10 @@ REACHED_M = 0.28  #: "ball reached": centre distance of learner and ball within 
 EPISODE_S = 15.0  #: simulated seconds before an episode counts as failed
 FIELD_UP_S = 60.0  #: wall seconds to wait for the field server and agents
 MATCH_SLACK_S = 5.0  #: simulated seconds the match's field server runs past the end of the match
+
+#: the top-level entries a demo run writes into its report folder (replaced by the next run, nothing else is touched)
+OWNED = ("casebases", "agents", "summary.json", "trajectory.png", "episodes.png", "match.png", "match.mcap",
+         "demonstration.match", "autonomous.match", "match.match")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -256,10 +261,8 @@ def main(args: argparse.Namespace) -> int:
         if not getattr(args, name) > 0:
             print(f"demo: --{name.replace('_', '-')} must be > 0", file=sys.stderr)
             return 2
-    out = Path(args.out)
-    if out.exists():
-        shutil.rmtree(out)
-    (out / "casebases").mkdir(parents=True)
+    out = outdir.prepare(args.out, "demo", OWNED)
+    (out / "casebases").mkdir()
     (out / "agents").mkdir()
     log = sys.stdout
     t_start = time.monotonic()
