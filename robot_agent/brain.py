@@ -41,7 +41,7 @@ from .cbr import Case, MotionVector, Provenance, Solution
 from .errors import BrainConfigError
 from .experience import ExperienceLearner
 from .hierarchy import Decision, Hierarchy, load_hierarchy_config, situation
-from .tracking import BallTracker, TrackerError
+from .tracking import BallTracker
 from .vision import ActiveVision, point_to_image, robot_from_image
 from .world import World
 
@@ -124,7 +124,6 @@ class AiboBrain:
             self.demo_module = module
             self.demo_casebase = module.casebase
             self.recorder = Recorder(sink=self._record, keep=False)
-        self._last_time: float | None = None
         self.behaviour = "seek"
         self.counts: Counter = Counter()
         self.last_decision: Decision | None = None
@@ -140,7 +139,6 @@ class AiboBrain:
         """A new episode (the field server reset a scenario): forget the short-term state."""
         self.tracker.reset()
         self.world.reset()
-        self._last_time = None
         for lr in self.learners.values():
             lr.abandon(0.0, "reset")
         if self.demonstrator is not None and hasattr(self.demonstrator, "reset"):
@@ -158,21 +156,19 @@ class AiboBrain:
     # -------------------------------------------------------------- the loop
 
     def _track(self, p: Perception, occluders: list[tuple[float, float, float]] | None = None):
-        dt = 0.0 if self._last_time is None else max(0.0, p.sim_time - self._last_time)
-        self._last_time = p.sim_time
-        balls = [o for o in p.objects if o.kind is ObjectKind.BALL]
-        obs = None
-        if balls:
-            b = max(balls, key=lambda o: o.area)
-            try:
-                obs = self.tracker.observe(b.u, b.v, p.head_pan, p.head_nod)
-            except TrackerError:
-                self.counts["bad_ball_percepts"] += 1
+        """The tracker's one per-frame path (:meth:`BallTracker.update`), with the robots seen as occluders."""
         visible = None
         if occluders:
             def visible(x: float, y: float) -> bool:  # a ball hidden behind a seen robot is not missed
                 return self._ball_image(p, x, y) is not None and not self._hidden(x, y, occluders)
-        return self.tracker.step(dt, (p.odom_dx, p.odom_dy, p.odom_dtheta), obs, visible=visible)
+        else:
+            def visible(x: float, y: float) -> bool:  # the Aibo's rule: every frame without the ball counts
+                return True
+        bad = self.tracker.bad_percepts
+        ball = self.tracker.update(p, visible=visible)
+        if self.tracker.bad_percepts > bad:
+            self.counts["bad_ball_percepts"] += 1
+        return ball
 
     # -------------------------------------------------------------- object permanence
 

@@ -380,6 +380,8 @@ class BallTracker:
         self._estimate: TrackedBall | None = None
         #: the measurement that the last :meth:`update` used (None if it had none)
         self.last_observation: BallObservation | None = None
+        #: ball percepts that did not inverse-project (skipped), since construction
+        self.bad_percepts = 0
 
     @classmethod
     def for_robot(
@@ -522,7 +524,8 @@ class BallTracker:
         """The measurement of the biggest usable ball percept of ``perception`` (None if none).
 
         Clipped percepts are skipped unless ``accept_clipped``: their centroid
-        is that of the visible part only.
+        is that of the visible part only.  A percept that does not
+        inverse-project (a bad centroid) raises :class:`TrackerError`.
         """
         balls = [
             o for o in perception.objects
@@ -533,26 +536,50 @@ class BallTracker:
         best = max(balls, key=lambda o: o.area)
         return self.observe(best.u, best.v, perception.head_pan, perception.head_nod)
 
-    def update(self, perception: Perception) -> TrackedBall | None:
-        """One step from a :class:`Perception`: its odometry, head angles and biggest usable ball object.
+    def update(
+        self, perception: Perception, *, visible: Callable[[float, float], bool] | None = None
+    ) -> TrackedBall | None:
+        """One step from a :class:`Perception`: the one per-frame path of both robots' agents.
 
-        The elapsed time is the difference of ``sim_time`` to the previous
-        perception (one camera frame for the first one).
+        The rules, the same for the Aibo and the NAO:
+
+        * **elapsed time**: the difference of ``sim_time`` to the previous
+          perception; 0 for the first perception after construction or
+          :meth:`reset` (nothing is tracked yet, so nothing is predicted).
+        * **time going backwards** is bad input: :class:`TrackerError`
+          (the agent process resets the brain, and with it the tracker, when
+          the field restarts its clock, so a correct caller never sends it).
+        * **percept selection**: the biggest ball percept, clipped ones
+          skipped unless ``accept_clipped`` (tracker.toml); a percept that does
+          not inverse-project is counted in :attr:`bad_percepts` and the frame
+          is predicted only.
+        * **visibility**: a frame without the ball counts towards ``lost`` only
+          while ``visible(x, y)`` says the predicted ball should be seen; the
+          default is :meth:`in_view` (inside the image and within range).
         """
         if self._last_time is None:
-            dt = 1.0 / self.camera.frame_rate_hz
+            dt = 0.0
         else:
             dt = perception.sim_time - self._last_time
-            if dt < 0:
+            if not dt >= 0:
                 raise TrackerError(
                     f"perception sim_time went backwards ({perception.sim_time} s < {self._last_time} s)"
                 )
         self._last_time = perception.sim_time
-        self.last_observation = self.ball_observation(perception)
-        pan, nod = perception.head_pan, perception.head_nod
+        try:
+            self.last_observation = self.ball_observation(perception)
+        except TrackerError:
+            self.last_observation = None
+            self.bad_percepts += 1
+        if visible is None:
+            pan, nod = perception.head_pan, perception.head_nod
+
+            def visible(x: float, y: float) -> bool:
+                return self.in_view(x, y, pan, nod)
+
         return self.step(
             dt,
             (perception.odom_dx, perception.odom_dy, perception.odom_dtheta),
             self.last_observation,
-            visible=lambda x, y: self.in_view(x, y, pan, nod),
+            visible=visible,
         )
