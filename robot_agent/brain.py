@@ -157,15 +157,12 @@ class AiboBrain:
 
     def _track(self, p: Perception, occluders: list[tuple[float, float, float]] | None = None):
         """The tracker's one per-frame path (:meth:`BallTracker.update`), with the robots seen as occluders."""
-        visible = None
+        hidden = None
         if occluders:
-            def visible(x: float, y: float) -> bool:  # a ball hidden behind a seen robot is not missed
-                return self._ball_image(p, x, y) is not None and not self._hidden(x, y, occluders)
-        else:
-            def visible(x: float, y: float) -> bool:  # the Aibo's rule: every frame without the ball counts
-                return True
+            def hidden(x: float, y: float) -> bool:  # a ball hidden behind a seen robot is not missed
+                return self._hidden(x, y, occluders)
         bad = self.tracker.bad_percepts
-        ball = self.tracker.update(p, visible=visible)
+        ball = self.tracker.update(p, hidden=hidden)
         if self.tracker.bad_percepts > bad:
             self.counts["bad_ball_percepts"] += 1
         return ball

@@ -173,6 +173,8 @@ class BallFilter(Protocol):
 
     def update(self, obs: BallObservation) -> None: ...
 
+    def inflate(self, pos_var: float, vel_var: float) -> None: ...
+
     def state(self) -> tuple[np.ndarray, np.ndarray]: ...
 
 
@@ -258,6 +260,9 @@ class JointPolarEKF(_FilterBase):
             z, self.h_jacobian, self.hx, R=rm, args=(obs.sensor_x,), hx_args=(obs.sensor_x,), residual=self.residual
         )
 
+    def inflate(self, pos_var: float, vel_var: float) -> None:
+        self.ekf.P = self.ekf.P + np.diag([pos_var, pos_var, vel_var, vel_var])
+
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         return np.array(self.ekf.x, float).reshape(4), np.array(self.ekf.P, float)
 
@@ -326,6 +331,10 @@ class PerAxisFilter(_FilterBase):
         rx, ry = self._rs(obs)
         self.fx.update(np.array([obs.x]), self.h_jacobian, self.hx, R=np.array([[rx]]))
         self.fy.update(np.array([obs.y]), self.h_jacobian, self.hx, R=np.array([[ry]]))
+
+    def inflate(self, pos_var: float, vel_var: float) -> None:
+        for flt in (self.fx, self.fy):
+            flt.P = flt.P + np.diag([pos_var, vel_var])
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         mean = np.array([self.fx.x[0], self.fy.x[0], self.fx.x[1], self.fy.x[1]], float)
@@ -496,6 +505,8 @@ class BallTracker:
         if seen:
             self._age = 0.0
             self._missed = 0.0
+        elif self._age > 0.0:
+            self._widen(self._age - dt, self._age)
         mean, cov = self._filter.state()
         cov = 0.5 * (cov + cov.T)
         self._estimate = TrackedBall(
@@ -509,6 +520,27 @@ class BallTracker:
             seen=seen,
         )
         return self._estimate
+
+    def _widen(self, t0: float, t1: float) -> None:
+        """Grow the covariance for the time out of sight from ``t0`` to ``t1`` s since the last measurement.
+
+        The per-frame white-noise acceleration ``Q`` treats the acceleration as
+        independent from frame to frame, so over a gap of ``T`` seconds at
+        frame time ``dt`` the velocity variance grows only by
+        ``sigma^2 dt T``: after 3 s at 30 Hz the filter still trusts its
+        constant-velocity guess to a few centimetres per second and its
+        chi-square gate rejects the re-sightings of a ball that decelerated.
+        Out of sight the unmodelled acceleration of a rolling ball (its
+        rolling resistance) is one unknown acceleration over the whole gap;
+        its variance ``sigma^2`` gives the state the added variances
+        ``sigma^2 T^4 / 4`` (position) and ``sigma^2 T^2`` (velocity), the
+        diagonal of the one-step ``Q`` of length ``T``.  They are added
+        frame by frame as the differences between ``t0`` and ``t1`` (no cap),
+        so they grow with the real time out of sight whatever the frame rate.
+        """
+        s2 = self.config.accel_sigma**2
+        t0 = max(0.0, t0)
+        self._filter.inflate(s2 * (t1**4 - t0**4) / 4.0, s2 * (t1**2 - t0**2))
 
     def _is_lost(self) -> bool:
         return self._missed > self.config.lost_timeout or self._age > self.config.max_age
@@ -537,7 +569,7 @@ class BallTracker:
         return self.observe(best.u, best.v, perception.head_pan, perception.head_nod)
 
     def update(
-        self, perception: Perception, *, visible: Callable[[float, float], bool] | None = None
+        self, perception: Perception, *, hidden: Callable[[float, float], bool] | None = None
     ) -> TrackedBall | None:
         """One step from a :class:`Perception`: the one per-frame path of both robots' agents.
 
@@ -554,8 +586,13 @@ class BallTracker:
           not inverse-project is counted in :attr:`bad_percepts` and the frame
           is predicted only.
         * **visibility**: a frame without the ball counts towards ``lost`` only
-          while ``visible(x, y)`` says the predicted ball should be seen; the
-          default is :meth:`in_view` (inside the image and within range).
+          while the predicted ball should be seen: :meth:`in_view` (inside the
+          image and within range) and not ``hidden(x, y)`` (occlusion: the
+          caller's test whether a nearer object it sees hides a ball at
+          robot-frame ``(x, y)``; None when nothing hides it).
+        * **out of sight** the covariance widens with the real time since the
+          last measurement (:meth:`_widen`), so the first re-sightings after a
+          gap pass the chi-square gate.
         """
         if self._last_time is None:
             dt = 0.0
@@ -571,11 +608,10 @@ class BallTracker:
         except TrackerError:
             self.last_observation = None
             self.bad_percepts += 1
-        if visible is None:
-            pan, nod = perception.head_pan, perception.head_nod
+        pan, nod = perception.head_pan, perception.head_nod
 
-            def visible(x: float, y: float) -> bool:
-                return self.in_view(x, y, pan, nod)
+        def visible(x: float, y: float) -> bool:
+            return self.in_view(x, y, pan, nod) and not (hidden is not None and hidden(x, y))
 
         return self.step(
             dt,
