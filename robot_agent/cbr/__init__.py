@@ -16,6 +16,7 @@ from .efficiency import EfficiencyTerms, efficiency_of, eta
 from .layout import BehaviourLayout, SlotSpec, behaviour, instance_from_camera, load_behaviours
 from .maintain import MaintenanceReport, OscillationMonitor, maintenance_report, remove_null_motion
 from .retain import RetainDecision, retain
+from .protocol import Retrieval, Retriever
 from .retrieve import ABSENT, Casebase, Query, RetrievalResult, jaccard
 from .store import CaseStore, StoreError
 
@@ -38,7 +39,9 @@ __all__ = [
     "Provenance",
     "Query",
     "RetainDecision",
+    "Retrieval",
     "RetrievalResult",
+    "Retriever",
     "SceneObject",
     "SlotSpec",
     "Solution",

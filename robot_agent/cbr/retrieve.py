@@ -64,6 +64,7 @@ from typing import Any, Iterable, Iterator
 
 import numpy as np
 
+from .protocol import Retrieval, check_k
 from .case import Case, CaseError, InputInstance, MotionVector, Solution
 from .config import CbrConfig, RetrievalConfig, default_config
 from .discretize import CompiledDiscretizer, Discretizer, VoteResult, vote
@@ -733,6 +734,19 @@ class Casebase:
         cid, b, i, dist = best
         stage = "stage1" if total == 1 else "stage2"
         return RetrievalResult(self, cid, dist, stage, total, plan.masks, plan.jaccard, q.mask, qv, b.X[:, i].copy(), b.cols)
+
+    def nearest(self, query: InputInstance | Case | Query, k: int = 1) -> tuple[Retrieval, ...]:
+        """:class:`~robot_agent.cbr.protocol.Retriever`: the nearest case of the two-stage retrieval.
+
+        Paper 1's retrieval returns one case (the nearest in the most similar
+        mask group); ``k > 1`` has no defined meaning there and raises.
+        """
+        if check_k(k) != 1:
+            raise ValueError(f"the two-stage casebase retrieval returns one case; k must be 1, got {k}")
+        r = self.retrieve(query)
+        if r is None:
+            return ()
+        return (Retrieval(r.case_id, r.distance, r.contributions),)
 
     def candidates(self, query: InputInstance | Case | Query) -> tuple[np.ndarray, tuple[int, ...], float]:
         """Stage 1 only: (candidate case ids, candidate masks, best Jaccard)."""

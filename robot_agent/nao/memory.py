@@ -23,6 +23,7 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
+from ..cbr.protocol import Retrieval, check_k
 from .config import LEVELS, NaoConfig, NaoConfigError
 from .features import Situation
 
@@ -61,6 +62,15 @@ class Retrieved:
     case: NaoCase
     index: int
     distance: float
+
+
+@dataclass(frozen=True, slots=True)
+class NaoQuery:
+    """A query of the NAO case memory: a level, the situation, the solutions of the levels above."""
+
+    level: str
+    situation: Situation
+    upper: Mapping[str, str | None] | None = None
 
 
 class HierarchicalCaseMemory:
@@ -127,6 +137,34 @@ class HierarchicalCaseMemory:
         d = np.where(mask, d, np.inf)
         i = int(np.argmin(d))
         return Retrieved(self.cases[i], i, float(d[i]))
+
+    def nearest(self, query: "NaoQuery", k: int = 1) -> tuple[Retrieval, ...]:
+        """:class:`~robot_agent.cbr.protocol.Retriever`: the ``k`` nearest cases at ``query.level``.
+
+        The same candidates as :meth:`retrieve` (agreeing with ``query.upper``);
+        each feature's contribution is ``(w_i diff_i)^2 / d``, so they sum to
+        the weighted Euclidean distance ``d``.
+        """
+        check_k(k)
+        spec = self.config.level(query.level)
+        first = self.retrieve(query.level, query.situation, query.upper)
+        if first is None:
+            return ()
+        mask = self._sol[query.level] != ""
+        for up in spec.constrained_by:
+            mask &= self._sol[up] == dict(query.upper or {})[up]
+        d = np.where(mask, self.distances(query.level, query.situation), np.inf)
+        order = [int(i) for i in np.argsort(d, kind="stable")[:k] if np.isfinite(d[i])]
+        out = []
+        for i in order:
+            terms = []
+            for name, w in spec.retrieval:
+                diff = self._raw[name][i] - getattr(query.situation, name)
+                if name == "robot_theta":
+                    diff = (diff + math.pi) % (2.0 * math.pi) - math.pi
+                terms.append((name, float((w * diff) ** 2 / d[i]) if d[i] > 0 else 0.0))
+            out.append(Retrieval(i, float(d[i]), tuple(terms)))
+        return tuple(out)
 
     # ------------------------------------------------------------ storage
     def to_json(self) -> dict:
