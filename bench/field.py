@@ -20,7 +20,7 @@ hide each other):
 For each: simulated seconds per wall second with cameras, and the baseline
 measured in the same run, interleaved, on the same match: physics, robot
 models, referee and truth alone (no camera frames); the fastest of several
-rounds counts (the machine is shared).  Target (DESIGN.md): >= 50 x real time
+rounds counts (the machine is shared).  Target (docs/design.md "Targets"): >= 50 x real time
 with cameras.  The last line is JSON.
 
     .venv/bin/python bench/field.py [--seconds 10] [--rounds 5] [--seed 1]
@@ -39,7 +39,7 @@ from team_runtime.messages import Command, Kick
 
 from field_server.sim import FieldSimulation
 
-TARGET_X_REALTIME = 50.0  #: DESIGN.md, "Targets": field server alone, 5 v 5, cameras on
+TARGET_X_REALTIME = 50.0  #: docs/design.md, "Targets": field server alone, 5 v 5, cameras on
 
 
 def _go(sim: FieldSimulation, r, tx: float, ty: float, bx: float, by: float, kick_ok: bool, tick: int) -> Command:

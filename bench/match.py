@@ -1,6 +1,6 @@
 """Whole-match benchmark: 3 v 3 Aibos with real CBR agent processes over Zenoh.
 
-DESIGN.md targets: the whole match over Zenoh, 3 v 3, real CBR agents, in
+docs/design.md "Targets": the whole match over Zenoh, 3 v 3, real CBR agents, in
 lockstep at >= 10 x real time on 2 cores; in realtime mode the perception →
 command round trip at the field server p50 <= 2 ms, p99 <= 10 ms.
 
@@ -50,8 +50,8 @@ from typing import Any
 SEED = 20170213  #: one seed for the whole run (paper 1's online date)
 SCENARIO = Path(__file__).resolve().parent.parent / "team_runtime" / "apps" / "experiments" / "scenarios" / "match_3v3_playing.toml"
 FRAME_HZ = 30.0  #: control ticks per simulated second (Aibo camera, team_runtime/config/robots/aibo-ers7.toml)
-TARGET_X_REALTIME = 10.0  #: DESIGN.md: whole match over Zenoh, 3 v 3, lockstep
-TARGET_RTT_P50_MS, TARGET_RTT_P99_MS = 2.0, 10.0  #: DESIGN.md: perception -> command at the field server, realtime
+TARGET_X_REALTIME = 10.0  #: docs/design.md "Targets": whole match over Zenoh, 3 v 3, lockstep
+TARGET_RTT_P50_MS, TARGET_RTT_P99_MS = 2.0, 10.0  #: docs/design.md "Targets": perception -> command at the field server, realtime
 WARMUP_SIM_S = 1.0  #: simulated seconds ignored at the start of each phase (connections, caches)
 UP_TIMEOUT_S = 90.0  #: wall seconds for the processes to come up
 TRAIN_SITUATIONS = [["p1_ball_alone", 3], ["p1_ball_rival", 5], ["p1_ball_two_rivals", 2], ["p1_ball_rival_mate", 2]]

@@ -44,7 +44,7 @@ SEED = 20170213  #: one seed for the whole run (the paper's online date)
 P_BALL = 0.9  #: share of frames with the ball in view (ball seeking: the head tracks it)
 P_ROBOTS = (0.30, 0.35, 0.22, 0.13)  #: P(0, 1, 2, 3 robots in view); at most 3 (paper §4.1)
 P_RIVAL = 0.6  #: share of the robots in view that are rivals
-TARGETS_US = {"3500": 20.0, "1000000": 3000.0}  #: DESIGN.md / issue 4 targets for 2-stage
+TARGETS_US = {"3500": 20.0, "1000000": 3000.0}  #: docs/design.md "Targets" for 2-stage
 
 
 def generate(n: int, rng: np.random.Generator, layout) -> np.ndarray:

@@ -1,6 +1,6 @@
 """Pitch geometry derived from a :class:`team_runtime.specs.PitchSpec`.
 
-Field frame (DESIGN.md "Units and frames"): origin at the centre spot, x
+Field frame (docs/design.md "Units and frames"): origin at the centre spot, x
 towards the goal that blue attacks (the *+x goal*), y to the left of that.
 
 * **Static collision geometry**: segments (walls of the four-legged field,

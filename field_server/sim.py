@@ -13,7 +13,7 @@ In-process use (no Zenoh)::
     print(sim.truth(), sim.events())
     sim.reset(seed=8)                                               # a new random start of the same scenario
 
-Timing (DESIGN.md "Time"): one control tick is one camera frame
+Timing (docs/design.md "Time model"): one control tick is one camera frame
 (``frame_rate_hz`` of the robot specs, 30 Hz); physics runs fixed steps of
 ``1 / step_hz`` (100 Hz); tick ``k`` covers physics steps
 ``round(k * step_hz / frame_rate) .. round((k + 1) * step_hz / frame_rate) - 1``,

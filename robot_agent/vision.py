@@ -8,7 +8,7 @@ is that tracking function, plus the search motion that paper 2 §3.1 implies
 when the ball tracker reports the ball lost (the issue: "the agent runs a
 search-ball head/body motion").
 
-Camera model (shared with the field server's projection, DESIGN.md):
+Camera model (shared with the field server's projection, docs/design.md "Units and frames"):
 
 * a pinhole camera ``camera_forward`` ahead of the body centre along the body
   axis and ``camera.height`` above the ground (the field server's geometry),

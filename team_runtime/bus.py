@@ -30,7 +30,7 @@ from typing import Any, Callable, Protocol
 
 log = logging.getLogger("team_runtime.bus")
 
-DEFAULT_PORT = 7447  #: Zenoh's default TCP port (DESIGN.md "Sessions and topology")
+DEFAULT_PORT = 7447  #: Zenoh's default TCP port (docs/design.md "Sessions and topology")
 DEFAULT_HOST = "127.0.0.1"
 CONNECT_TIMEOUT_S = 10.0  #: how long a client keeps trying to reach its router
 

@@ -1,6 +1,6 @@
 """Zenoh key expressions, built and parsed in this one place.
 
-Layout (DESIGN.md, "Data flow")::
+Layout (docs/design.md, "Keys")::
 
     rc/<field>/clock                              Clock          reliable
     rc/<field>/truth                              Truth          may drop

@@ -1,4 +1,4 @@
-"""The lockstep clock protocol and the realtime watchdog (DESIGN.md "Time").
+"""The lockstep clock protocol and the realtime watchdog (docs/design.md "Time model").
 
 Pure logic: no bus, no threads.  The field side drives a
 :class:`LockstepCoordinator`; each agent runs a :class:`LockstepParticipant`.

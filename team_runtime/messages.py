@@ -1,4 +1,4 @@
-"""Typed messages of the data flow in DESIGN.md, as frozen plain-data classes.
+"""Typed messages of the data flow in docs/design.md, as frozen plain-data classes.
 
 Every message is a frozen, slotted dataclass.  Units are SI and angles are
 radians; the field frame is centred on the centre spot with x towards the goal

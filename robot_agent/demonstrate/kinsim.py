@@ -11,7 +11,7 @@ world model can be tested in-process against the same camera model
   Overlapping robots are pushed apart and the overlap counted as a collision
   (once per contact).
 * The ball is pushed out of a robot it overlaps and rolls with a constant
-  deceleration (DESIGN.md: about 0.35 m/s², B-Human ballSpecification.cfg),
+  deceleration (docs/design.md "Robot and field numbers": about 0.35 m/s², B-Human ballSpecification.cfg),
   bouncing off the walls.
 * Perception: pinhole projection (:func:`robot_agent.vision.point_to_image`)
   of the ball centre (not seen outside the image); each robot is an upright
@@ -36,7 +36,7 @@ from ..vision import VisionConfig, load_vision_config, point_to_image, robot_blo
 
 __all__ = ["KinNoise", "KinRobot", "KinSim"]
 
-BALL_DECEL_M_S2 = 0.35  #: rolling deceleration, DESIGN.md (B-Human ballSpecification.cfg)
+BALL_DECEL_M_S2 = 0.35  #: rolling deceleration, docs/design.md "Robot and field numbers" (B-Human ballSpecification.cfg)
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ defines a viewing ray which we intersect with the horizontal plane at the
 ball centre's height (the centroid of a sphere's image is, to first order,
 the image of its centre).
 
-Conventions (DESIGN.md, ``team_runtime.messages``):
+Conventions (docs/design.md "Units and frames", ``team_runtime.messages``):
 
 * robot frame: x forward, y left, z up, origin on the ground below the body
   centre;

@@ -73,7 +73,7 @@ PAPER_TABLE2 = {
 PAPER_MEAN_ACCURACY = 92.3  #: abstract: "average 92.3% by integrating the ball tracking module with Kalman filter"
 MODES = ("retrieval", "rules", "mlp")
 KINDS = ("raw", "ekf")
-BALL_DECEL = 0.35  #: m/s^2, B-Human ballSpecification.cfg (DESIGN.md), as the field server
+BALL_DECEL = 0.35  #: m/s^2, B-Human ballSpecification.cfg (docs/design.md "Robot and field numbers"), as the field server
 
 
 # ---------------------------------------------------------------- situations

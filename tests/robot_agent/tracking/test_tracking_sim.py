@@ -1,6 +1,6 @@
 """Simulated camera sequences for the tracker tests, and a check of the simulation itself.
 
-A ball rolls on the ground with the constant deceleration of DESIGN.md
+A ball rolls on the ground with the constant deceleration of docs/design.md ("Robot and field numbers")
 (0.35 m/s^2, B-Human ballSpecification.cfg) while the robot walks and turns;
 the head points at the true ball; the percept is the true ball projected
 through the same pinhole with Gaussian centroid noise in pixels, as a real
@@ -17,7 +17,7 @@ import pytest
 
 from robot_agent.tracking import image_point
 
-BALL_DECEL_M_S2 = 0.35  # DESIGN.md, B-Human ballSpecification.cfg
+BALL_DECEL_M_S2 = 0.35  # docs/design.md "Robot and field numbers", B-Human ballSpecification.cfg
 
 
 @dataclass
