@@ -183,6 +183,7 @@ _STRUCTS = {
     "BallEstimate": M.BallEstimate,
     "SeenRobot": M.SeenRobot,
     "RobotTruth": M.RobotTruth,
+    "FeatureContribution": M.FeatureContribution,
 }
 _ENUMS = {"GameState": M.GameState, "ObjectKind": M.ObjectKind, "Kick": M.Kick}
 

@@ -7,6 +7,7 @@ Layout (DESIGN.md, "Data flow")::
     rc/<field>/referee                            RefereeEvent   reliable
     rc/<field>/robot/<team>/<n>/perception        Perception     may drop in realtime
     rc/<field>/robot/<team>/<n>/cmd               Command        reliable
+    rc/<field>/robot/<team>/<n>/telemetry         Telemetry      may drop
     rc/<field>/team/<team>/<n>/world              TeamWorld      may drop
     rc/<field>/ctl/<name>                         queryables (reset, pause, step, stats)
     rc/<field>/alive/<role>/<id...>               liveliness tokens
@@ -55,7 +56,7 @@ def _number(n: int) -> str:
 
 @dataclass(frozen=True)
 class KeyInfo:
-    """A parsed key: ``kind`` is clock, truth, referee, perception, cmd, world, ctl or alive."""
+    """A parsed key: ``kind`` is clock, truth, referee, perception, cmd, telemetry, world, ctl or alive."""
 
     field: str
     kind: str
@@ -87,6 +88,10 @@ class Keys:
     def command(self, team: str, number: int) -> str:
         return f"{self._base}/robot/{_team(team)}/{_number(number)}/cmd"
 
+    def telemetry(self, team: str, number: int) -> str:
+        """A robot agent's :class:`~team_runtime.messages.Telemetry` for monitors."""
+        return f"{self._base}/robot/{_team(team)}/{_number(number)}/telemetry"
+
     def team_world(self, team: str, number: int) -> str:
         return f"{self._base}/team/{_team(team)}/{_number(number)}/world"
 
@@ -107,6 +112,9 @@ class Keys:
 
     def all_perceptions(self) -> str:
         return f"{self._base}/robot/*/*/perception"
+
+    def all_telemetry(self) -> str:
+        return f"{self._base}/robot/*/*/telemetry"
 
     def team_worlds(self, team: str) -> str:
         return f"{self._base}/team/{_team(team)}/*/world"
@@ -136,7 +144,7 @@ def parse(key: str) -> KeyInfo:
         _team(team)
         if not num.isdigit():
             raise KeyExprError(f"{key!r}: robot number {num!r} is not a number")
-        expected = {"robot": ("perception", "cmd"), "team": ("world",)}[kind]
+        expected = {"robot": ("perception", "cmd", "telemetry"), "team": ("world",)}[kind]
         if leaf not in expected:
             raise KeyExprError(f"{key!r}: unknown leaf {leaf!r} (expected {'/'.join(expected)})")
         return KeyInfo(field, leaf, team, int(num))

@@ -16,6 +16,7 @@ Command       ``rc/<field>/robot/<team>/<n>/cmd``
 TeamWorld     ``rc/<field>/team/<team>/<n>/world``
 Truth         ``rc/<field>/truth``
 RefereeEvent  ``rc/<field>/referee``
+Telemetry     ``rc/<field>/robot/<team>/<n>/telemetry``
 ============  =====================================================
 """
 
@@ -34,6 +35,8 @@ MAX_ROBOT_NUMBER = 11  #: highest shirt number of a team
 MAX_TICK = 2**53  #: ticks are exact integers in msgpack and JSON
 MAX_OBJECTS = 64  #: camera objects in one perception
 MAX_ROBOTS = 32  #: robots in one truth or team-world message
+MAX_CONTRIBUTIONS = 8  #: largest per-feature distance terms in one telemetry message
+MAX_CASES = 10_000_000  #: sanity bound of a casebase size or case id
 
 
 def _f(unit: str, lo: float = -math.inf, hi: float = math.inf, doc: str = ""):
@@ -248,6 +251,50 @@ class RefereeEvent:
     score_red: int = field(default=0, metadata={"unit": "1", "range": (0, 10_000)})
 
 
+@dataclass(frozen=True, slots=True)
+class FeatureContribution:
+    """One feature's share ``w_i * delta_i / sum(w)`` of a retrieval distance (paper 1 §3.2)."""
+
+    name: str = field(metadata={"unit": "-", "doc": "feature name of the case layout"})
+    value: float = _f("1", 0.0, 1.0, "share of the normalized distance")
+
+
+@dataclass(frozen=True, slots=True)
+class Telemetry:
+    """What a robot agent reports about itself for monitors, on ``rc/<field>/robot/<team>/<n>/telemetry``.
+
+    Published at most ``telemetry_hz`` times per simulated second (the agent's
+    ``robot_agent/config/agent.toml``), never read by other agents.  The last
+    retrieval is the one of the dominant reactive module (the higher module's
+    when no reactive module retrieved): ``case_id`` and ``distance`` are
+    ``None`` when nothing was retrieved; ``contributions`` are its largest
+    per-feature distance terms, largest first.  ``ball`` is the robot's EKF
+    ball estimate in the field frame with its 2x2 position covariance.
+    ``objects`` are the camera objects of the newest frame as the robot
+    perceived them (image coordinates and clipping flags, as in
+    :class:`Perception`).
+    """
+
+    tick: int = _i(0, MAX_TICK, "tick of the perception this report follows")
+    sim_time: float = _f("s", 0.0, 1e9)
+    team: str = field(metadata={"unit": "-"})
+    number: int = _i(1, MAX_ROBOT_NUMBER)
+    model: str = field(metadata={"unit": "-", "doc": "robot model name (team_runtime/config/robots)"})
+    mode: str = field(metadata={"unit": "-", "doc": "learn, demonstrate, play or expert"})
+    behaviour: str = field(metadata={"unit": "-", "doc": "active behaviour id"})
+    module: str = field(metadata={"unit": "-", "doc": "module of the last retrieval (empty: none)"})
+    case_id: int | None = field(metadata={"unit": "1", "range": (0, MAX_CASES), "doc": "retrieved case id"})
+    distance: float | None = _f("1", 0.0, 1e6, "retrieval distance (normalized Manhattan)")
+    contributions: tuple[FeatureContribution, ...] = field(metadata={"unit": "-", "max_len": MAX_CONTRIBUTIONS})
+    casebase_size: int = _i(0, MAX_CASES, "cases in all the robot's casebases")
+    step_ms_p50: float = _f("ms", 0.0, 1e6, "median brain step time over the recent steps")
+    pose: Pose2D = field(metadata={"unit": "m, rad", "doc": "the robot's own pose estimate"})
+    head_pan: float = _f("rad", -math.pi, math.pi, "measured head pan of the frame, left positive")
+    head_nod: float = _f("rad", -math.pi, math.pi, "measured head nod of the frame, down positive")
+    ball: BallEstimate | None = field(metadata={"unit": "-", "doc": "EKF ball estimate (None: lost)"})
+    objects: tuple[CameraObject, ...] = field(metadata={"unit": "-", "max_len": MAX_OBJECTS})
+
+
 REFEREE_KINDS = frozenset({"state", "goal", "out", "kickoff", "collision", "scenario", "timeout"})
 
 #: Every top-level message, with its one-byte type code on the wire.
@@ -258,4 +305,5 @@ MESSAGE_TYPES: dict[int, type] = {
     4: TeamWorld,
     5: Truth,
     6: RefereeEvent,
+    7: Telemetry,
 }

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from team_runtime import codec
 from team_runtime import messages as M
 
-STRUCTS = {c.__name__: c for c in (M.Pose2D, M.CameraObject, M.BallEstimate, M.SeenRobot, M.RobotTruth)}
+STRUCTS = {c.__name__: c for c in (M.Pose2D, M.CameraObject, M.BallEstimate, M.SeenRobot, M.RobotTruth, M.FeatureContribution)}
 ENUMS = {"GameState": M.GameState, "ObjectKind": M.ObjectKind, "Kick": M.Kick}
 teams = st.from_regex(r"^[a-z][a-z0-9_]{0,15}$", fullmatch=True)
 
