@@ -34,7 +34,18 @@ from pathlib import Path
 from typing import Any
 
 from team_runtime.latency import percentiles_ms
-from team_runtime.messages import CameraObject, Command, GameState, Kick, ObjectKind, Perception, TeamWorld
+from team_runtime.messages import (
+    MAX_CONTRIBUTIONS,
+    CameraObject,
+    Command,
+    FeatureContribution,
+    GameState,
+    Kick,
+    ObjectKind,
+    Perception,
+    TeamWorld,
+    Telemetry,
+)
 from team_runtime.specs import PitchSpec, RobotSpec
 
 from .cbr import Case, MotionVector, Provenance, Solution
@@ -312,6 +323,39 @@ class AiboBrain:
         if self.world.state is None:
             return None
         return self.world.to_team_world(tick, self.behaviour)
+
+    def last_retrieval(self) -> tuple[str, Any]:
+        """(module, RetrievalResult or None) of the newest decision: the dominant reactive module's, else the higher's."""
+        dec = self.last_decision
+        if dec is None:
+            return "", None
+        for lo in dec.lower:
+            if lo.module == dec.dominant and lo.retrieval is not None:
+                return lo.module, lo.retrieval
+        if dec.higher.retrieval is not None:
+            return dec.higher.module, dec.higher.retrieval
+        return "", None
+
+    def casebase_size(self) -> int:
+        """Cases in all of this robot's casebases (a demonstration's grow as it records)."""
+        return sum(len(cb) for cb in self.hierarchy.casebases.values())
+
+    def telemetry(self, p: Perception, step_ms_p50: float) -> Telemetry:
+        """The monitor report after the step on ``p``: reads the brain's state, changes nothing."""
+        module, res = self.last_retrieval()
+        case_id = distance = None
+        contrib: tuple[FeatureContribution, ...] = ()
+        if res is not None:
+            case_id, distance = int(res.case_id), min(float(res.distance), 1e6)
+            contrib = tuple(FeatureContribution(str(k)[:64], min(1.0, float(v))) for k, v in res.top_contributions(MAX_CONTRIBUTIONS))
+        tw = self.team_world(p.tick)
+        pose = tw.pose if tw is not None else p.pose
+        ball = tw.ball if tw is not None else None
+        return Telemetry(
+            p.tick, p.sim_time, self.team, self.number, self.robot.name, self.mode, self.behaviour, module,
+            case_id, distance, contrib, self.casebase_size(), max(0.0, step_ms_p50), pose, p.head_pan, p.head_nod,
+            ball, p.objects,
+        )
 
     def stats(self) -> dict[str, Any]:
         out: dict[str, Any] = {"mode": self.mode, "counts": dict(self.counts)}

@@ -12,9 +12,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
+import threading
 import time
 from collections import deque
+from dataclasses import dataclass
+from itertools import islice
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +26,7 @@ from team_runtime import codec
 from team_runtime import messages as M
 from team_runtime.bus import BusConfig, add_bus_arguments, config_from_args
 from team_runtime.keys import parse
-from team_runtime.latency import percentiles_ms
+from team_runtime.latency import percentile, percentiles_ms
 from team_runtime.lockstep import LockstepParticipant
 from team_runtime.node import Node
 from team_runtime.specs import SpecError, load_pitch, load_robot
@@ -32,12 +36,36 @@ from .cbr.store import StoreError
 from .errors import BrainConfigError
 from .hierarchy import HierarchyConfigError
 from .nao_brain import NaoBrain
+from .vision import read_toml
 
 MODES = ("learn", "demonstrate", "play", "expert")
 TEAM_WORLD_EVERY = 3  #: publish the team-world message every this many ticks (10 Hz at 30 Hz frames)
 IDLE_POLL_S = 0.05
 LATENCY_WINDOW = 100_000  #: brain step times kept for the statistics (about 55 min at 30 Hz)
 EPISODE_GUARD_S = 0.5  #: a scenario event this close to our newest perception time is the episode we are in  #: inbox wait when nothing arrives, s
+
+
+RESET_QUERY_TIMEOUT_S = 25.0  #: a teleop reset waits this long for the field server's reply (it answers between ticks)
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """``robot_agent/agent.toml``."""
+
+    telemetry_hz: float  #: telemetry reports per simulated second at most, Hz (0: none)
+    latency_window: int  #: newest brain step times whose median a report carries
+
+
+def load_agent_config(path: str | Path | None = None) -> AgentConfig:
+    t = read_toml(path, "robot_agent", "agent.toml").sub("telemetry")
+    return AgentConfig(telemetry_hz=t.number("rate_hz", 0.0, 1000.0), latency_window=int(t.number("latency_window", 1, 10_000)))
+
+
+def telemetry_every(frame_rate_hz: float, telemetry_hz: float) -> int:
+    """Ticks between two telemetry reports so that they come at most ``telemetry_hz`` per second (0: never)."""
+    if telemetry_hz <= 0:
+        return 0
+    return max(1, math.ceil(frame_rate_hz / telemetry_hz - 1e-9))
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -56,6 +84,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--behaviour", default="seek_ball", help="demonstrate mode: the reactive behaviour whose casebase the demonstration trains")
     p.add_argument("--seed", type=int, default=0, help="seed of the agent's random generator")
     p.add_argument("--stats-out", default=None, help="write the agent's statistics (JSON) here at exit")
+    p.add_argument("--telemetry-hz", type=float, default=None,
+                   help="telemetry reports for monitors per simulated second, Hz (default: robot_agent/agent.toml; 0: none)")
+    p.add_argument("--monitor-url", default=None, help="teleoperation: the monitor page to watch the pitch on (printed with the key help)")
     add_bus_arguments(p)
 
 
@@ -71,7 +102,14 @@ class AgentProcess:
         self.lockstep = True
         self.state = M.GameState.INITIAL
         self._last_sim_time: float | None = None
-        self.stats = {"perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0, "skipped_stale": 0, "step_s": deque(maxlen=LATENCY_WINDOW)}
+        self.stats = {"perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0, "skipped_stale": 0, "telemetry_out": 0, "step_s": deque(maxlen=LATENCY_WINDOW)}
+        self.config = load_agent_config()
+        hz = self.config.telemetry_hz if getattr(args, "telemetry_hz", None) is None else args.telemetry_hz
+        robot = getattr(brain, "robot", None)
+        frame_hz = robot.camera.frame_rate_hz if robot is not None else 30.0
+        #: ticks between telemetry reports (0: none, or a brain without telemetry)
+        self.telemetry_every = telemetry_every(frame_hz, hz) if hasattr(brain, "telemetry") else 0
+        self._shown_cases: int | None = None
 
     def run(self) -> int:
         with self.node as node:
@@ -83,6 +121,7 @@ class AgentProcess:
             node.subscribe_inbox(k.referee())
             self.cmd_pub = node.bus.publisher(k.command(self.team, self.number), reliable=True)
             self.world_pub = node.bus.publisher(k.team_world(self.team, self.number), reliable=False)
+            self.telemetry_pub = node.bus.publisher(k.telemetry(self.team, self.number), reliable=False)
             node.announce()  # after the subscriptions: the field waits for us from now on
             node.log.info("agent %s/%d up (%s, %s)", self.team, self.number, self.args.model, self.args.mode)
             keys = self._open_keyboard()
@@ -95,6 +134,9 @@ class AgentProcess:
                             if self.brain.demonstrator.quit:
                                 node.log.info("teleoperation: q pressed, stopping")
                                 break
+                            if self.brain.demonstrator.take_reset():
+                                self._ask_reset()
+                        self._show_teleop_status()
                     item = node.next(IDLE_POLL_S)
                     if item is None:
                         continue
@@ -149,8 +191,34 @@ class AgentProcess:
 
         reader = KeyReader()  # raises NotATerminalError, naming the problem, without a terminal
         reader.__enter__()
-        print(HELP, flush=True)
+        if self.args.monitor_url:
+            print(f"watch the pitch: {self.args.monitor_url}\r", flush=True)
+        print(HELP + "\r", flush=True)
         return reader
+
+    def _show_teleop_status(self) -> None:
+        """Rewrite the live line under the key help when the case count changed."""
+        from .demonstrate import status_line
+
+        n = getattr(self.brain, "recorded", 0)
+        if n != self._shown_cases:
+            self._shown_cases = n
+            sys.stdout.write("\r" + status_line(n, self.brain.demonstrator.state) + "\x1b[K")
+            sys.stdout.flush()
+
+    def _ask_reset(self) -> None:
+        """Ask the field server's reset queryable, off the main loop (the field answers between ticks)."""
+        key = self.node.keys.ctl("reset")
+
+        def ask() -> None:
+            try:
+                replies = self.node.bus.query(key, b"{}", timeout=RESET_QUERY_TIMEOUT_S)
+            except Exception as exc:  # the bus closed under us at exit
+                self.node.log.warning("teleoperation: reset failed: %s", exc)
+                return
+            self.node.log.info("teleoperation: reset %s", "done" if replies else "not answered (is the field server up?)")
+
+        threading.Thread(target=ask, name="teleop-reset", daemon=True).start()
 
     def _new_episode(self) -> None:
         """A new episode: the robot was placed anew and tick numbers restart at 0."""
@@ -188,6 +256,21 @@ class AgentProcess:
             if tw is not None:
                 self.world_pub.put(codec.encode(tw))
                 self.stats["team_worlds_out"] += 1
+        if self.telemetry_every and p.tick % self.telemetry_every == 0:
+            self._publish_telemetry(p)
+
+    def _publish_telemetry(self, p: M.Perception) -> None:
+        recent = sorted(islice(reversed(self.stats["step_s"]), self.config.latency_window))
+        p50_ms = 1000.0 * percentile(recent, 50) if recent else 0.0
+        try:
+            msg = self.brain.telemetry(p, p50_ms)
+        except Exception:  # a report must never cost the robot its command
+            self.stats["telemetry_errors"] = self.stats.get("telemetry_errors", 0) + 1
+            if self.stats["telemetry_errors"] <= 5:
+                self.node.log.exception("telemetry failed on tick %d", p.tick)
+            return
+        self.telemetry_pub.put(codec.encode(msg))
+        self.stats["telemetry_out"] += 1
 
     def _write_stats(self) -> None:
         if not self.args.stats_out:

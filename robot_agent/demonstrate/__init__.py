@@ -23,6 +23,7 @@ from .teleop import (
     apply_key,
     load_teleop_config,
     parse_keys,
+    status_line,
 )
 
 __all__ = [
@@ -42,4 +43,5 @@ __all__ = [
     "apply_key",
     "load_teleop_config",
     "parse_keys",
+    "status_line",
 ]

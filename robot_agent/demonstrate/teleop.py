@@ -17,6 +17,7 @@ left / right    turn one step left / right (counter-clockwise positive)
 a / d           strafe one step left / right (also shift+left/right)
 s               stop: all speeds to zero
 space           kick straight (once, with the next command)
+r               reset: the field server restarts its scenario (a new episode)
 q               quit
 ==============  =====================================================
 
@@ -54,14 +55,15 @@ __all__ = [
     "TeleopDemonstrator",
     "NotATerminalError",
     "KeyReader",
+    "status_line",
 ]
 
 #: Key names that :func:`apply_key` understands.
-KEYS = ("up", "down", "left", "right", "strafe_left", "strafe_right", "stop", "kick", "quit")
+KEYS = ("up", "down", "left", "right", "strafe_left", "strafe_right", "stop", "kick", "reset", "quit")
 
 HELP = (
     "arrows: up/down forward/backward, left/right turn | a/d or shift+arrows: strafe | "
-    "s: stop | space: kick | q: quit"
+    "s: stop | space: kick | r: reset the scenario | q: quit"
 )
 
 # Terminal byte sequences (ANSI/VT100 and xterm modifiers) -> key names.
@@ -87,6 +89,8 @@ _SINGLE = {
     b"s": "stop",
     b"S": "stop",
     b" ": "kick",
+    b"r": "reset",
+    b"R": "reset",
     b"q": "quit",
     b"Q": "quit",
     b"\x03": "quit",  # Ctrl-C in raw mode
@@ -120,6 +124,7 @@ class TeleopState:
     strafe: float = 0.0
     turn: float = 0.0
     kick: bool = False  #: kick with the next command
+    reset: bool = False  #: ask the field server for a reset (taken by :meth:`TeleopDemonstrator.take_reset`)
     quit: bool = False
 
 
@@ -152,6 +157,8 @@ def apply_key(state: TeleopState, key: str, walk: WalkSpec, cfg: TeleopConfig) -
         return replace(state, forward=0.0, strafe=0.0, turn=0.0)
     if key == "kick":
         return replace(state, kick=True)
+    if key == "reset":
+        return replace(state, forward=0.0, strafe=0.0, turn=0.0, reset=True)
     if key == "quit":
         return replace(state, forward=0.0, strafe=0.0, turn=0.0, quit=True)
     raise ValueError(f"unknown teleop key {key!r}; known: {', '.join(KEYS)}")
@@ -219,6 +226,13 @@ class TeleopDemonstrator:
     def quit(self) -> bool:
         return self.state.quit
 
+    def take_reset(self) -> bool:
+        """True once after the reset key: the caller asks the field server's reset queryable."""
+        if not self.state.reset:
+            return False
+        self.state = replace(self.state, reset=False)
+        return True
+
     def press(self, keys: str | Iterable[str]) -> TeleopState:
         """Apply one key name or several, in order."""
         for k in [keys] if isinstance(keys, str) else keys:
@@ -241,6 +255,11 @@ class TeleopDemonstrator:
         )
 
     __call__ = command
+
+
+def status_line(cases: int, state: TeleopState) -> str:
+    """The live line under the key help: cases recorded so far and the latched speeds."""
+    return f"cases recorded: {cases:5d} | forward {state.forward:+.2f} m/s, strafe {state.strafe:+.2f} m/s, turn {state.turn:+.2f} rad/s"
 
 
 class NotATerminalError(RuntimeError):

@@ -22,6 +22,7 @@ from robot_agent.demonstrate import (
     apply_key,
     load_teleop_config,
     parse_keys,
+    status_line,
 )
 
 AIBO = load_robot("aibo-ers7")
@@ -95,6 +96,18 @@ def test_demonstrator_commands_latched_speeds_a_single_kick_and_a_tracking_head(
     assert not tele.quit
     tele.press("quit")
     assert tele.quit
+
+
+def test_reset_key_stops_the_robot_and_is_taken_once():
+    tele = TeleopDemonstrator(AIBO)
+    assert parse_keys(b"r")[0] == ["reset"] and parse_keys(b"R")[0] == ["reset"]
+    tele.press(["up", "up"])
+    assert not tele.take_reset()
+    tele.press("reset")
+    assert tele.state.forward == 0.0
+    assert tele.take_reset() and not tele.take_reset()  # one reset query per press
+    line = status_line(12, tele.state)
+    assert "cases recorded:    12" in line and "forward +0.00 m/s" in line
 
 
 def test_reader_refuses_when_stdin_is_not_a_terminal(tmp_path):
