@@ -22,6 +22,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "ping": ("team_runtime.apps.ping", "smoke test: two nodes in two processes exchange typed messages, print round trips"),
     "casebase": ("team_runtime.apps.casebase", "inspect, export and maintain a casebase file"),
     "experiment": ("team_runtime.apps.experiments", "regenerate the papers' experiments (fig10, fig11, growth, nao-adaptation)"),
+    "monitor": ("team_runtime.apps.monitor", "serve a live web page of a field on 127.0.0.1 (pitch, robots, ball, each robot's decisions)"),
 }
 
 
