@@ -52,6 +52,7 @@ from typing import Sequence
 
 import numpy as np
 
+from team_runtime.geometry import focal_lengths, image_from_tangent, nod_rotate
 from team_runtime.messages import ObjectKind
 
 from .config import CameraConfig
@@ -121,8 +122,7 @@ class CameraRig:
         self.n, self.k, self.m = n, k, 1 + n + k
         self.cfg = cfg
         cams = [e.spec.camera for e in entries]
-        self.ku = np.array([0.5 / math.tan(c.hfov / 2.0) for c in cams])
-        self.kv = np.array([0.5 / math.tan(c.vfov / 2.0) for c in cams])
+        self.ku, self.kv = (np.array(k) for k in zip(*[focal_lengths(c) for c in cams]))  # team_runtime.geometry
         self.wpx = np.array([float(c.width_px) for c in cams])
         self.hpx = np.array([float(c.height_px) for c in cams])
         self.min_area = np.maximum(cfg.min_area_px, _TINY) / (self.wpx * self.hpx)  #: per viewer, image fraction
@@ -229,10 +229,10 @@ class CameraRig:
         A = a_c - _SG * (wi * b_c)
         Bq = b_c + _SG * (wi * a_c)
         DZ = self._DZ
-        Xr = A * cph - DZ * sph
+        Xr, Zr = nod_rotate(A, DZ, cph, sph)  # depth and up in the pitched camera (team_runtime.geometry)
         X = np.maximum(Xr, near)
         Qu = Bq / X  # tangent-plane coordinates: left positive, up positive
-        Qv = (A * sph + DZ * cph) / X
+        Qv = Zr / X
         box = np.empty((4, n, self.m))
         Qu.min(axis=0, out=box[0])
         Qu.max(axis=0, out=box[1])
@@ -302,8 +302,7 @@ class CameraRig:
         f = np.flatnonzero(det)
         ii = f // m
         kind = self._kind_tab[f]
-        U = 0.5 - self.ku[ii] * cu.ravel()[f]
-        V = 0.5 - self.kv[ii] * cv.ravel()[f]
+        U, V = image_from_tangent(cu.ravel()[f], cv.ravel()[f], self.ku[ii], self.kv[ii])
         A = self._kuv[ii] * area.ravel()[f]
         D = dist.ravel()[f]
         if rng is not None and len(f):

@@ -142,8 +142,3 @@ class FieldGeometry:
     def opponent_goal(self, team: str) -> tuple[float, float]:
         """Centre of the goal line that ``team`` attacks."""
         return (self.pitch.opponent_goal_x(team), 0.0)
-
-
-def wrap(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from team_runtime.geometry import wrap_angle
 from team_runtime.messages import GameState
 
 from .config import ConfigError, parse_robot_id
@@ -387,7 +388,7 @@ def draw_start(
                 raise ScenarioError(f"{sc.file}: placements depend on each other in a cycle ({', '.join(pending + facing)})")
         if _acceptable(pos, robots, half_length, half_width, ball_radius, footprints, sep):
             bvx, bvy = _draw(rng, sc.ball_vx), _draw(rng, sc.ball_vy)
-            poses = {robots[w].rid: (pos[w][0], pos[w][1], _wrap(heading[w])) for w in robots}
+            poses = {robots[w].rid: (pos[w][0], pos[w][1], wrap_angle(heading[w])) for w in robots}
             heads = {r.rid: (_draw(rng, r.head_pan), _draw(rng, r.head_nod)) for r in sc.robots}
             return Start((pos["ball"][0], pos["ball"][1], bvx, bvy), poses, heads)
     raise ScenarioError(f"{sc.file}: no valid start in {attempts} draws (everything inside the field, apart by footprints and {sep} m)")
@@ -417,7 +418,3 @@ def _acceptable(pos, robots, L2, W2, rb, footprints, sep) -> bool:
             if math.hypot(ax - pos[b][0], ay - pos[b][1]) < ra + footprints[robots[b].rid] + sep:
                 return False
     return True
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi

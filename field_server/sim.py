@@ -62,6 +62,7 @@ from team_runtime.messages import (
     Truth,
     MAX_OBJECTS,
 )
+from team_runtime.geometry import wrap_angle
 from team_runtime.specs import PitchSpec, RobotSpec, load_pitch, load_robot
 
 from ._fast import maker
@@ -623,7 +624,7 @@ class FieldSimulation:
             bx, by, vx, vy = self.world.ball_state()
             head = self.robots.head
             poses = self._robot_poses().copy()
-            poses[:, 2] = (poses[:, 2] + math.pi) % (2.0 * math.pi) - math.pi
+            poses[:, 2] = wrap_angle(poses[:, 2])
             pl, hl, pen = poses.tolist(), head.tolist(), self.penalized.tolist()
             rts = [
                 _ROBOTTRUTH(team, n, _POSE(p[0], p[1], p[2]), h[0], h[1], q)
@@ -637,7 +638,7 @@ class FieldSimulation:
     def true_poses(self) -> np.ndarray:
         """(N, 3) true poses (x, y, heading wrapped) in roster order (see :attr:`ids`)."""
         p = self.world.robot_poses()
-        p[:, 2] = (p[:, 2] + math.pi) % (2 * math.pi) - math.pi
+        p[:, 2] = wrap_angle(p[:, 2])
         return p
 
     def camera_frame(self, noise: bool = True) -> Frame:
@@ -658,7 +659,7 @@ class FieldSimulation:
             fr = self.rig.frame(poses, self.robots.head, (bx, by), ~self.penalized, self._rng_camera)
             rb = self.robots
             est = poses + rb.loc_err
-            est[:, 2] = (est[:, 2] + math.pi) % (2.0 * math.pi) - math.pi
+            est[:, 2] = wrap_angle(est[:, 2])
             t = self.sim_time
             obj = list(map(_CAMOBJ, fr.kind_enum, fr.u, fr.v, fr.area, fr.clipped, fr.tag))
             st = fr.starts

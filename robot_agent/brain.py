@@ -33,6 +33,7 @@ from collections import Counter, deque
 from pathlib import Path
 from typing import Any
 
+from team_runtime.geometry import angle_distance
 from team_runtime.latency import percentiles_ms
 from team_runtime.messages import CameraObject, Command, GameState, Kick, ObjectKind, Perception, TeamWorld
 from team_runtime.specs import PitchSpec, RobotSpec
@@ -196,7 +197,7 @@ class AiboBrain:
         fwd = self.vision.camera_forward
         d = math.hypot(x - fwd, y)
         b = math.atan2(y, x - fwd)
-        return any(dr < d and abs(math.remainder(b - br, math.tau)) < ha for dr, br, ha in occluders)
+        return any(dr < d and angle_distance(b, br) < ha for dr, br, ha in occluders)
 
     def _ball_image(self, p: Perception, x: float, y: float) -> tuple[float, float] | None:
         uv = point_to_image(x, y, self.pitch.ball_radius, p.head_pan, p.head_nod, self.robot.camera, self.vision.camera_forward)

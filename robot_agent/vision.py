@@ -42,6 +42,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from team_runtime import geometry
 from team_runtime.messages import CameraObject, ObjectKind, Perception
 from team_runtime.specs import CameraSpec, HeadSpec, RobotSpec
 
@@ -232,27 +233,9 @@ def load_vision_config(path: str | Path | None = None) -> VisionConfig:
 # --------------------------------------------------------------------------- geometry
 
 
-def _check_image(u: float, v: float) -> None:
-    if not (math.isfinite(u) and math.isfinite(v)):
-        raise ValueError(f"image position (u={u}, v={v}) must be finite")
-
-
 def image_ray(u: float, v: float, head_pan: float, head_nod: float, camera: CameraSpec) -> tuple[float, float, float]:
-    """Direction (robot frame, not normalized) of the ray through image point (u, v).
-
-    In the camera frame (forward, left, up) the ray is ``(1, -xn, -yn)`` with
-    ``xn = (u - 0.5) 2 tan(hfov/2)`` (right) and ``yn = (v - 0.5) 2 tan(vfov/2)``
-    (down); the head pitches it down by ``nod`` and yaws it left by ``pan``.
-    """
-    _check_image(u, v)
-    xn = (u - 0.5) * 2.0 * math.tan(camera.hfov / 2.0)
-    yn = (v - 0.5) * 2.0 * math.tan(camera.vfov / 2.0)
-    cn, sn = math.cos(head_nod), math.sin(head_nod)
-    fx = cn - yn * sn
-    fy = -xn
-    fz = -sn - yn * cn
-    cp, sp = math.cos(head_pan), math.sin(head_pan)
-    return (cp * fx - sp * fy, sp * fx + cp * fy, fz)
+    """Direction (robot frame, not normalized) of the ray through image point (u, v): :func:`team_runtime.geometry.image_ray`."""
+    return geometry.image_ray(u, v, head_pan, head_nod, camera)
 
 
 def image_to_plane(
@@ -266,19 +249,11 @@ def image_to_plane(
 ) -> tuple[float, float] | None:
     """Robot-frame (x, y) where the ray through (u, v) meets the plane z = ``plane_height``.
 
-    The ground-plane inverse projection of the issue (with ``plane_height`` the
-    height of the object's centroid: the ball's radius, half a robot's height).
-    Returns None when the ray does not reach the plane in front of the camera
-    (at or above the horizon for a plane below the camera).
+    The ground-plane inverse projection (:func:`team_runtime.geometry.image_to_plane`), with
+    ``plane_height`` the height of the object's centroid (the ball's radius, half a robot's height).
+    Returns None when the ray does not reach the plane in front of the camera.
     """
-    rx, ry, rz = image_ray(u, v, head_pan, head_nod, camera)
-    dz = plane_height - camera.height
-    if abs(rz) < 1e-12:
-        return None
-    t = dz / rz
-    if t <= 0.0:
-        return None
-    return (camera_forward + t * rx, t * ry)
+    return geometry.image_to_plane(u, v, head_pan, head_nod, camera, plane_height, camera_forward)
 
 
 def point_to_image(
@@ -323,16 +298,14 @@ def _silhouette(
     the line of sight and ``height`` from the ground up, the same box model as
     the field server's camera (``field_server/camera.py``).
     """
-    ku = 0.5 / math.tan(camera.hfov / 2.0)
-    kv = 0.5 / math.tan(camera.vfov / 2.0)
+    ku, kv = geometry.focal_lengths(camera)
     a = d * np.cos(bearing - head_pan)  # forward in the yawed head frame
     b = d * np.sin(bearing - head_pan)  # left
     cn, sn = math.cos(head_nod), math.sin(head_nod)
     vs = []
     xs = []
     for dz in (-camera.height, height - camera.height):
-        X = a * cn - dz * sn
-        Z = a * sn + dz * cn
+        X, Z = geometry.nod_rotate(a, dz, cn, sn)
         xs.append(X)
         vs.append(0.5 - kv * Z / np.maximum(X, 1e-6))
     X = np.minimum(xs[0], xs[1])
@@ -416,18 +389,17 @@ def _fit_robot(obj: CameraObject, head_pan: float, head_nod: float, robot: Robot
     if obj.clipped and min(obj.u, 1.0 - obj.u) < cfg.robot_edge_margin:
         return None  # a sliver at the side edge: a far robot mostly in view or a near one mostly out
     cam, body = robot.camera, robot.body
-    ku = 0.5 / math.tan(cam.hfov / 2.0)
-    kv = 0.5 / math.tan(cam.vfov / 2.0)
+    ku, kv = geometry.focal_lengths(cam)
     H, h = cam.height, body.height
     w2 = cfg.robot_cross_section_fraction * (body.length + body.width) / 4.0  # half width, m
     cn, sn = math.cos(head_nod), math.sin(head_nod)
     a = cfg.robot_range_grid
-    X0 = a * cn + H * sn  # depth of the bottom edge (z = 0)
-    X1 = a * cn - (h - H) * sn  # depth of the top edge (z = h)
+    X0, Z0 = geometry.nod_rotate(a, -H, cn, sn)  # depth and height of the bottom edge (z = 0)
+    X1, Z1 = geometry.nod_rotate(a, h - H, cn, sn)  # the top edge (z = h)
     ok = np.minimum(X0, X1) > 1e-3
     X0, X1 = np.maximum(X0, 1e-3), np.maximum(X1, 1e-3)
-    vb = 0.5 - kv * (a * sn - H * cn) / X0
-    vt = 0.5 - kv * (a * sn + (h - H) * cn) / X1
+    vb = 0.5 - kv * Z0 / X0
+    vt = 0.5 - kv * Z1 / X1
     v0, v1 = np.minimum(vb, vt), np.maximum(vb, vt)
     cv0, cv1 = np.maximum(v0, 0.0), np.minimum(v1, 1.0)
     vis_h = cv1 - cv0
@@ -486,11 +458,8 @@ def clamp_head(pan: float, nod: float, head: HeadSpec) -> tuple[float, float]:
 def head_angles_for_point(
     x: float, y: float, z: float, camera: CameraSpec, camera_forward: float = 0.0
 ) -> tuple[float, float]:
-    """Unclamped (pan, nod) that put robot-frame point (x, y, z) at the image centre."""
-    if not all(math.isfinite(c) for c in (x, y, z)):
-        raise ValueError(f"target point ({x}, {y}, {z}) must be finite")
-    dx = x - camera_forward
-    return (math.atan2(y, dx), math.atan2(camera.height - z, math.hypot(dx, y)))
+    """Unclamped (pan, nod) that put robot-frame point (x, y, z) at the image centre (:func:`team_runtime.geometry.head_angles`)."""
+    return geometry.head_angles(x, y, z, camera, camera_forward)
 
 
 def head_angles_for_image(u: float, v: float, head_pan: float, head_nod: float, camera: CameraSpec) -> tuple[float, float]:
@@ -499,8 +468,7 @@ def head_angles_for_image(u: float, v: float, head_pan: float, head_nod: float, 
     Exact for the pinhole model: the target is the direction of the object's
     ray (:func:`image_ray`), independent of its distance.
     """
-    rx, ry, rz = image_ray(u, v, head_pan, head_nod, camera)
-    return (math.atan2(ry, rx), math.atan2(-rz, math.hypot(rx, ry)))
+    return geometry.head_angles_for_ray(geometry.image_ray(u, v, head_pan, head_nod, camera))
 
 
 @dataclass(frozen=True)

@@ -51,6 +51,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from team_runtime.geometry import to_field, to_robot
+from team_runtime.geometry import wrap_angle as _wrap_angle
 from team_runtime.messages import (
     MAX_FIELD_COORD_M,
     MAX_ROBOTS,
@@ -85,24 +87,16 @@ _AGE_MAX = 1e9  # codec range of BallEstimate.age, s
 
 
 def wrap_angle(a: float) -> float:
-    """Angle wrapped to (−π, π]."""
-    a = math.fmod(a + math.pi, 2.0 * math.pi)
-    if a <= 0.0:
-        a += 2.0 * math.pi
-    return a - math.pi
+    """Angle wrapped to (−π, π]: :func:`team_runtime.geometry.wrap_angle` with its −π edge at +π.
 
-
-def to_field(pose: Pose2D, x: float, y: float) -> tuple[float, float]:
-    """Field-frame position of robot-frame point (x, y) for a robot at ``pose``."""
-    c, s = math.cos(pose.theta), math.sin(pose.theta)
-    return (pose.x + c * x - s * y, pose.y + s * x + c * y)
-
-
-def to_robot(pose: Pose2D, x: float, y: float) -> tuple[float, float]:
-    """Robot-frame position of field point (x, y) for a robot at ``pose``."""
-    c, s = math.cos(pose.theta), math.sin(pose.theta)
-    dx, dy = x - pose.x, y - pose.y
-    return (c * dx + s * dy, -s * dx + c * dy)
+    The pose filter's own edge, kept on purpose: a heading of exactly π (a red
+    robot's kick-off pose faces −x) stays π in the pose estimate, the
+    localization it is fed and the world state it publishes (``sin(π)`` and
+    ``sin(−π)`` differ in sign), so every pose and what follows from it is
+    unchanged.  Bit-identical to ``fmod(a + π, 2π)`` lifted to (0, 2π], minus π.
+    """
+    w = _wrap_angle(a)
+    return math.pi if w == -math.pi else w
 
 
 # --------------------------------------------------------------------------- config

@@ -46,6 +46,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from team_runtime.geometry import wrap_angle
+
 from .adapt import find_target, object_bearing, obstacles
 from .case import InputInstance, MotionVector
 from .config import EfficiencyConfig, default_config
@@ -67,10 +69,6 @@ class EfficiencyTerms:
 _EXP_UNDERFLOW = 745.0  #: exp(-x) is 0.0 in float64 beyond this
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
 def _check(name: str, v: float, lo: float, hi: float) -> float:
     v = float(v)
     if not math.isfinite(v) or not lo <= v <= hi:
@@ -80,7 +78,7 @@ def _check(name: str, v: float, lo: float, hi: float) -> float:
 
 def smoothness(dir_angle: float, cfg: EfficiencyConfig | None = None) -> float:
     cfg = cfg or default_config().efficiency
-    return math.exp(-cfg.smoothness_gain * abs(_wrap(_check("dir", dir_angle, -1e6, 1e6))))
+    return math.exp(-cfg.smoothness_gain * abs(wrap_angle(_check("dir", dir_angle, -1e6, 1e6))))
 
 
 def safety(obstacle_size: float | None, obstacle_angle: float | None, cfg: EfficiencyConfig | None = None) -> float:
@@ -88,7 +86,7 @@ def safety(obstacle_size: float | None, obstacle_angle: float | None, cfg: Effic
     if obstacle_size is None:
         return 1.0
     s = _check("obstacle size", obstacle_size, 0.0, 1.0)
-    th = abs(_wrap(_check("obstacle angle", obstacle_angle, -1e6, 1e6)))
+    th = abs(wrap_angle(_check("obstacle angle", obstacle_angle, -1e6, 1e6)))
     return 1.0 - math.exp(-cfg.safety_gain * (1.0 - s) * th)
 
 
@@ -97,7 +95,7 @@ def directness(target_size: float | None, target_angle: float | None, cfg: Effic
     if target_size is None:
         return 0.0
     s = _check("target size", target_size, 0.0, 1.0)
-    align = 1.0 - abs(_wrap(_check("target angle", target_angle, -1e6, 1e6))) / math.pi
+    align = 1.0 - abs(wrap_angle(_check("target angle", target_angle, -1e6, 1e6))) / math.pi
     denom = s * align
     if denom <= 0.0:
         return 0.0
@@ -133,7 +131,7 @@ def travel_direction(motion: MotionVector, walk: Any, period: float) -> float:
     vx = motion.translation * (walk.forward_max if motion.translation >= 0 else walk.backward_max)
     vy = motion.strafe * walk.strafe_max
     lin = math.atan2(vy, vx) if math.hypot(vx, vy) > 1e-9 else 0.0
-    return _wrap(lin + motion.rotation * walk.turn_max * period)
+    return wrap_angle(lin + motion.rotation * walk.turn_max * period)
 
 
 def efficiency_of(
@@ -157,17 +155,17 @@ def efficiency_of(
     cfg = cfg or default_config().efficiency
     heading = travel_direction(motion, robot.walk, cfg.decision_period)
     prev = 0.0 if previous_motion is None else travel_direction(previous_motion, robot.walk, cfg.decision_period)
-    sm = smoothness(_wrap(heading - prev), cfg)
+    sm = smoothness(wrap_angle(heading - prev), cfg)
     sf = 1.0
     target = find_target(instance, layout)
     for o in obstacles(instance, layout):
         if o is target:
             continue
-        th = _wrap(object_bearing(o, instance.pan, robot) - heading)
+        th = wrap_angle(object_bearing(o, instance.pan, robot) - heading)
         if abs(th) <= cfg.trajectory_half_angle:
             sf = min(sf, safety(o.area, th, cfg))
     if target is None:
         dr = 0.0
     else:
-        dr = directness(target.area, _wrap(object_bearing(target, instance.pan, robot) - heading), cfg)
+        dr = directness(target.area, wrap_angle(object_bearing(target, instance.pan, robot) - heading), cfg)
     return EfficiencyTerms(sm, sf, dr)

@@ -73,6 +73,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from team_runtime.geometry import angle_distance, to_field, to_robot
 from team_runtime.messages import Command, ObjectKind, Perception, Pose2D
 from team_runtime.specs import PitchSpec, RobotSpec, load_pitch, load_robot
 
@@ -191,18 +192,6 @@ def _pitch_segments(pitch: PitchSpec) -> list[tuple[tuple[float, float], tuple[f
     return segs
 
 
-def _to_field(pose: Pose2D, x: float, y: float) -> tuple[float, float]:
-    """Robot-frame point (x, y) in the field frame for a robot at ``pose``."""
-    c, s = math.cos(pose.theta), math.sin(pose.theta)
-    return (pose.x + c * x - s * y, pose.y + s * x + c * y)
-
-
-def _to_robot(pose: Pose2D, x: float, y: float) -> tuple[float, float]:
-    """Field point (x, y) in the frame of a robot at ``pose``."""
-    c, s = math.cos(pose.theta), math.sin(pose.theta)
-    return (c * (x - pose.x) + s * (y - pose.y), -s * (x - pose.x) + c * (y - pose.y))
-
-
 def _clamp(v: float, lim: float) -> float:
     return min(max(v, -lim), lim)
 
@@ -289,7 +278,7 @@ class ScriptedExpert:
             if dr >= dt or dr < 1e-6:
                 continue
             half = math.atan2(self.cfg.robot_radius + self.cfg.occlusion_margin, dr)
-            if abs(math.remainder(bt - math.atan2(r.y, r.x - fwd), 2 * math.pi)) < half:
+            if angle_distance(bt, math.atan2(r.y, r.x - fwd)) < half:
                 return True
         return False
 
@@ -425,7 +414,7 @@ class ScriptedExpert:
         if p.sim_time - self._lost_since >= c.relocate_after:
             # a whole turn on the spot did not find it: walk towards the centre spot
             # (own pose estimate) while the head keeps sweeping
-            rx, ry = _to_robot(p.pose, 0.0, 0.0)
+            rx, ry = to_robot(p.pose, 0.0, 0.0)
             if math.hypot(rx, ry) > c.relocate_radius:
                 self.behaviour = "relocate"
                 return self._drive_to(Percept(ObjectKind.BALL, rx, ry, p.sim_time))
@@ -435,7 +424,7 @@ class ScriptedExpert:
         """Whether robot-frame point (x, y) lies on the pitch with room for a robot (own pose estimate)."""
         if self._pose is None:
             return True
-        fx, fy = _to_field(self._pose, x, y)
+        fx, fy = to_field(self._pose, x, y)
         m = self.cfg.wall_clearance
         return abs(fx) <= self.pitch.half_length - m and abs(fy) <= self.pitch.half_width - m
 
@@ -451,7 +440,7 @@ class ScriptedExpert:
             t = min(max(t, 0.0), 1.0)
             qx, qy = x0 + t * dx, y0 + t * dy
             if math.hypot(qx - pose.x, qy - pose.y) < lim:
-                out.append(_to_robot(pose, qx, qy))
+                out.append(to_robot(pose, qx, qy))
         return out
 
     def plan(self, p: Perception) -> tuple[float, float, float]:
@@ -459,7 +448,7 @@ class ScriptedExpert:
         c, w = self.cfg, self.robot.walk
         self._walls = self._wall_points(p.pose)
         self._pose = p.pose
-        self._centre = _to_robot(p.pose, 0.0, 0.0)
+        self._centre = to_robot(p.pose, 0.0, 0.0)
         balls = [m for m in self.memory if m.kind is ObjectKind.BALL]
         if not balls:
             return self._lost(p)

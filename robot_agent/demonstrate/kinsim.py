@@ -29,6 +29,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from team_runtime.geometry import angle_distance
 from team_runtime.messages import CameraObject, Command, ObjectKind, Perception, Pose2D
 from team_runtime.specs import PitchSpec, RobotSpec
 
@@ -145,7 +146,7 @@ class KinSim:
             ang = math.atan2(hw, d)
             covered = 0.0
             for b2, a2, _ in shadows:
-                gap = abs(math.remainder(bearing - b2, 2 * math.pi))
+                gap = angle_distance(bearing, b2)
                 overlap = (a2 + ang - gap) / (2 * ang)
                 covered = max(covered, min(max(overlap, 0.0), 1.0))
             if kind is not ObjectKind.BALL:

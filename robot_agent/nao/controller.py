@@ -33,12 +33,13 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from team_runtime.geometry import HEAD_MIN_RANGE, head_angles, to_robot, wrap_angle
 from team_runtime.messages import BallEstimate, Command, Kick, Perception, Pose2D
 from team_runtime.specs import PitchSpec, RobotSpec, load_pitch, load_robot
 
 from ..tracking import BallTracker, TrackedBall, load_tracker_config, to_field
 from .config import NaoConfig, NaoConfigError, load_nao_config
-from .features import Geometry, Situation, canonical, canonical_heading, wrap
+from .features import Geometry, Situation, canonical, canonical_heading
 from .hierarchy import Decision, HierarchicalAdapter
 from .perception import goalie_position
 from .rules import load_rules
@@ -177,20 +178,14 @@ class NaoController:
         )
 
     def _head_at(self, x: float, y: float, z: float = 0.0) -> tuple[float, float]:
-        dist = math.hypot(x - self.camera_forward, y)
         z = z if z else self.pitch.ball_radius
-        return math.atan2(y, x - self.camera_forward), math.atan2(self.robot.camera.height - z, max(dist, 1e-3))
+        return head_angles(x, y, z, self.robot.camera, self.camera_forward, min_range=HEAD_MIN_RANGE)
 
     def _sweep(self, t: float) -> tuple[float, float]:
         pr, h = self.params, self.robot.head
         pan = pr.search_pan_frac * h.pan_max * math.sin(2.0 * math.pi * t / pr.search_period_s)
         near = int(t / pr.search_period_s) % 2 == 0
         return pan, (h.nod_max if near else math.radians(pr.search_far_nod_deg))
-
-    def _to_robot(self, pose_c: Pose2D, x: float, y: float) -> tuple[float, float]:
-        c, s = math.cos(pose_c.theta), math.sin(pose_c.theta)
-        dx, dy = x - pose_c.x, y - pose_c.y
-        return c * dx + s * dy, -s * dx + c * dy
 
     # ------------------------------------------------------------ the loop
     def act(self, perception: Perception) -> Command:
@@ -233,7 +228,7 @@ class NaoController:
         dist = math.hypot(est.x, est.y)
         glance = (t % pr.glance_every_s) < pr.glance_s and dist > 0.6 and est.seen
         if glance:
-            head = self._head_at(*self._to_robot(pose_c, gx, gy), z=self.robot.body.height / 2.0)
+            head = self._head_at(*to_robot(pose_c, gx, gy), z=self.robot.body.height / 2.0)
         if role != "attacker":
             self.behaviour = role
             return self._positional(p, pose_c, est, bx, by, role, head)
@@ -246,7 +241,7 @@ class NaoController:
             return self._cmd(p, 0.0, 0.0, pr.turn_gain * bearing, head)
         # the goal direction from the ball, in the robot frame
         to_goal_c = math.atan2(self.geo.goal_y - by, self.geo.goal_x - bx)
-        goal_dir = wrap(to_goal_c - pose_c.theta)
+        goal_dir = wrap_angle(to_goal_c - pose_c.theta)
         ux, uy = math.cos(goal_dir), math.sin(goal_dir)
         if behavior == "approach_ball":
             slow = _clamp((dist - self.kick_x) / pr.approach_slow_m, 0.0, 1.0)
@@ -298,5 +293,5 @@ class NaoController:
             dx, dy = own_x - bx, -by
             n = math.hypot(dx, dy) or 1.0
             tx, ty = bx + pr.defender_distance_m * dx / n, by + pr.defender_distance_m * dy / n
-        rx, ry = self._to_robot(pose_c, tx, ty)
+        rx, ry = to_robot(pose_c, tx, ty)
         return self._cmd(p, pr.walk_gain * rx, pr.walk_gain * ry, pr.turn_gain * math.atan2(est.y, est.x), head)

@@ -19,16 +19,13 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+from team_runtime.geometry import wrap_angle
+
 from .config import NaoConfig, NaoConfigError
 
 
 #: m, the lateral offset reported for a goalie behind the ball (beyond every edge of the feature)
 GOALIE_BEHIND_LATERAL = 100.0
-
-
-def wrap(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,7 +66,7 @@ def canonical(team: str, x: float, y: float) -> tuple[float, float]:
 
 
 def canonical_heading(team: str, theta: float) -> float:
-    return theta if team == "blue" else wrap(theta + math.pi)
+    return theta if team == "blue" else wrap_angle(theta + math.pi)
 
 
 @dataclass(frozen=True)
@@ -94,8 +91,8 @@ def numeric_features(s: Situation, geo: Geometry) -> dict[str, float]:
     return {
         "ball_side": dbx,
         "ball_dist": math.hypot(dbx, dby),
-        "ball_bearing": wrap(to_ball - s.robot_theta),
-        "alignment": wrap(to_goal - to_ball),
+        "ball_bearing": wrap_angle(to_ball - s.robot_theta),
+        "alignment": wrap_angle(to_goal - to_ball),
         "goalie_lateral": lateral,
         "shot_distance": math.hypot(geo.goal_x - s.ball_x, geo.goal_y - s.ball_y),
     }

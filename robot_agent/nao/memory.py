@@ -23,6 +23,8 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
+from team_runtime.geometry import wrap_angle
+
 from .config import LEVELS, NaoConfig, NaoConfigError
 from .features import Situation
 
@@ -90,7 +92,7 @@ class HierarchicalCaseMemory:
         for name, w in spec.retrieval:
             diff = self._raw[name] - getattr(s, name)
             if name == "robot_theta":
-                diff = (diff + math.pi) % (2.0 * math.pi) - math.pi
+                diff = wrap_angle(diff)
             d2 += (w * diff) ** 2
         return np.sqrt(d2)
 

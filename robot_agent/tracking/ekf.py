@@ -60,6 +60,7 @@ from typing import Callable, Protocol
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
+from team_runtime.geometry import wrap_angle
 from team_runtime.messages import BallEstimate, ObjectKind, Perception, Pose2D
 from team_runtime.specs import CameraSpec, RobotSpec
 
@@ -69,10 +70,6 @@ from .projection import ProjectionError, ground_point, image_point, polar_to_car
 
 class TrackerError(ValueError):
     """Bad input to the tracker; names the quantity."""
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _rot(theta: float) -> np.ndarray:
@@ -213,7 +210,7 @@ class JointPolarEKF(_FilterBase):
     @staticmethod
     def residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         d = np.asarray(a, float) - np.asarray(b, float)
-        d[1] = _wrap(float(d[1]))
+        d[1] = wrap_angle(float(d[1]))
         return d
 
     @staticmethod

@@ -44,7 +44,7 @@ import numpy as np
 
 from field_server.sim import FieldSimulation
 from robot_agent.nao.config import LEVELS, NaoConfig, load_nao_config
-from robot_agent.nao.features import Geometry, Situation, wrap
+from robot_agent.nao.features import Geometry, Situation
 from robot_agent.nao.hierarchy import HierarchicalAdapter
 from robot_agent.nao.memory import HierarchicalCaseMemory, NaoCase, count_solutions
 from robot_agent.nao.perception import goalie_position
@@ -52,7 +52,9 @@ from robot_agent.nao.rules import load_rules
 from robot_agent.nao.store import save_memory
 from robot_agent.nao.truth import true_behavior, true_role
 from robot_agent.tracking import BallTracker, load_tracker_config, to_field
-from team_runtime.messages import Command
+from team_runtime import geometry
+from team_runtime.geometry import HEAD_MIN_RANGE, head_angles, wrap_angle
+from team_runtime.messages import Command, Pose2D
 from team_runtime.specs import load_pitch, load_robot
 
 from .nao_oracle import (
@@ -111,12 +113,12 @@ def _draw_plan(rng: np.random.Generator, p: dict, geo: Geometry) -> Plan:
         rx, ry = rng.uniform(-geo.half_length + lo, -geo.half_length + hi), rng.uniform(*p["goalie_robot_y"])
         bx, by = rng.uniform(*p["non_attacker_ball_x"]), rng.uniform(*p["ball_y"])
         th = math.atan2(by - ry, bx - rx) + rng.normal(0, hs)
-        return Plan(Situation(rx, ry, wrap(th), gx, gy, bx, by), 0.0, (0.0, 0.0))
+        return Plan(Situation(rx, ry, wrap_angle(th), gx, gy, bx, by), 0.0, (0.0, 0.0))
     if u < p["p_goalie"] + p["p_defender"]:  # own half, ball behind
         rx, ry = rng.uniform(*p["defender_x"]), rng.uniform(*p["ball_y"])
         bx, by = rx - rng.uniform(*p["defender_ball_behind_m"]), ry + rng.uniform(-1.0, 1.0)
         th = math.atan2(by - ry, bx - rx) + rng.normal(0, hs)
-        return Plan(Situation(rx, ry, wrap(th), gx, gy, bx, by), rng.uniform(*p["walk_in_near_m"]), (0.0, 0.0))
+        return Plan(Situation(rx, ry, wrap_angle(th), gx, gy, bx, by), rng.uniform(*p["walk_in_near_m"]), (0.0, 0.0))
     if rng.random() < p["p_goal_mouth"]:  # close before the goal, the goalie near the shot line
         bx, by = rng.uniform(*p["mouth_ball_x"]), rng.uniform(*p["mouth_ball_y"])
         on_line = geo.goal_y + (by - geo.goal_y) * (geo.goal_x - gx) / (geo.goal_x - bx)
@@ -145,7 +147,7 @@ def _draw_plan(rng: np.random.Generator, p: dict, geo: Geometry) -> Plan:
     rx, ry = bx - d * math.cos(a), by - d * math.sin(a)
     speed = rng.uniform(*p["ball_speed_m_s"]) if rolling else 0.0
     phi = rng.uniform(-math.pi, math.pi)
-    return Plan(Situation(rx, ry, wrap(th), gx, gy, bx, by), walk, (speed * math.cos(phi), speed * math.sin(phi)))
+    return Plan(Situation(rx, ry, wrap_angle(th), gx, gy, bx, by), walk, (speed * math.cos(phi), speed * math.sin(phi)))
 
 
 def label_case(s: Situation, oracle: PhysicsOracle, cfg: NaoConfig, geo: Geometry) -> tuple[NaoCase, OracleLabel | None]:
@@ -172,9 +174,7 @@ class Observed:
 def head_towards(robot, ball_radius: float, camera_forward: float, x: float, y: float) -> tuple[float, float]:
     """Head angles that put a robot-frame ground point (a ball) at the image centre, clamped to the joints."""
     h = robot.head
-    pan = math.atan2(y, x - camera_forward)
-    dist = math.hypot(x - camera_forward, y)
-    nod = math.atan2(robot.camera.height - ball_radius, max(dist, 1e-3))
+    pan, nod = head_angles(x, y, ball_radius, robot.camera, camera_forward, min_range=HEAD_MIN_RANGE)
     return min(max(pan, h.pan_min), h.pan_max), min(max(nod, h.nod_min), h.nod_max)
 
 
@@ -226,10 +226,9 @@ class Observer:
             per = sim.perceptions()[ATTACKER]
             est = tracker.update(per)
             pose = per.pose
-            c, sn = math.cos(pose.theta), math.sin(pose.theta)
             ob = tracker.last_observation  # the raw single-frame measurement (same percept selection)
             if ob is not None:
-                raw_field = (pose.x + c * ob.x - sn * ob.y, pose.y + sn * ob.x + c * ob.y)
+                raw_field = geometry.to_field(pose, ob.x, ob.y)
             g = goalie_position(
                 per, pose, self.robot.camera, camera_forward=self.fwd, robot_height=self.robot.body.height,
                 goal_x=self.goal_x, goalie_offset=float(self.p["goalie_default_offset_m"]),
@@ -241,8 +240,7 @@ class Observer:
             g0 = float(self.p["glance_start_s"])
             if est is not None and not est.lost and g0 <= t < g0 + float(self.p["glance_s"]):
                 # glance at where the goalie should stand (robot frame of the pose estimate)
-                gx, gy = self.goal_x - float(self.p["goalie_default_offset_m"]) - pose.x, -pose.y
-                pan, nod = self.head_towards(c * gx + sn * gy, -sn * gx + c * gy)
+                pan, nod = self.head_towards(*geometry.to_robot(pose, self.goal_x - float(self.p["goalie_default_offset_m"]), 0.0))
             elif est is not None and not est.lost:
                 pan, nod = self.head_towards(est.x, est.y)
             else:
@@ -354,19 +352,16 @@ def track_run(seed: int, params: dict, cfg: NaoConfig) -> dict[str, Any]:
     rows = []
     ticks = int(round(float(params["duration_s"]) * sim.frame_rate))
     bx0, by0 = params["ball_start"]
-    c0, s0 = math.cos(math.radians(th0)), math.sin(math.radians(th0))
     # the run starts with the head on the ball
-    pan, nod = head_towards(robot, pitch.ball_radius, fwd, c0 * (bx0 - x0) + s0 * (by0 - y0), -s0 * (bx0 - x0) + c0 * (by0 - y0))
+    pan, nod = head_towards(robot, pitch.ball_radius, fwd, *geometry.to_robot(Pose2D(x0, y0, math.radians(th0)), bx0, by0))
     for k in range(ticks):
         per = sim.perceptions()[ATTACKER]
         truth = sim.truth()
         est = tracker.update(per)
         # in the robot frame, as paper 2 §3.1 filters it ("relative to the robot's torso")
         tp = next(r.pose for r in truth.robots if (r.team, r.number) == ATTACKER)
-        c, s = math.cos(tp.theta), math.sin(tp.theta)
-        dx, dy = truth.ball_x - tp.x, truth.ball_y - tp.y
         ob = tracker.last_observation
-        rows.append((truth.sim_time, c * dx + s * dy, -s * dx + c * dy,
+        rows.append((truth.sim_time, *geometry.to_robot(tp, truth.ball_x, truth.ball_y),
                      ob.x if ob else math.nan, ob.y if ob else math.nan,
                      est.x if est else math.nan, est.y if est else math.nan))
         if est is not None and not est.lost:
