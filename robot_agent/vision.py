@@ -264,16 +264,7 @@ def point_to_image(
     The inverse of :func:`image_ray`.  The result may lie outside [0, 1]
     (outside the field of view); callers check.
     """
-    px, py, pz = x - camera_forward, y, z - camera.height
-    cp, sp = math.cos(head_pan), math.sin(head_pan)
-    qx, qy = cp * px + sp * py, -sp * px + cp * py  # undo the pan
-    cn, sn = math.cos(head_nod), math.sin(head_nod)
-    fwd = cn * qx - sn * pz  # camera forward (cos nod, 0, -sin nod)
-    up = sn * qx + cn * pz  # camera up (sin nod, 0, cos nod)
-    if fwd <= 1e-9:
-        return None
-    xn, yn = -qy / fwd, -up / fwd
-    return (0.5 + xn / (2.0 * math.tan(camera.hfov / 2.0)), 0.5 + yn / (2.0 * math.tan(camera.vfov / 2.0)))
+    return geometry.project(x, y, z, head_pan, head_nod, camera, camera_forward)
 
 
 def range_from_area(area: float, object_width: float, object_height: float, camera: CameraSpec) -> float | None:

@@ -83,8 +83,10 @@ class Pose(Protocol):
 def wrap_angle(a: Any) -> Any:
     """Angle ``a`` (rad; float or numpy array) wrapped to ``[-pi, pi)``: ``(a + pi) mod 2 pi - pi``.
 
-    ``pi`` itself maps to ``-pi``.  (The agent's pose filter keeps its
-    historical ``(-pi, pi]`` edge on top of this: ``robot_agent.world.wrap_angle``.)
+    ``pi`` itself maps to ``-pi`` (so does anything within an ulp below it:
+    ``a + pi`` is rounded, the result is within an ulp of pi of the exact
+    one).  The agent's pose filter keeps its ``(-pi, pi]`` edge on top of
+    this: ``robot_agent.world.wrap_angle``.
     """
     return (a + math.pi) % TAU - math.pi
 

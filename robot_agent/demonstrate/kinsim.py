@@ -29,7 +29,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from team_runtime.geometry import angle_distance
+from team_runtime.geometry import angle_distance, wrap_angle
 from team_runtime.messages import CameraObject, Command, ObjectKind, Perception, Pose2D
 from team_runtime.specs import PitchSpec, RobotSpec
 
@@ -185,7 +185,7 @@ class KinSim:
         c, s = math.cos(lth), math.sin(lth)
         dx, dy = me.x - lx, me.y - ly
         odx, ody = c * dx + s * dy, -s * dx + c * dy
-        odth = math.remainder(me.theta - lth, 2 * math.pi)
+        odth = wrap_angle(me.theta - lth)
         k = n.odom_fraction
         odx += self.rng.normal(0.0, k * abs(odx) + 1e-6)
         ody += self.rng.normal(0.0, k * abs(ody) + 1e-6)
@@ -194,7 +194,7 @@ class KinSim:
         pose = Pose2D(
             float(me.x + self.rng.normal(0.0, n.pose_xy)),
             float(me.y + self.rng.normal(0.0, n.pose_xy)),
-            float(math.remainder(me.theta + self.rng.normal(0.0, n.pose_theta), 2 * math.pi)),
+            float(wrap_angle(me.theta + self.rng.normal(0.0, n.pose_theta))),
         )
         return Perception(
             self.tick, float(self.time), team, number, float(me.pan), float(me.nod),
@@ -225,7 +225,7 @@ class KinSim:
             c, sn = math.cos(r.theta), math.sin(r.theta)
             r.x += (c * r.forward - sn * r.strafe) * dt
             r.y += (sn * r.forward + c * r.strafe) * dt
-            r.theta = math.remainder(r.theta + r.turn * dt, 2 * math.pi)
+            r.theta = wrap_angle(r.theta + r.turn * dt)
             if cmd is not None:
                 hs = h.max_speed * dt
                 r.pan = self._approach(r.pan, min(max(cmd.head_pan, h.pan_min), h.pan_max), hs)

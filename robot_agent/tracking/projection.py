@@ -24,9 +24,10 @@ Conventions (DESIGN.md, ``team_runtime.messages``):
   half-widths per unit depth), so ``u = 0.5 - fu * l / f`` and
   ``v = 0.5 - fv * w / f``.
 
-These functions are the exact inverse of :func:`image_point`; the test
-``tests/test_tracking_projection.py`` checks them against the field server's
-own forward projection.
+The formulas are :mod:`team_runtime.geometry`'s (one pinhole model for the
+field server's camera and the agent); these functions add the tracker's
+checks and polar form.  ``tests/test_geometry_contract.py`` checks the round
+trip against the field server's own forward projection.
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from team_runtime import geometry
+from team_runtime.geometry import camera_rotation  # noqa: F401  (re-exported by robot_agent.tracking)
 from team_runtime.specs import CameraSpec
 
 
@@ -61,21 +64,8 @@ def _check_finite(**values: float) -> None:
 
 
 def focal_lengths(camera: CameraSpec) -> tuple[float, float]:
-    """Normalized focal lengths ``(fu, fv)`` of the pinhole (image units per unit depth)."""
-    return 0.5 / math.tan(camera.hfov / 2.0), 0.5 / math.tan(camera.vfov / 2.0)
-
-
-def camera_rotation(head_pan: float, head_nod: float) -> np.ndarray:
-    """Rotation from the camera frame (f, l, w) to the robot frame: ``Rz(pan) @ Ry(nod)``.
-
-    ``Ry(nod)`` with nod positive tilts the forward axis down:
-    ``Ry(a) @ (1, 0, 0) = (cos a, 0, -sin a)``.
-    """
-    cp, sp = math.cos(head_pan), math.sin(head_pan)
-    cn, sn = math.cos(head_nod), math.sin(head_nod)
-    rz = np.array([[cp, -sp, 0.0], [sp, cp, 0.0], [0.0, 0.0, 1.0]])
-    ry = np.array([[cn, 0.0, sn], [0.0, 1.0, 0.0], [-sn, 0.0, cn]])
-    return rz @ ry
+    """Normalized focal lengths ``(fu, fv)`` of the pinhole (:func:`team_runtime.geometry.focal_lengths`)."""
+    return geometry.focal_lengths(camera)
 
 
 def image_point(
@@ -88,27 +78,19 @@ def image_point(
     *,
     camera_forward: float = 0.0,
 ) -> tuple[float, float] | None:
-    """Forward pinhole projection of a robot-frame point to normalized ``(u, v)``.
+    """Forward pinhole projection of a robot-frame point to normalized ``(u, v)`` (:func:`team_runtime.geometry.project`).
 
     Returns ``None`` when the point lies behind the camera.  The result may lie
     outside [0, 1] (outside the field of view); callers decide what is visible.
     """
     _check_finite(x=x, y=y, z=z, head_pan=head_pan, head_nod=head_nod, camera_forward=camera_forward)
-    rot = camera_rotation(head_pan, head_nod)
-    p = rot.T @ np.array([x - camera_forward, y, z - camera.height])
-    f, l, w = p
-    if f <= 1e-9:
-        return None
-    fu, fv = focal_lengths(camera)
-    return 0.5 - fu * l / f, 0.5 - fv * w / f
+    return geometry.project(x, y, z, head_pan, head_nod, camera, camera_forward)
 
 
 def viewing_ray(u: float, v: float, head_pan: float, head_nod: float, camera: CameraSpec) -> np.ndarray:  # noqa: D401
     """Unit direction, in the robot frame, of the ray through image point ``(u, v)``."""
     _check_finite(u=u, v=v, head_pan=head_pan, head_nod=head_nod)
-    fu, fv = focal_lengths(camera)
-    ray_c = np.array([1.0, -(u - 0.5) / fu, -(v - 0.5) / fv])
-    ray = camera_rotation(head_pan, head_nod) @ ray_c
+    ray = np.array(geometry.image_ray(u, v, head_pan, head_nod, camera))
     return ray / np.linalg.norm(ray)
 
 
@@ -130,21 +112,24 @@ def ground_point(
     horizon) or the intersection lies beyond ``max_range`` from the lens.
     ``x, y`` are relative to the body centre; ``range``, ``bearing`` and
     ``elevation`` are seen from the lens (the sensor's own polar coordinates).
+    The intersection is :func:`team_runtime.geometry.ray_plane`.
     """
     if not 0.0 <= target_height < camera.height:
         raise ProjectionError(
             f"target_height must lie in [0, camera height {camera.height} m), got {target_height!r}"
         )
-    ray = viewing_ray(u, v, head_pan, head_nod, camera)
-    drop = camera.height - target_height
-    if ray[2] >= -1e-9:
+    _check_finite(u=u, v=v, head_pan=head_pan, head_nod=head_nod)
+    ray = geometry.image_ray(u, v, head_pan, head_nod, camera)
+    if ray[2] >= -1e-9 * math.sqrt(ray[0] * ray[0] + ray[1] * ray[1] + ray[2] * ray[2]):
+        return None  # at or above the horizon (unit ray's z >= -1e-9)
+    hit = geometry.ray_plane(ray, camera, target_height)
+    if hit is None:
         return None
-    t = drop / -ray[2]
-    lx, ly = float(t * ray[0]), float(t * ray[1])
+    lx, ly = hit
     rng = math.hypot(lx, ly)
     if rng > max_range:
         return None
-    return GroundPoint(lx + camera_forward, ly, rng, math.atan2(ly, lx), math.atan2(drop, rng))
+    return GroundPoint(lx + camera_forward, ly, rng, math.atan2(ly, lx), math.atan2(camera.height - target_height, rng))
 
 
 def range_sigma(range_m: float, drop: float, elevation_sigma: float, floor: float = 0.0) -> float:

@@ -101,3 +101,13 @@ def test_perception_of_another_robot_or_from_the_past_is_refused():
     world.update(Perception(3, 0.1, "blue", 1, 0.0, 0.0, 0.0, 0.0, 0.0, Pose2D(0.0, 0.0, 0.0)))
     with pytest.raises(ValueError, match="older"):
         world.update(Perception(2, 0.05, "blue", 1, 0.0, 0.0, 0.0, 0.0, 0.0, Pose2D(0.0, 0.0, 0.0)))
+
+
+def test_pose_filter_wrap_keeps_its_upper_edge_on_the_shared_wrap():
+    """world.wrap_angle is team_runtime.geometry.wrap_angle with -pi moved to +pi: (-pi, pi]."""
+    from team_runtime.geometry import wrap_angle as shared
+
+    assert wrap_angle(math.pi) == math.pi and shared(math.pi) == -math.pi
+    assert wrap_angle(-math.pi) == math.pi
+    for a in (0.3, -2.0, 7.0, -7.0, 3.0 * math.pi + 0.1):
+        assert wrap_angle(a) == shared(a)
