@@ -18,7 +18,6 @@ towards the goal that blue attacks (the *+x goal*), y to the left of that.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from team_runtime.specs import PitchSpec

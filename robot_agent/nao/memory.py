@@ -16,7 +16,6 @@ Memories are saved as JSON (format ``nao-case-memory/1``).
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence

@@ -52,8 +52,8 @@ from robot_agent.nao.rules import load_rules
 from robot_agent.nao.store import save_memory
 from robot_agent.nao.truth import true_behavior, true_role
 from robot_agent.tracking import BallTracker, load_tracker_config, to_field
-from team_runtime import geometry
-from team_runtime.geometry import HEAD_MIN_RANGE, head_angles, wrap_angle
+from team_runtime.geometry import HEAD_MIN_RANGE, head_angles, to_robot, wrap_angle
+from team_runtime.geometry import to_field as point_to_field
 from team_runtime.messages import Command, Pose2D
 from team_runtime.specs import load_pitch, load_robot
 
@@ -228,7 +228,7 @@ class Observer:
             pose = per.pose
             ob = tracker.last_observation  # the raw single-frame measurement (same percept selection)
             if ob is not None:
-                raw_field = geometry.to_field(pose, ob.x, ob.y)
+                raw_field = point_to_field(pose, ob.x, ob.y)
             g = goalie_position(
                 per, pose, self.robot.camera, camera_forward=self.fwd, robot_height=self.robot.body.height,
                 goal_x=self.goal_x, goalie_offset=float(self.p["goalie_default_offset_m"]),
@@ -240,7 +240,7 @@ class Observer:
             g0 = float(self.p["glance_start_s"])
             if est is not None and not est.lost and g0 <= t < g0 + float(self.p["glance_s"]):
                 # glance at where the goalie should stand (robot frame of the pose estimate)
-                pan, nod = self.head_towards(*geometry.to_robot(pose, self.goal_x - float(self.p["goalie_default_offset_m"]), 0.0))
+                pan, nod = self.head_towards(*to_robot(pose, self.goal_x - float(self.p["goalie_default_offset_m"]), 0.0))
             elif est is not None and not est.lost:
                 pan, nod = self.head_towards(est.x, est.y)
             else:
@@ -353,7 +353,7 @@ def track_run(seed: int, params: dict, cfg: NaoConfig) -> dict[str, Any]:
     ticks = int(round(float(params["duration_s"]) * sim.frame_rate))
     bx0, by0 = params["ball_start"]
     # the run starts with the head on the ball
-    pan, nod = head_towards(robot, pitch.ball_radius, fwd, *geometry.to_robot(Pose2D(x0, y0, math.radians(th0)), bx0, by0))
+    pan, nod = head_towards(robot, pitch.ball_radius, fwd, *to_robot(Pose2D(x0, y0, math.radians(th0)), bx0, by0))
     for k in range(ticks):
         per = sim.perceptions()[ATTACKER]
         truth = sim.truth()
@@ -361,7 +361,7 @@ def track_run(seed: int, params: dict, cfg: NaoConfig) -> dict[str, Any]:
         # in the robot frame, as paper 2 §3.1 filters it ("relative to the robot's torso")
         tp = next(r.pose for r in truth.robots if (r.team, r.number) == ATTACKER)
         ob = tracker.last_observation
-        rows.append((truth.sim_time, *geometry.to_robot(tp, truth.ball_x, truth.ball_y),
+        rows.append((truth.sim_time, *to_robot(tp, truth.ball_x, truth.ball_y),
                      ob.x if ob else math.nan, ob.y if ob else math.nan,
                      est.x if est else math.nan, est.y if est else math.nan))
         if est is not None and not est.lost:
