@@ -18,7 +18,6 @@ towards the goal that blue attacks (the *+x goal*), y to the left of that.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from team_runtime.specs import PitchSpec
@@ -142,8 +141,3 @@ class FieldGeometry:
     def opponent_goal(self, team: str) -> tuple[float, float]:
         """Centre of the goal line that ``team`` attacks."""
         return (self.pitch.opponent_goal_x(team), 0.0)
-
-
-def wrap(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi

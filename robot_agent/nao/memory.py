@@ -16,12 +16,13 @@ Memories are saved as JSON (format ``nao-case-memory/1``).
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
 import numpy as np
+
+from team_runtime.geometry import wrap_angle
 
 from ..cbr.protocol import Retrieval, check_k
 from .config import LEVELS, NaoConfig, NaoConfigError
@@ -100,7 +101,7 @@ class HierarchicalCaseMemory:
         for name, w in spec.retrieval:
             diff = self._raw[name] - getattr(s, name)
             if name == "robot_theta":
-                diff = (diff + math.pi) % (2.0 * math.pi) - math.pi
+                diff = wrap_angle(diff)
             d2 += (w * diff) ** 2
         return np.sqrt(d2)
 
