@@ -140,10 +140,15 @@ class CompiledDiscretizer:
             mat[i, : len(e)] = e
         self._mat = mat
         self.n_edges = np.array([len(e) for e in edges], dtype=np.float64)  #: classes - 1 per column
-        # one sorted array of all edges, column j shifted by 2 j, for a single searchsorted per vector
-        self._offsets = 2.0 * np.arange(len(edges))
-        self._flat = np.concatenate([np.asarray(e) + o for e, o in zip(edges, self._offsets)]) if edges else np.empty(0)
-        self._starts = np.cumsum([0] + [len(e) for e in edges[:-1]]).astype(np.int64)
+
+    def _codes1(self, x: np.ndarray) -> np.ndarray:
+        """Class index per feature of one vector: the number of edges ``<= x`` (NaN -> 0).
+
+        Compared value by value against each column's own edges, so every
+        value lands in the class the interval table says (edges belong to the
+        class above them: intervals ``[a, b)``, the last ``[a, 1]``).
+        """
+        return (x[:, None] >= self._mat).sum(axis=1)
 
     def codes(self, x: np.ndarray) -> np.ndarray:
         """Class index per feature (int64, -1 for NaN) of a vector (F,) or matrix (N, F)."""
@@ -152,7 +157,7 @@ class CompiledDiscretizer:
             raise ValueError(f"expected {len(self._edges)} features, got {x.shape[-1]}")
         nan = np.isnan(x)
         if x.ndim == 1:
-            c = np.searchsorted(self._flat, x + self._offsets, side="right") - self._starts
+            c = self._codes1(x)
         elif x.shape[0] <= self._BULK_ROWS:
             c = (x[..., None] >= self._mat).sum(axis=-1).astype(np.int64)
         else:
@@ -164,7 +169,7 @@ class CompiledDiscretizer:
 
     def coded(self, x: np.ndarray, absent: float) -> np.ndarray:
         """Ordinals of one vector with ``absent`` in place of NaN (the retrieval query form)."""
-        c = np.searchsorted(self._flat, x + self._offsets, side="right") - self._starts
+        c = self._codes1(x)
         return np.where(np.isnan(x), absent, c / self.n_edges)
 
     def ordinal(self, x: np.ndarray) -> np.ndarray:

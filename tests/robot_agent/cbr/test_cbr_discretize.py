@@ -146,3 +146,42 @@ def test_discretize_helper():
     with pytest.raises(ValueError, match="no discretization"):
         raw.discretize(InputInstance())
     assert math.isclose(COARSE.edges("area")[0], 1 / 64)
+
+
+def _near_edges(draw_edges):
+    """Values on, just below and just above the interval edges, plus any value in [0, 1]."""
+    near = [v for e in draw_edges for v in (np.nextafter(e, 0.0), e, np.nextafter(e, 1.0))]
+    return st.one_of(st.sampled_from(near + [0.0, 1.0]), st.floats(0.0, 1.0))
+
+
+_ALL_EDGES = sorted({e for d in (COARSE, FINE) for _, es in d.tables for e in es})
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.sampled_from([COARSE, FINE]), st.data())
+def test_every_value_lands_in_the_class_its_interval_table_says(disc, data):
+    """Intervals are [a, b) (the last [a, 1]): the class is the number of edges <= x, column by column."""
+    lay = behaviour("seek_ball")
+    comp = disc.compile(lay.feature_types)
+    x = np.array([data.draw(_near_edges(_ALL_EDGES)) for _ in range(lay.n_features)])
+    want = [sum(1 for e in disc.edges(t) if e <= v) for t, v in zip(lay.feature_types, x)]
+    assert comp.codes(x).tolist() == want
+    assert comp.codes(x[None, :]).tolist() == [want]
+    assert comp.coded(x, -1.0).tolist() == pytest.approx([k / comp.n_edges[j] for j, k in enumerate(want)])
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.sampled_from([COARSE, FINE]), st.data())
+def test_a_case_retrieved_with_its_own_input_is_at_distance_zero(disc, data):
+    v = _near_edges(_ALL_EDGES)
+    cb = Casebase(behaviour("seek_ball"), discretizer=disc)
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    for k in range(5):  # other cases around it
+        cb.add(_case(float(rng.uniform()), (0.0, 1.0, 0.0), k))
+    inst = InputInstance(
+        (("ball", SceneObject("ball", data.draw(v), data.draw(v), data.draw(v))),), data.draw(v), data.draw(v)
+    )
+    own = cb.add(Case("seek_ball", inst, Solution.move(0.5, 0.5, 0.0), timestamp=9.0))
+    res = cb.retrieve(inst)
+    assert res is not None and res.distance == 0.0
+    assert res.case_id == own or cb.discretize(cb.get(res.case_id).instance) == cb.discretize(inst)
