@@ -16,7 +16,19 @@ from .efficiency import EfficiencyTerms, efficiency_of, eta
 from .layout import BehaviourLayout, SlotSpec, behaviour, instance_from_camera, load_behaviours
 from .maintain import MaintenanceReport, OscillationMonitor, maintenance_report, remove_null_motion
 from .retain import RetainDecision, retain
-from .retrieve import ABSENT, Casebase, Query, RetrievalResult, jaccard
+from .retrieve import (
+    ABSENT,
+    Casebase,
+    Query,
+    QueryError,
+    QueryInfError,
+    QueryLengthError,
+    QueryMaskError,
+    QueryNaNError,
+    QueryRangeError,
+    RetrievalResult,
+    jaccard,
+)
 from .store import CaseStore, StoreError
 
 __all__ = [
@@ -37,6 +49,12 @@ __all__ = [
     "OscillationMonitor",
     "Provenance",
     "Query",
+    "QueryError",
+    "QueryInfError",
+    "QueryLengthError",
+    "QueryMaskError",
+    "QueryNaNError",
+    "QueryRangeError",
     "RetainDecision",
     "RetrievalResult",
     "SceneObject",

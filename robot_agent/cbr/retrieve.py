@@ -227,15 +227,50 @@ class _Plan:
         self.single = parts[0] if len(parts) == 1 else None
 
 
+class QueryError(ValueError):
+    """A retrieval query that does not fit the casebase's layout; the message names what is wrong."""
+
+
+class QueryLengthError(QueryError):
+    """The query vector has the wrong number of features."""
+
+
+class QueryNaNError(QueryError):
+    """A query feature is NaN (absent objects are marked by the mask and ``ABSENT``, never NaN)."""
+
+
+class QueryInfError(QueryError):
+    """A query feature is infinite."""
+
+
+class QueryRangeError(QueryError):
+    """A present feature lies outside [0, 1], or an absent object's feature is not ``ABSENT``."""
+
+
+class QueryMaskError(QueryError):
+    """The presence mask has bits of object slots the layout does not have (or is negative)."""
+
+
 class Query:
-    """A prepared query: coded feature vector (ABSENT for absent objects) and mask."""
+    """A prepared query: coded feature vector (ABSENT for absent objects) and mask.
 
-    __slots__ = ("vector", "mask", "instance")
+    Queries made by :meth:`Casebase.query` come from a validated
+    :class:`InputInstance` and are marked ``checked``.  A query built by hand
+    (``Query(vector, mask)``) is validated by :meth:`Casebase.retrieve` and
+    :meth:`Casebase.candidates` the first time it is used (raising a
+    :class:`QueryError` subclass) and then marked checked.  ``checked=True``
+    is the documented unchecked path for internal callers that built the
+    vector from validated parts: no validation is paid on the hot path, and a
+    wrong vector gives a meaningless result instead of an error.
+    """
 
-    def __init__(self, vector: np.ndarray, mask: int, instance: InputInstance | None = None):
+    __slots__ = ("vector", "mask", "instance", "checked")
+
+    def __init__(self, vector: np.ndarray, mask: int, instance: InputInstance | None = None, *, checked: bool = False):
         self.vector = vector
         self.mask = int(mask)
         self.instance = instance
+        self.checked = bool(checked)
 
 
 class RetrievalResult:
@@ -624,7 +659,55 @@ class Casebase:
             q = self._compiled.coded(x, ABSENT)
         else:
             q = np.where(np.isnan(x), ABSENT, x)
-        return Query(q.astype(self._dtype, copy=False), mask, instance)
+        return Query(q.astype(self._dtype, copy=False), mask, instance, checked=True)
+
+    def validate(self, query: Query) -> Query:
+        """Check a hand-built :class:`Query` against the layout; raises a :class:`QueryError` subclass.
+
+        Checks, in order: vector length, mask bits (only slots the layout
+        has), NaN, infinity, present features within [0, 1] and absent
+        objects' features equal to ``ABSENT``.  Marks the query checked.
+        """
+        lay = self.layout
+        v = np.asarray(query.vector)
+        if v.ndim != 1 or v.shape[0] != lay.n_features:
+            raise QueryLengthError(
+                f"{lay.name!r} query: vector of shape {v.shape}, expected ({lay.n_features},) features"
+            )
+        if query.mask < 0 or query.mask >> lay.n_slots:
+            extra = [i for i in range(max(query.mask.bit_length(), 1)) if i >= lay.n_slots and query.mask >> i & 1]
+            raise QueryMaskError(
+                f"{lay.name!r} query: mask {query.mask:#b} has bits {extra or 'of a negative mask'} but the layout has "
+                f"{lay.n_slots} slots ({', '.join(s.name for s in lay.slots)})"
+            )
+        try:
+            v = v.astype(np.float64)
+        except (TypeError, ValueError):
+            raise QueryRangeError(f"{lay.name!r} query: vector of dtype {v.dtype} is not numeric") from None
+        names = lay.feature_names
+        bad = np.flatnonzero(np.isnan(v))
+        if len(bad):
+            raise QueryNaNError(f"{lay.name!r} query: NaN in {', '.join(names[i] for i in bad[:5])}")
+        bad = np.flatnonzero(np.isinf(v))
+        if len(bad):
+            raise QueryInfError(f"{lay.name!r} query: infinite {', '.join(names[i] for i in bad[:5])}")
+        present = np.zeros(lay.n_features, dtype=bool)
+        present[lay.present_columns(query.mask)] = True
+        bad = np.flatnonzero(present & ((v < 0.0) | (v > 1.0)))
+        if len(bad):
+            i = bad[0]
+            raise QueryRangeError(f"{lay.name!r} query: {names[i]} = {v[i]} is outside [0, 1]")
+        bad = np.flatnonzero(~present & (v != ABSENT))
+        if len(bad):
+            i = bad[0]
+            raise QueryRangeError(
+                f"{lay.name!r} query: {names[i]} = {v[i]} but its object is absent from mask "
+                f"{lay.mask_string(query.mask)} (expected ABSENT = {ABSENT})"
+            )
+        if query.vector.dtype != self._dtype:
+            query.vector = query.vector.astype(self._dtype)
+        query.checked = True
+        return query
 
     def discretize(self, instance: InputInstance) -> tuple[int, ...]:
         """Class index per feature (-1 for absent objects) of ``instance``."""
@@ -639,7 +722,7 @@ class Casebase:
 
     def _prep(self, query) -> Query:
         if isinstance(query, Query):
-            return query
+            return query if query.checked else self.validate(query)
         if isinstance(query, Case):
             query = query.instance
         if isinstance(query, InputInstance):
@@ -677,10 +760,13 @@ class Casebase:
         return plan
 
     def retrieve(self, query: InputInstance | Case | Query, two_stage: bool = True) -> RetrievalResult | None:
-        """The most similar case, or ``None`` for an empty casebase (§3.2)."""
+        """The most similar case, or ``None`` for an empty casebase (§3.2).
+
+        A hand-built :class:`Query` is validated first (see :meth:`validate`).
+        """
+        q = self._prep(query)
         if self._n == 0:
             return None
-        q = self._prep(query)
         qv = q.vector
         tol = self._tol
         if not two_stage:

@@ -363,3 +363,58 @@ def test_large_bucket_paths_match_the_small_ones(large_bucket_paths):
     r = small.retrieve(q)
     assert r.distance == 0.0 and r.case_id == int(b.ids[1])
     assert R.LUT_MIN_ROWS == 0
+
+
+# -- query validation at the retrieval boundary ------------------------------------------------
+
+
+def _checked_query_parts():
+    from robot_agent.cbr import behaviour as _b
+
+    cb = Casebase(_b("seek_ball"))
+    inst = InputInstance((("ball", SceneObject("ball", 0.4, 0.5, 0.2)),), 0.5, 0.5)
+    cb.add(Case("seek_ball", inst, Solution.move(0.0, 1.0, 0.0), timestamp=0.0))
+    good = cb.query(inst)
+    return cb, good
+
+
+@pytest.mark.parametrize(
+    "mutate, error, words",
+    [
+        (lambda v, m: (v[:-1], m), "QueryLengthError", "expected"),
+        (lambda v, m: (np.concatenate([v, [0.5]]), m), "QueryLengthError", "expected"),
+        (lambda v, m: (np.where(np.arange(len(v)) == 0, np.nan, v), m), "QueryNaNError", "NaN in ball.x"),
+        (lambda v, m: (np.where(np.arange(len(v)) == 1, np.inf, v), m), "QueryInfError", "infinite ball.y"),
+        (lambda v, m: (np.where(np.arange(len(v)) == 2, 1.5, v), m), "QueryRangeError", "ball.area = 1.5"),
+        (lambda v, m: (np.where(np.arange(len(v)) == 0, -0.2, v), m), "QueryRangeError", "outside"),
+        (lambda v, m: (v, m | 1 << 40), "QueryMaskError", "bits [40]"),
+        (lambda v, m: (v, -1), "QueryMaskError", "negative"),
+        (lambda v, m: (np.where(np.arange(len(v)) == 4, 0.5, v), m), "QueryRangeError", "absent"),
+    ],
+)
+def test_hand_built_queries_are_validated_with_named_errors(mutate, error, words):
+    import robot_agent.cbr as cbr
+
+    cb, good = _checked_query_parts()
+    v, m = mutate(good.vector.copy(), good.mask)
+    q = cbr.Query(v, m)
+    with pytest.raises(getattr(cbr, error), match=words.replace("[", r"\[").replace("]", r"\]")):
+        cb.retrieve(q)
+    with pytest.raises(cbr.QueryError):
+        cb.candidates(cbr.Query(v, m))
+    with pytest.raises(cbr.QueryError):  # also on an empty casebase
+        Casebase(cb.layout).retrieve(cbr.Query(v, m))
+
+
+def test_a_valid_hand_built_query_equals_the_prepared_one_and_the_unchecked_path_skips_checks():
+    import robot_agent.cbr as cbr
+
+    cb, good = _checked_query_parts()
+    assert good.checked
+    q = cbr.Query(good.vector.copy(), good.mask)
+    assert not q.checked
+    r = cb.retrieve(q)
+    assert q.checked and r.distance == cb.retrieve(good).distance == 0.0
+    # the documented unchecked path: no validation (the caller vouches for the vector)
+    bad = cbr.Query(np.full(len(good.vector), 0.5), good.mask, checked=True)
+    assert cb.retrieve(bad) is not None
