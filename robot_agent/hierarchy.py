@@ -279,8 +279,8 @@ class HigherModule:
         self.layout = decl.layout
         self.requires, self.provides = decl.requires, decl.provides
         self.name = decl.name
-        if len(casebase) == 0 and decl.manual_cases:
-            casebase.add_many(decl.manual_cases)
+        if decl.manual_cases:
+            casebase.seed(decl.manual_cases)  # one transaction: none or all, never a part
 
     def step(self, lower: tuple[ReactiveOutput, ...], situation: Mapping[str, float]) -> HigherOutput:
         scalars = {s: 0.0 for s in self.layout.scalars}

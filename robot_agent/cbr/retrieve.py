@@ -602,8 +602,35 @@ class Casebase:
         return self._insert([case])[0]
 
     def add_many(self, cases: Iterable[Case]) -> list[int]:
-        """Add several cases (each its own transaction when store-backed)."""
-        return [self.add(c) for c in cases]
+        """Add several cases; store-backed, in ONE transaction (a kill leaves none or all of them)."""
+        return self._add_many(cases, only_if_empty=False)
+
+    def seed(self, cases: Iterable[Case]) -> list[int]:
+        """Add ``cases`` only if the casebase holds none of its behaviour yet, atomically.
+
+        Store-backed, the emptiness check and the inserts are one transaction
+        (a kill during start-up leaves none or all of the seeds; a restart
+        then seeds again or finds them all).  If another connection seeded
+        first, its cases are loaded instead.  Returns the ids added here.
+        """
+        if len(self):
+            return []
+        ids = self._add_many(cases, only_if_empty=True)
+        if not ids and self.store is not None and not len(self):
+            self._insert([self._check(c) for c in self.store.cases(self.layout.name)])
+        return ids
+
+    def _add_many(self, cases: Iterable[Case], only_if_empty: bool) -> list[int]:
+        cases = [self._check(c) for c in cases]
+        for c in cases:
+            if c.id is not None and c.id in self._cases:
+                raise CaseError(f"case id {c.id} is already in the casebase")
+        if self.store is None:
+            if only_if_empty and len(self):
+                return []
+            return self._insert(cases)
+        ids = self.store.add_many(cases, only_if_empty=only_if_empty)
+        return self._insert([c.with_id(i) for c, i in zip(cases, ids)])
 
     def remove(self, ids: Iterable[int]) -> int:
         """Delete cases by id (from the store too, one transaction); returns how many."""

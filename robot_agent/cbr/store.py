@@ -35,7 +35,9 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import sqlite3
+import threading
 from pathlib import Path
 from typing import IO, Any, Iterable, Iterator
 
@@ -75,43 +77,96 @@ def _layout_key(d: dict[str, Any]) -> dict[str, Any]:
     return d
 
 
+class _Connection:
+    """The process's one SQLite connection to one casebase file (see :class:`CaseStore`)."""
+
+    __slots__ = ("db", "pid", "refs", "lock")
+
+    def __init__(self, db: sqlite3.Connection):
+        self.db = db
+        self.pid = os.getpid()
+        self.refs = 0
+        self.lock = threading.RLock()  #: serialises transactions of the stores sharing the connection
+
+
+_OPEN: dict[str, _Connection] = {}  #: resolved path -> the process's connection to it
+_OPEN_LOCK = threading.Lock()
+
+
+def open_connections() -> dict[str, int]:
+    """Resolved path -> number of :class:`CaseStore` objects sharing this process's connection to it."""
+    with _OPEN_LOCK:
+        return {k: c.refs for k, c in _OPEN.items() if c.pid == os.getpid()}
+
+
 class CaseStore:
-    """A SQLite casebase file (see the module docstring)."""
+    """A SQLite casebase file (see the module docstring).
+
+    **One connection per file per process.**  Every ``CaseStore`` on the same
+    file (by resolved path) in one process shares one SQLite connection,
+    reference-counted: :meth:`close` closes the connection when the last
+    store on it closes.  The file is never touched with plain file I/O: its
+    header is checked through SQLite.  (Opening and closing a database file
+    with plain I/O drops the process's POSIX locks on it; another process
+    then believes it holds the last connection, checkpoints and deletes the
+    WAL file still being written into, and committed cases are lost at the
+    next kill.)  A connection inherited over ``fork`` is never used or
+    closed by the child; the child opens its own.  The first store to open a
+    file sets the connection's ``busy_timeout`` and ``synchronous``.
+    """
 
     def __init__(self, path: str | Path, *, config: CbrConfig | None = None, create: bool = True):
         self.path = Path(path)
+        self._db = None
         cfg = (config or default_config()).store
-        exists = self.path.is_file() and self.path.stat().st_size > 0
         if self.path.exists() and not self.path.is_file():
             raise StoreError(f"{self.path}: is not a file")
+        key = str(self.path.resolve())
+        with _OPEN_LOCK:
+            conn = _OPEN.get(key)
+            if conn is not None and conn.pid != os.getpid():
+                del _OPEN[key]  # inherited over fork: the parent's, never touched here
+                conn = None
+            if conn is None:
+                conn = _Connection(self._connect(cfg, create))
+                _OPEN[key] = conn
+            conn.refs += 1
+        self._key, self._conn, self._db = key, conn, conn.db
+
+    def _connect(self, cfg, create: bool) -> sqlite3.Connection:
+        """Open and check (or create) the file: the first connection to it in this process."""
+        exists = self.path.is_file() and self.path.stat().st_size > 0
         if not exists and not create:
             raise StoreError(f"{self.path}: no casebase file there")
-        if exists:
-            with open(self.path, "rb") as fh:
-                head = fh.read(len(_SQLITE_MAGIC))
-            if head != _SQLITE_MAGIC:
-                raise StoreError(f"{self.path}: not a casebase (not an SQLite file; corrupt or foreign)")
         try:
-            self._db = sqlite3.connect(str(self.path), isolation_level=None)
+            db = sqlite3.connect(str(self.path), isolation_level=None, check_same_thread=False)
         except sqlite3.Error as exc:
             raise StoreError(f"{self.path}: cannot open: {exc}") from None
+        self._db = db
         try:
-            self._db.execute(f"PRAGMA busy_timeout = {int(cfg.busy_timeout_ms)}")
+            db.execute(f"PRAGMA busy_timeout = {int(cfg.busy_timeout_ms)}")
             if exists:
+                try:  # the header check, through SQLite: a file that is not SQLite fails its first read
+                    db.execute("PRAGMA schema_version").fetchone()
+                except sqlite3.DatabaseError:
+                    raise StoreError(f"{self.path}: not a casebase (not an SQLite file; corrupt or foreign)") from None
                 self._validate()
             else:
                 self._create()
-            mode = self._db.execute("PRAGMA journal_mode = WAL").fetchone()[0]
+            mode = db.execute("PRAGMA journal_mode = WAL").fetchone()[0]
             if str(mode).lower() != "wal":
                 raise StoreError(f"{self.path}: cannot switch to WAL mode (got {mode})")
-            self._db.execute(f"PRAGMA synchronous = {cfg.synchronous}")
-            self._db.execute("PRAGMA foreign_keys = ON")
+            db.execute(f"PRAGMA synchronous = {cfg.synchronous}")
+            db.execute("PRAGMA foreign_keys = ON")
         except sqlite3.DatabaseError as exc:
-            self._db.close()
+            db.close()
             raise StoreError(f"{self.path}: not a usable casebase (corrupt or foreign file): {exc}") from None
         except BaseException:
-            self._db.close()
+            db.close()
             raise
+        finally:
+            self._db = None
+        return db
 
     # -- opening ---------------------------------------------------------------------------------
 
@@ -213,28 +268,73 @@ class CaseStore:
 
     def _tx(self, sql: str, params: Any = (), many: bool = False) -> sqlite3.Cursor:
         db = self._db
-        db.execute("BEGIN IMMEDIATE")
-        try:
-            cur = db.executemany(sql, params) if many else db.execute(sql, params)
-            db.execute("COMMIT")
-            return cur
-        except BaseException:
-            if db.in_transaction:
-                db.execute("ROLLBACK")
-            raise
+        with self._conn.lock:
+            db.execute("BEGIN IMMEDIATE")
+            try:
+                cur = db.executemany(sql, params) if many else db.execute(sql, params)
+                db.execute("COMMIT")
+                return cur
+            except BaseException:
+                if db.in_transaction:
+                    db.execute("ROLLBACK")
+                raise
 
-    def add(self, case: Case) -> int:
-        """Insert one case in its own transaction; returns its id once committed."""
+    def _row(self, case: Case) -> tuple[str, list[Any]]:
         if not isinstance(case, Case):
             raise CaseError(f"expected a Case, got {type(case).__name__}")
-        if self._db.execute("SELECT 1 FROM behaviours WHERE name = ?", (case.behaviour,)).fetchone() is None:
-            raise StoreError(f"{self.path}: behaviour {case.behaviour!r} is not registered (register its layout first)")
         d = case.to_dict()
         cols = "behaviour, instance, solution, efficiency, provenance, timestamp"
         vals = [case.behaviour, json.dumps(d["instance"]), json.dumps(d["solution"]), case.efficiency, d["provenance"], case.timestamp]
         if case.id is not None:
             cols = "id, " + cols
             vals = [case.id] + vals
+        return cols, vals
+
+    def add_many(self, cases: Iterable[Case], *, only_if_empty: bool = False) -> list[int]:
+        """Insert ``cases`` in ONE transaction (all or none survive a kill); returns their ids.
+
+        ``only_if_empty``: insert only when no case of the cases' behaviour
+        is stored yet, checked inside the same transaction (the seeding of
+        manual cases: a kill leaves none or all of them, and a restart or a
+        second process seeding at the same time never doubles them);
+        returns ``[]`` when the behaviour already has cases.
+        """
+        cases = list(cases)
+        rows = [self._row(c) for c in cases]
+        if not rows:
+            return []
+        names = {c.behaviour for c in cases}
+        for name in sorted(names):
+            if self._db.execute("SELECT 1 FROM behaviours WHERE name = ?", (name,)).fetchone() is None:
+                raise StoreError(f"{self.path}: behaviour {name!r} is not registered (register its layout first)")
+        db = self._db
+        with self._conn.lock:
+            db.execute("BEGIN IMMEDIATE")
+            try:
+                if only_if_empty:
+                    q = f"SELECT COUNT(*) FROM cases WHERE behaviour IN ({', '.join('?' * len(names))})"
+                    if db.execute(q, sorted(names)).fetchone()[0]:
+                        db.execute("ROLLBACK")
+                        return []
+                ids = []
+                for cols, vals in rows:
+                    ids.append(int(db.execute(f"INSERT INTO cases({cols}) VALUES ({', '.join('?' * len(vals))})", vals).lastrowid))
+                db.execute("COMMIT")
+                return ids
+            except sqlite3.IntegrityError as exc:
+                if db.in_transaction:
+                    db.execute("ROLLBACK")
+                raise StoreError(f"{self.path}: cannot store cases: {exc}") from None
+            except BaseException:
+                if db.in_transaction:
+                    db.execute("ROLLBACK")
+                raise
+
+    def add(self, case: Case) -> int:
+        """Insert one case in its own transaction; returns its id once committed."""
+        cols, vals = self._row(case)
+        if self._db.execute("SELECT 1 FROM behaviours WHERE name = ?", (case.behaviour,)).fetchone() is None:
+            raise StoreError(f"{self.path}: behaviour {case.behaviour!r} is not registered (register its layout first)")
         try:
             cur = self._tx(f"INSERT INTO cases({cols}) VALUES ({', '.join('?' * len(vals))})", vals)
         except sqlite3.IntegrityError as exc:
@@ -290,9 +390,19 @@ class CaseStore:
                 raise StoreError(f"{self.path}: case {cid} is malformed: {exc}") from None
 
     def close(self) -> None:
-        if getattr(self, "_db", None) is not None:
-            self._db.close()
-            self._db = None
+        """Release this store; the shared connection closes with the last store on the file."""
+        if getattr(self, "_db", None) is None:
+            return
+        self._db = None
+        conn = self._conn
+        with _OPEN_LOCK:
+            conn.refs -= 1
+            if conn.refs > 0:
+                return
+            if _OPEN.get(self._key) is conn:
+                del _OPEN[self._key]
+        if conn.pid == os.getpid():
+            conn.db.close()
 
     def __enter__(self) -> "CaseStore":
         return self

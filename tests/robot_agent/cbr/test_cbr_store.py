@@ -194,3 +194,139 @@ def test_discretization_is_stored_with_the_behaviour(tmp_path):
         assert cb.discretizer is None
     with Casebase.open(raw, LAYOUT) as cb:
         assert cb.discretizer is None
+
+
+AGENT_LEARNER = textwrap.dedent(
+    """
+    import sys
+    import numpy as np
+    from robot_agent.cbr import Case, InputInstance, SceneObject, Solution
+    from robot_agent.hierarchy import Hierarchy, load_hierarchy_config
+    from team_runtime.specs import load_robot
+    # the agent's way of opening its file: every module of the hierarchy on the same casebase
+    h = Hierarchy.open(load_hierarchy_config(), load_robot("aibo-ers7"), sys.argv[1])
+    cb = h.casebases["seek_ball"]
+    rng = np.random.default_rng(11)
+    with open(sys.argv[2], "a") as log:
+        print("ready", flush=True)
+        k = 0
+        while True:
+            inst = InputInstance((("ball", SceneObject("ball", *rng.uniform(size=3))),), rng.uniform(), rng.uniform())
+            cid = cb.add(Case("seek_ball", inst, Solution.move(0.0, 1.0, 0.0), provenance="own_experience", timestamp=float(k)))
+            log.write(f"{cid}\\n")   # written only after add() returned (the commit)
+            log.flush()
+            k += 1
+    """
+)
+
+
+def test_reader_process_with_the_cli_while_an_agent_learns_then_sigkill_loses_nothing(tmp_path, procs):
+    """Every case add() returned survives a SIGKILL even while another process reads the file repeatedly."""
+    import os
+    import time
+
+    path, log = tmp_path / "agent.sqlite", tmp_path / "committed.txt"
+    agent = procs.start("-c", AGENT_LEARNER, str(path), str(log))
+    assert agent.stdout.readline().strip() == "ready", agent.stderr.read()
+    reads = 0
+    deadline = time.monotonic() + 60
+    while reads < 6 and time.monotonic() < deadline:
+        r = procs.cli("casebase", "stats", str(path))
+        out, err = r.communicate(timeout=60)
+        assert r.returncode == 0, err
+        reads += 1
+    time.sleep(0.3)  # more cases committed after the last reader closed the file
+    os.kill(agent.pid, signal.SIGKILL)
+    agent.wait(10)
+    assert agent.returncode == -signal.SIGKILL
+    committed = [int(x) for x in log.read_text().split()]
+    assert len(committed) > 50 and reads == 6
+    with CaseStore(path, create=False) as st:
+        have = {c.id for c in st.cases("seek_ball")}
+        assert st._db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    lost = sorted(set(committed) - have)
+    assert not lost, f"{len(lost)} of {len(committed)} committed cases lost (first {lost[:5]})"
+
+
+def test_one_shared_connection_per_file_per_process_reference_counted(tmp_path):
+    from robot_agent.cbr.store import open_connections
+
+    path = tmp_path / "shared.sqlite"
+    a = Casebase.open(path, LAYOUT)
+    b = CaseStore(tmp_path / "." / "shared.sqlite")  # another spelling of the same file
+    key = str(path.resolve())
+    assert a.store._db is b._db and open_connections()[key] == 2
+    a.add(make_case(np.random.default_rng(0), 0))
+    a.close()
+    assert open_connections()[key] == 1 and b.count() == 1  # still usable after the other closed
+    b.close()
+    b.close()  # idempotent
+    assert key not in open_connections()
+
+
+def test_add_many_is_one_transaction_all_or_none(tmp_path):
+    path = tmp_path / "atomic.sqlite"
+    rng = np.random.default_rng(1)
+    with Casebase.open(path, LAYOUT) as cb:
+        cases = [make_case(rng, k).with_id(100 + k) for k in range(5)] + [make_case(rng, 9).with_id(100)]
+        with pytest.raises(StoreError, match="cannot store cases"):
+            cb.store.add_many(cases)  # the sixth collides with the first: the whole batch rolls back
+        assert cb.store.count() == 0
+        assert len(cb.seed(cases[:5])) == 5 and cb.seed(cases[:5]) == []
+    with CaseStore(path) as st:
+        assert st.add_many([make_case(rng, 1)], only_if_empty=True) == []  # seeded already, checked in the transaction
+        assert st.count() == 5
+
+
+def test_manual_play_cases_are_seeded_once_in_one_transaction(tmp_path):
+    from robot_agent.hierarchy import Hierarchy, load_hierarchy_config
+    from team_runtime.specs import load_robot
+
+    cfg, robot = load_hierarchy_config(), load_robot("aibo-ers7")
+    n = len(cfg.higher.manual_cases)
+    assert n > 1
+    path = tmp_path / "agent.sqlite"
+    for _ in range(2):  # a restart finds them all and adds none
+        h = Hierarchy.open(cfg, robot, path)
+        assert len(h.higher.casebase) == n
+        h.close()
+    with CaseStore(path) as st:
+        assert st.count(cfg.higher.name) == n
+
+
+STARTER = textwrap.dedent(
+    """
+    import sys
+    from robot_agent.hierarchy import Hierarchy, load_hierarchy_config
+    from team_runtime.specs import load_robot
+    print("importing done", flush=True)
+    Hierarchy.open(load_hierarchy_config(), load_robot("aibo-ers7"), sys.argv[1])
+    print("opened", flush=True)
+    import time; time.sleep(60)
+    """
+)
+
+
+def test_a_kill_during_start_up_leaves_none_or_all_manual_cases_and_a_restart_completes(tmp_path, procs):
+    import time
+
+    from robot_agent.hierarchy import load_hierarchy_config
+
+    name, n = load_hierarchy_config().higher.name, len(load_hierarchy_config().higher.manual_cases)
+    path = tmp_path / "start.sqlite"
+    for delay in (0.0, 0.02, 0.05, 0.1):
+        p = procs.start("-c", STARTER, str(path))
+        assert p.stdout.readline().strip() == "importing done", p.stderr.read()
+        time.sleep(delay)  # the kill lands somewhere in the opening and seeding
+        p.send_signal(signal.SIGKILL)
+        p.wait(10)
+        if path.exists():
+            with CaseStore(path) as st:
+                if name in st.behaviours():
+                    assert st.count(name) in (0, n)
+    p = procs.start("-c", STARTER, str(path))
+    assert p.stdout.readline().strip() == "importing done"
+    assert p.stdout.readline().strip() == "opened", p.stderr.read()
+    procs.stop(p, signal.SIGKILL)
+    with CaseStore(path) as st:
+        assert st.count(name) == n
