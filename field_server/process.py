@@ -281,6 +281,10 @@ class FieldProcess:
         if why:
             self._reject(key, why)
             return
+        if cmd.tick > self.sim.tick:
+            # no perception of that tick was published yet: forged or from an earlier episode; never adopted
+            self.counts["dropped_tick_ahead"] += 1
+            return
         rid = (cmd.team, cmd.number)
         sent = self._sent.get(rid)
         if sent is not None and sent[0] == cmd.tick:

@@ -37,6 +37,10 @@ MODES = ("learn", "demonstrate", "play", "expert")
 TEAM_WORLD_EVERY = 3  #: publish the team-world message every this many ticks (10 Hz at 30 Hz frames)
 IDLE_POLL_S = 0.05
 LATENCY_WINDOW = 100_000  #: brain step times kept for the statistics (about 55 min at 30 Hz)
+#: A perception whose tick is more than this many ticks ahead of the field's clock (or, before any clock,
+#: of the last accepted perception) is dropped and counted, never adopted: 30 ticks = 1 s at 30 Hz frames,
+#: far more than the one tick a perception can legitimately run ahead of the clock message.
+MAX_TICK_AHEAD = 30
 EPISODE_GUARD_S = 0.5  #: a scenario event this close to our newest perception time is the episode we are in  #: inbox wait when nothing arrives, s
 
 
@@ -71,7 +75,9 @@ class AgentProcess:
         self.lockstep = True
         self.state = M.GameState.INITIAL
         self._last_sim_time: float | None = None
-        self.stats = {"perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0, "skipped_stale": 0, "step_s": deque(maxlen=LATENCY_WINDOW)}
+        self._clock_tick: int | None = None  #: tick of the newest clock message (the field's own count)
+        self._accepted_tick = 0  #: tick of the last accepted perception
+        self.stats = {"dropped_foreign_robot": 0, "dropped_tick_ahead": 0, "perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0, "skipped_stale": 0, "step_s": deque(maxlen=LATENCY_WINDOW)}
 
     def run(self) -> int:
         with self.node as node:
@@ -110,7 +116,7 @@ class AgentProcess:
         newest: M.Perception | None = None
         for key, payload in items:
             if key == self._perception_key:
-                p = self.node.decode(key, payload, M.Perception)
+                p = self._accept(self.node.decode(key, payload, M.Perception))
                 if p is not None and (newest is None or p.tick > newest.tick):
                     if newest is not None:
                         self.stats["skipped_stale"] += 1
@@ -123,6 +129,7 @@ class AgentProcess:
                 c = self.node.decode(key, payload, M.Clock)
                 if c is not None:
                     self.state, self.lockstep = c.state, c.lockstep
+                    self._clock_tick = c.tick
             else:
                 try:
                     info = parse(key)
@@ -141,6 +148,27 @@ class AgentProcess:
             self._last_sim_time = newest.sim_time
             if self.part.on_tick(newest.tick):
                 self._act(newest)
+
+    def _accept(self, p: M.Perception | None) -> M.Perception | None:
+        """``p`` if it is for this robot and its tick is consistent with the field's clock, else None (counted).
+
+        A perception naming another robot is never answered (the answer would
+        name that robot on our command key).  A tick more than
+        :data:`MAX_TICK_AHEAD` ahead of the newest clock tick (before any
+        clock: of the last accepted perception) is dropped, so that one forged
+        tick cannot make the lockstep participant drop every real tick below it.
+        """
+        if p is None:
+            return None
+        if p.team != self.team or p.number != self.number:
+            self.stats["dropped_foreign_robot"] += 1
+            return None
+        ref = self._clock_tick if self._clock_tick is not None else self._accepted_tick
+        if p.tick > ref + MAX_TICK_AHEAD:
+            self.stats["dropped_tick_ahead"] += 1
+            return None
+        self._accepted_tick = p.tick
+        return p
 
     def _open_keyboard(self):
         if not getattr(self.args, "teleop", False):

@@ -78,3 +78,32 @@ def test_realtime_halts_a_robot_whose_commands_stop():
     assert 0.02 < walked < 1.0
     assert xs[-1] == xs[-30]  # standing at the end
     assert proc.stats()["mode"] == "realtime"
+
+
+def test_commands_naming_another_robot_or_a_tick_ahead_of_the_field_are_dropped_and_counted():
+    net = FakeNetwork()
+    keys = Keys("fk")
+    agent = FakeBus(net)
+    pub = agent.publisher(keys.command("blue", 1), reliable=True)
+    seen = []
+
+    def on_perception(key, payload):
+        p = codec.decode(payload, M.Perception)
+        seen.append(p.tick)
+        pub.put(codec.encode(M.Command(2**53, "blue", 1, 1.0, 0.0, 0.0, 0.0, 0.0)))  # far ahead: dropped
+        pub.put(codec.encode(M.Command(p.tick, "blue", 2, 1.0, 0.0, 0.0, 0.0, 0.0)))  # another robot on our key
+        pub.put(codec.encode(M.Command(p.tick, "blue", 1, 0.0, 0.0, 0.0, 0.0, 0.0)))  # the real answer
+
+    agent.subscribe(keys.perception("blue", 1), on_perception)
+    args = make_args("--field", "fk", "--pitch", "spl", "--robots", "blue/1:nao", "blue/2:nao", "--deadline", "1.0", "--ticks", "5", "--wait-agents", "1")
+    proc, th = start(args, net)
+    th.start()
+    token = agent.declare_token(keys.agent_alive("blue", 1))
+    th.join(30)
+    assert not th.is_alive()
+    token.close()
+    st = proc.stats()
+    assert st["total_ticks"] == 5 and st["misses"] == {}
+    n = st["total_ticks"]  # the commands of each stepped tick were handled (the final tick's may not be)
+    assert proc.counts["dropped_tick_ahead"] == n and proc.counts["on_time"] == n and st["early"] == 0
+    assert st["rejected"] == {keys.command("blue", 1): n}

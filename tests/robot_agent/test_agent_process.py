@@ -190,3 +190,41 @@ def test_agent_drops_malformed_perceptions_and_keeps_answering(procs, free_port,
         router.close()
     s = json.loads(stats.read_text())
     assert sum(s["rejected"].values()) == 2
+
+
+def test_agent_drops_a_forged_far_ahead_tick_and_perceptions_of_another_robot(procs, free_port, tmp_path):
+    """A perception of tick 2**53 is dropped, never adopted (the agent keeps answering); one naming blue/2 is not answered."""
+    field = "t-forged"
+    router = ZenohBus(BusConfig.embedded_router(free_port))
+    stats = tmp_path / "a.json"
+    ag = _agent(procs, free_port, field, 1, "play", None, stats)
+    k = Keys(field)
+    got: list[M.Command] = []
+    router.subscribe(k.command("blue", 1), lambda key, p: got.append(codec.decode(p, M.Command)))
+    up = threading.Event()
+    router.watch_liveliness(k.agent_alive("blue", 1), lambda key, alive: alive and up.set())
+    try:
+        assert up.wait(60)
+        clock = router.publisher(k.clock(), reliable=True)
+        pub = router.publisher(k.perception("blue", 1), reliable=True)
+        base = M.Perception(tick=0, sim_time=0.0, team="blue", number=1, head_pan=0.0, head_nod=0.3, odom_dx=0.0, odom_dy=0.0,
+                            odom_dtheta=0.0, pose=M.Pose2D(0.0, 0.0, 0.0), objects=(M.CameraObject(M.ObjectKind.BALL, 0.5, 0.6, 0.02),))
+
+        def perception(**kw):
+            return codec.encode(M.Perception(**{**{f: getattr(base, f) for f in base.__slots__}, **kw}))
+
+        for tick in range(6):
+            clock.put(codec.encode(M.Clock(tick=tick, sim_time=tick / 30, state=M.GameState.PLAYING, lockstep=True)))
+            if tick == 2:
+                pub.put(perception(tick=2**53, sim_time=tick / 30))  # forged: far ahead of the clock
+                pub.put(perception(tick=tick, sim_time=tick / 30, number=2))  # names another robot
+            pub.put(perception(tick=tick, sim_time=tick / 30))
+            assert wait_for(lambda: len(got) > tick, timeout=20), [c.tick for c in got]
+        time.sleep(0.3)
+        assert [c.tick for c in got] == [0, 1, 2, 3, 4, 5]  # every real tick answered, nothing else
+        assert all((c.team, c.number) == ("blue", 1) for c in got)
+    finally:
+        procs.stop(ag)
+        router.close()
+    s = json.loads(stats.read_text())
+    assert s["dropped_tick_ahead"] == 1 and s["dropped_foreign_robot"] == 1
