@@ -140,6 +140,7 @@ class AiboBrain:
         """A new episode (the field server reset a scenario): forget the short-term state."""
         self.tracker.reset()
         self.world.reset()
+        self.vision.reset()  # the search side must not depend on how many ticks ran before the reset
         self._last_time = None
         for lr in self.learners.values():
             lr.abandon(0.0, "reset")

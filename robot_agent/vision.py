@@ -592,6 +592,11 @@ class ActiveVision:
         self.camera_forward = self.cfg.camera_forward_for(robot)
         self.last_bearing = 0.0  #: robot-frame bearing of the focus object when last seen, rad
 
+    def reset(self) -> None:
+        """A new episode: forget the search (its side and start time) and the last bearing."""
+        self.search = SearchBall(self.robot, self.cfg)
+        self.last_bearing = 0.0
+
     def focus_for(self, behaviour: str) -> ObjectKind:
         """The object kind the camera should follow for ``behaviour`` (ball if unlisted)."""
         return self.cfg.focus.get(behaviour, ObjectKind.BALL)

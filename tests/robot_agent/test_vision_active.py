@@ -114,3 +114,15 @@ def test_search_finds_a_ball_behind_the_robot():
         sim.command(Command(p.tick, "blue", 1, 0.0, 0.0, h.turn or 0.0, h.pan, h.nod))
         sim.step()
     assert found is not None and found < 12.0
+
+
+def test_reset_forgets_the_last_bearing_and_the_search():
+    from robot_agent.vision import ActiveVision
+    from team_runtime.specs import load_robot
+
+    av = ActiveVision(load_robot("aibo-ers7"))
+    fresh = (av.last_bearing, av.search.t0, av.search.side)
+    av.last_bearing = -0.7
+    av.search.start(3.0, -1.0)
+    av.reset()
+    assert (av.last_bearing, av.search.t0, av.search.side) == fresh
