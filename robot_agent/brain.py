@@ -151,6 +151,7 @@ class AiboBrain:
         """A new episode (the field server reset a scenario): forget the short-term state."""
         self.tracker.reset()
         self.world.reset()
+        self.vision.reset()  # the search side must not depend on how many ticks ran before the reset
         for lr in self.learners.values():
             lr.abandon(0.0, "reset")
         if self.demonstrator is not None and hasattr(self.demonstrator, "reset"):

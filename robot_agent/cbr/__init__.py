@@ -17,7 +17,19 @@ from .layout import BehaviourLayout, SlotSpec, behaviour, instance_from_camera, 
 from .maintain import MaintenanceReport, OscillationMonitor, maintenance_report, remove_null_motion
 from .retain import RetainDecision, retain
 from .protocol import Retrieval, Retriever
-from .retrieve import ABSENT, Casebase, Query, RetrievalResult, jaccard
+from .retrieve import (
+    ABSENT,
+    Casebase,
+    Query,
+    QueryError,
+    QueryInfError,
+    QueryLengthError,
+    QueryMaskError,
+    QueryNaNError,
+    QueryRangeError,
+    RetrievalResult,
+    jaccard,
+)
 from .store import CaseStore, StoreError
 
 __all__ = [
@@ -38,6 +50,12 @@ __all__ = [
     "OscillationMonitor",
     "Provenance",
     "Query",
+    "QueryError",
+    "QueryInfError",
+    "QueryLengthError",
+    "QueryMaskError",
+    "QueryNaNError",
+    "QueryRangeError",
     "RetainDecision",
     "Retrieval",
     "RetrievalResult",
