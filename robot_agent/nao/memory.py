@@ -162,7 +162,7 @@ class HierarchicalCaseMemory:
             for name, w in spec.retrieval:
                 diff = self._raw[name][i] - getattr(query.situation, name)
                 if name == "robot_theta":
-                    diff = (diff + math.pi) % (2.0 * math.pi) - math.pi
+                    diff = wrap_angle(diff)
                 terms.append((name, float((w * diff) ** 2 / d[i]) if d[i] > 0 else 0.0))
             out.append(Retrieval(i, float(d[i]), tuple(terms)))
         return tuple(out)
