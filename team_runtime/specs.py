@@ -8,21 +8,26 @@ way a real robot's software knows its own body.  They live in
 source.  Angles are degrees in the files and radians here.
 
 A user passes a shipped name (``aibo-ers7``, ``nao``; ``four-legged``, ``spl``)
-or a path to their own TOML file.  A missing key, a wrong type or a
-non-positive size raises :class:`SpecError` naming the file and the key.
+or a path to their own TOML file.  The files are read by
+:mod:`team_runtime.config` against the schemas below: a missing or unknown
+key, a wrong type or a non-positive size raises :class:`SpecError` (a
+:class:`~team_runtime.config.ConfigError`) naming the file and the key.
 """
 
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
+
+import msgspec
+
+from team_runtime.config import Angle180, ConfigError, NonNegative, Positive, PositiveInt, Schema, load
 
 
-class SpecError(ValueError):
+class SpecError(ConfigError):
     """A robot or pitch description that cannot be used; names the file and key."""
 
 
@@ -65,6 +70,18 @@ class BodySpec:
 
 
 @dataclass(frozen=True)
+class KickGeometry:
+    """Where a robot's kick reaches and where each kick primitive sends the ball (``[kick]``)."""
+
+    reach: float  #: m, ball centre up to this far beyond the body's front edge (+ ball radius)
+    lateral_reach: float  #: m, and within this of the robot's x axis
+    angles: tuple[tuple[str, float], ...]  #: primitive -> rad, relative to the heading, left positive
+
+    def angle(self, primitive: str) -> float:
+        return dict(self.angles)[primitive]
+
+
+@dataclass(frozen=True)
 class RobotSpec:
     name: str
     camera: CameraSpec
@@ -72,6 +89,7 @@ class RobotSpec:
     walk: WalkSpec
     body: BodySpec
     source: str  #: the file it was loaded from
+    kick: KickGeometry | None = None  #: None: the robot file has no [kick] table
 
 
 @dataclass(frozen=True)
@@ -126,125 +144,152 @@ _CONFIG = resources.files("team_runtime") / "config"
 _DIRS = {"robot": "robots", "pitch": "pitches"}
 
 
-def _load(kind: str, name_or_path: str | Path) -> tuple[dict[str, Any], str]:
+# ---------------------------------------------------------------- file schemas
+# The shape of robots/*.toml and pitches/*.toml; units in the key names,
+# angles in degrees (converted to radians by load_robot / load_pitch).
+
+
+class RobotCameraFile(Schema):
+    hfov_deg: Annotated[float, msgspec.Meta(gt=0.0, lt=180.0)]  #: horizontal field of view, deg
+    vfov_deg: Annotated[float, msgspec.Meta(gt=0.0, lt=180.0)]  #: vertical field of view, deg
+    width_px: PositiveInt  #: image width, px
+    height_px: PositiveInt  #: image height, px
+    frame_rate_hz: Positive  #: Hz
+    height_m: Positive  #: lens above the ground, head level, m
+    forward_m: float = 0.0  #: lens ahead of the body centre, m
+
+
+class RobotHeadFile(Schema):
+    pan_min_deg: float  #: deg, left positive
+    pan_max_deg: float
+    nod_min_deg: float  #: deg, camera pitch, down positive
+    nod_max_deg: float
+    max_speed_deg_s: Positive  #: deg/s per joint
+
+    def __post_init__(self) -> None:
+        if self.pan_min_deg >= self.pan_max_deg or self.nod_min_deg >= self.nod_max_deg:
+            raise ValueError("head ranges must have min < max")
+
+
+class RobotWalkFile(Schema):
+    forward_max_m_s: Positive
+    backward_max_m_s: Positive  #: a positive magnitude
+    strafe_max_m_s: Positive
+    turn_max_rad_s: Positive
+    linear_accel_m_s2: Positive
+    turn_accel_rad_s2: Positive
+
+
+class RobotBodyFile(Schema):
+    length_m: Positive  #: along the robot's x axis
+    width_m: Positive
+    height_m: Positive
+    mass_kg: Positive
+
+
+class RobotKickFile(Schema):
+    reach_m: Positive  #: ball centre up to this far beyond the body's front edge (+ ball radius), m
+    lateral_reach_m: Positive  #: and within this of the robot's x axis, m
+    angles_deg: dict[str, Angle180]  #: kick primitive -> direction relative to the heading, deg, left positive
+
+
+class RobotFile(Schema):
+    """``team_runtime/config/robots/<name>.toml``."""
+
+    name: str
+    camera: RobotCameraFile
+    head: RobotHeadFile
+    walk: RobotWalkFile
+    body: RobotBodyFile
+    kick: RobotKickFile | None = None  #: absent: the field server's ``[model.default]`` kick applies
+
+
+class PitchGoalsFile(Schema):
+    width_m: Positive  #: between the inner sides of the posts
+    depth_m: Positive
+    height_m: Positive
+    post_radius_m: Positive
+    plus_x: str  #: colour of the goal at +x (attacked by blue)
+    minus_x: str
+
+
+class PitchBeaconFile(Schema):
+    tag: str
+    x: float  #: m, field frame
+    y: float  #: m
+
+
+class PitchBeaconSizeFile(Schema):
+    radius_m: NonNegative = 0.0
+    height_m: NonNegative = 0.0
+
+
+class PitchFile(Schema):
+    """``team_runtime/config/pitches/<name>.toml``."""
+
+    name: str
+    length_m: Positive  #: field of play along x
+    width_m: Positive  #: along y
+    walls: bool  #: ball and robots bounce off walls on the boundary
+    ball_radius_m: Positive
+    ball_mass_kg: Positive
+    goals: PitchGoalsFile
+    ball_color: str = ""  #: documentation only
+    wall_margin_m: NonNegative = 0.0  #: documentation only: the walls stand on the boundary
+    carpet_length_m: Positive | None = None  #: m; default: length_m
+    carpet_width_m: Positive | None = None
+    beacons: list[PitchBeaconFile] = []
+    beacon: PitchBeaconSizeFile = PitchBeaconSizeFile()
+
+
+def _load(kind: str, name_or_path: str | Path, schema: type[Any]) -> tuple[Any, str]:
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists():
-        path = p
-        if not path.is_file():
-            raise SpecError(f"{kind} file {path} does not exist")
-        text = path.read_text(encoding="utf-8")
-    else:
-        res = _CONFIG / _DIRS[kind] / f"{name_or_path}.toml"
-        if not res.is_file():
-            shipped = sorted(r.name.removesuffix(".toml") for r in (_CONFIG / _DIRS[kind]).iterdir())
-            raise SpecError(f"unknown {kind} {str(name_or_path)!r}; shipped: {', '.join(shipped)}")
-        path = Path(str(res))
-        text = res.read_text(encoding="utf-8")
-    try:
-        return tomllib.loads(text), str(path)
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(f"{path}: not valid TOML: {exc}") from None
-
-
-class _Reader:
-    def __init__(self, data: dict[str, Any], source: str):
-        self.data, self.source = data, source
-
-    def get(self, dotted: str, kind: type = float, default: Any = ...) -> Any:
-        node: Any = self.data
-        for part in dotted.split("."):
-            if not isinstance(node, dict) or part not in node:
-                if default is not ...:
-                    return default
-                raise SpecError(f"{self.source}: missing key {dotted!r}")
-            node = node[part]
-        if kind is float and isinstance(node, int) and not isinstance(node, bool):
-            node = float(node)
-        if not isinstance(node, kind) or (kind is int and isinstance(node, bool)):
-            raise SpecError(f"{self.source}: {dotted!r} must be {kind.__name__}, got {type(node).__name__}")
-        if kind is float and not math.isfinite(node):
-            raise SpecError(f"{self.source}: {dotted!r} must be finite")
-        return node
-
-    def positive(self, dotted: str) -> float:
-        v = self.get(dotted)
-        if v <= 0:
-            raise SpecError(f"{self.source}: {dotted!r} must be > 0, got {v}")
-        return v
-
-    def angle(self, dotted: str) -> float:
-        return math.radians(self.get(dotted))
+        if not p.is_file():
+            raise SpecError(f"{kind} file {p} does not exist")
+        return load(p, schema, error=SpecError), str(p)
+    res = _CONFIG / _DIRS[kind] / f"{name_or_path}.toml"
+    if not res.is_file():
+        raise SpecError(f"unknown {kind} {str(name_or_path)!r}; shipped: {', '.join(shipped(kind))}")
+    return load(res, schema, name=str(res), error=SpecError), str(res)
 
 
 def load_robot(name_or_path: str | Path) -> RobotSpec:
     """Load a robot description by shipped name or TOML path."""
-    data, source = _load("robot", name_or_path)
-    r = _Reader(data, source)
-    head = HeadSpec(
-        r.angle("head.pan_min_deg"),
-        r.angle("head.pan_max_deg"),
-        r.angle("head.nod_min_deg"),
-        r.angle("head.nod_max_deg"),
-        math.radians(r.positive("head.max_speed_deg_s")),
-    )
-    if head.pan_min >= head.pan_max or head.nod_min >= head.nod_max:
-        raise SpecError(f"{source}: head ranges must have min < max")
+    f, source = _load("robot", name_or_path, RobotFile)
+    rad = math.radians
+    h, c, w, b = f.head, f.camera, f.walk, f.body
+    kick = None
+    if f.kick is not None:
+        kick = KickGeometry(f.kick.reach_m, f.kick.lateral_reach_m, tuple((k, rad(a)) for k, a in f.kick.angles_deg.items()))
     return RobotSpec(
-        name=r.get("name", str),
-        camera=CameraSpec(
-            math.radians(r.positive("camera.hfov_deg")),
-            math.radians(r.positive("camera.vfov_deg")),
-            r.get("camera.width_px", int),
-            r.get("camera.height_px", int),
-            r.positive("camera.frame_rate_hz"),
-            r.positive("camera.height_m"),
-            r.get("camera.forward_m", default=0.0),
-        ),
-        head=head,
+        name=f.name,
+        camera=CameraSpec(rad(c.hfov_deg), rad(c.vfov_deg), c.width_px, c.height_px, c.frame_rate_hz, c.height_m, c.forward_m),
+        head=HeadSpec(rad(h.pan_min_deg), rad(h.pan_max_deg), rad(h.nod_min_deg), rad(h.nod_max_deg), rad(h.max_speed_deg_s)),
         walk=WalkSpec(
-            r.positive("walk.forward_max_m_s"),
-            r.positive("walk.backward_max_m_s"),
-            r.positive("walk.strafe_max_m_s"),
-            r.positive("walk.turn_max_rad_s"),
-            r.positive("walk.linear_accel_m_s2"),
-            r.positive("walk.turn_accel_rad_s2"),
+            w.forward_max_m_s, w.backward_max_m_s, w.strafe_max_m_s, w.turn_max_rad_s, w.linear_accel_m_s2, w.turn_accel_rad_s2
         ),
-        body=BodySpec(
-            r.positive("body.length_m"), r.positive("body.width_m"), r.positive("body.height_m"), r.positive("body.mass_kg")
-        ),
+        body=BodySpec(b.length_m, b.width_m, b.height_m, b.mass_kg),
         source=source,
+        kick=kick,
     )
 
 
 def load_pitch(name_or_path: str | Path) -> PitchSpec:
     """Load a pitch description by shipped name or TOML path."""
-    data, source = _load("pitch", name_or_path)
-    r = _Reader(data, source)
-    length, width = r.positive("length_m"), r.positive("width_m")
-    beacon_radius = r.get("beacon.radius_m", default=0.0)
-    beacon_height = r.get("beacon.height_m", default=0.0)
-    beacons = []
-    for i, b in enumerate(data.get("beacons", [])):
-        br = _Reader(b, f"{source} beacons[{i}]")
-        beacons.append(BeaconSpec(br.get("tag", str), br.get("x"), br.get("y"), beacon_radius, beacon_height))
+    f, source = _load("pitch", name_or_path, PitchFile)
+    g = f.goals
     return PitchSpec(
-        name=r.get("name", str),
-        length=length,
-        width=width,
-        walls=r.get("walls", bool),
-        carpet_length=r.get("carpet_length_m", default=length),
-        carpet_width=r.get("carpet_width_m", default=width),
-        ball_radius=r.positive("ball_radius_m"),
-        ball_mass=r.positive("ball_mass_kg"),
-        goals=GoalSpec(
-            r.positive("goals.width_m"),
-            r.positive("goals.depth_m"),
-            r.positive("goals.height_m"),
-            r.positive("goals.post_radius_m"),
-            r.get("goals.plus_x", str),
-            r.get("goals.minus_x", str),
-        ),
-        beacons=tuple(beacons),
+        name=f.name,
+        length=f.length_m,
+        width=f.width_m,
+        walls=f.walls,
+        carpet_length=f.carpet_length_m if f.carpet_length_m is not None else f.length_m,
+        carpet_width=f.carpet_width_m if f.carpet_width_m is not None else f.width_m,
+        ball_radius=f.ball_radius_m,
+        ball_mass=f.ball_mass_kg,
+        goals=GoalSpec(g.width_m, g.depth_m, g.height_m, g.post_radius_m, g.plus_x, g.minus_x),
+        beacons=tuple(BeaconSpec(bc.tag, bc.x, bc.y, f.beacon.radius_m, f.beacon.height_m) for bc in f.beacons),
         source=source,
     )
 
