@@ -16,17 +16,153 @@ from __future__ import annotations
 
 import copy
 import math
-import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Literal, Mapping
 
+from team_runtime import config as _config
+from team_runtime.config import Angle180, Fraction, NonNegative, Positive, PositiveInt, Schema
 from team_runtime.messages import Kick
+from team_runtime.specs import SpecError, load_robot, shipped
 
 
-class ConfigError(ValueError):
+class ConfigError(_config.ConfigError):
     """A field-server configuration that cannot be used; names the file and key."""
+
+
+# ---------------------------------------------------------------- file schema
+# The shape of field.toml (and of a user's --config file after it is merged
+# over the shipped one).  Units are in the key names; angles in degrees.
+
+class PhysicsFile(Schema):
+    step_hz: Positive  #: Hz
+    substeps: PositiveInt
+    iterations: PositiveInt
+    ball_deceleration_m_s2: NonNegative
+    ball_stop_speed_m_s: NonNegative
+    ball_max_speed_m_s: Positive
+    ball_friction: NonNegative
+    restitution_wall: Fraction
+    restitution_robot: Fraction
+    restitution_post: Fraction
+    restitution_net: Fraction
+    robot_friction: NonNegative
+    robot_corner_radius_m: NonNegative
+    collision_slop_m: NonNegative
+    wall_thickness_m: Positive
+
+
+class ExecutionFile(Schema):
+    forward_noise_frac: NonNegative
+    strafe_noise_frac: NonNegative
+    turn_noise_frac: NonNegative
+    linear_noise_floor_m_s: NonNegative
+    turn_noise_floor_deg_s: NonNegative
+    bias_strafe_frac: float  #: [-1, 1], m/s sideways per m/s forward, checked by _build
+    bias_turn_deg_per_m: float  #: [-360, 360] deg/m
+
+
+class OdometryFile(Schema):
+    scale_error_frac: float  #: [-0.5, 0.5]
+    trans_noise_frac: NonNegative
+    rot_noise_frac: NonNegative
+    rot_noise_deg_per_m: NonNegative
+    drift_deg_per_m: float  #: [-360, 360] deg/m
+
+
+class LocalizationFile(Schema):
+    sigma_xy_m: NonNegative
+    sigma_theta_deg: NonNegative
+    correlation_time_s: Positive
+
+
+class HeadNoiseFile(Schema):
+    measure_noise_deg: NonNegative
+
+
+class CameraFile(Schema):
+    pixel_noise_px: NonNegative
+    area_noise_frac: NonNegative
+    miss_rate: Fraction
+    min_area_px: NonNegative
+    near_plane_m: Positive
+    occluders: list[Literal["ball", "robot", "goal", "beacon"]]
+
+
+class KickNoiseFile(Schema):
+    direction_noise_deg: NonNegative
+    speed_noise_frac: NonNegative
+
+
+class KickPrimitiveFile(Schema):
+    speed_m_s: Positive  #: ball speed after the kick, m/s
+    angle_deg: Angle180 | None = None  #: default: the robot file's [kick.angles_deg]
+
+
+class ModelFile(Schema):
+    """``[model.<name>]``: kick reach and angles come from ``robots/<name>.toml`` [kick] unless set here."""
+
+    kick_duration_s: NonNegative
+    kicks: dict[str, KickPrimitiveFile]
+    kick_reach_m: Positive | None = None
+    kick_lateral_reach_m: Positive | None = None
+
+
+class RefereeSplFile(Schema):
+    goal_area_length_m: Positive
+    goal_area_width_m: Positive
+    kick_in_offset_m: NonNegative
+
+
+class FormationFile(Schema):
+    x_frac: list[float]  #: of the half length, own half [-1, 0]
+    y_frac: list[float]  #: of the half width, [-1, 1]
+
+
+class RefereeFile(Schema):
+    initial_s: NonNegative
+    ready_s: NonNegative
+    set_s: NonNegative
+    match_duration_s: Positive
+    kickoff_team: Literal["blue", "red"]
+    kickoff_distance_m: Positive
+    leave_field_margin_m: NonNegative
+    penalty_s: NonNegative
+    penalty_reentry_x_m: NonNegative
+    min_placement_distance_m: NonNegative
+    placement_attempts: PositiveInt
+    spl: RefereeSplFile
+    formation: FormationFile
+
+
+class LockstepFile(Schema):
+    deadline_s: Positive
+
+
+class RealtimeFile(Schema):
+    watchdog_s: Positive
+
+
+class RobotOverrideFile(Schema):
+    bias_strafe_frac: float | None = None
+    bias_turn_deg_per_m: float | None = None
+
+
+class FieldFile(Schema):
+    """``field_server/field.toml`` (and a user's ``--config`` merged over it)."""
+
+    physics: PhysicsFile
+    execution: ExecutionFile
+    odometry: OdometryFile
+    localization: LocalizationFile
+    head: HeadNoiseFile
+    camera: CameraFile
+    kick: KickNoiseFile
+    model: dict[str, ModelFile]
+    referee: RefereeFile
+    lockstep: LockstepFile
+    realtime: RealtimeFile
+    robot: dict[str, RobotOverrideFile] = {}
 
 
 @dataclass(frozen=True)
@@ -154,12 +290,6 @@ class FieldConfig:
         return self.models.get(name, self.models["default"])
 
 
-_SECTIONS = {
-    "physics", "execution", "odometry", "localization", "head", "camera", "kick",
-    "model", "referee", "lockstep", "realtime", "robot",
-}
-
-
 def _merge(base: dict, over: Mapping, where: str) -> dict:
     out = copy.deepcopy(base)
     for k, v in over.items():
@@ -227,8 +357,33 @@ class _R:
         return tuple(out)
 
 
+def _with_robot_kick(node: dict, name: str, source: str) -> dict:
+    """``[model.<name>]`` completed with the kick reach and angles of ``robots/<name>.toml``."""
+    need = "kick_reach_m" not in node or "kick_lateral_reach_m" not in node or any(
+        isinstance(v, dict) and "angle_deg" not in v for v in (node.get("kicks") or {}).values()
+    )
+    if not need:
+        return node
+    if name not in shipped("robot"):
+        raise ConfigError(f"{source}: [model.{name!r}] must set kick_reach_m, kick_lateral_reach_m and every kick's angle_deg (no shipped robot {name!r})")
+    try:
+        kick = load_robot(name).kick
+    except SpecError as exc:
+        raise ConfigError(str(exc)) from None
+    if kick is None:
+        raise ConfigError(f"{source}: [model.{name!r}] lacks the kick geometry and robots/{name}.toml has no [kick] table")
+    out = copy.deepcopy(node)
+    out.setdefault("kick_reach_m", kick.reach)
+    out.setdefault("kick_lateral_reach_m", kick.lateral_reach)
+    angles = dict(kick.angles)
+    for k, v in (out.get("kicks") or {}).items():
+        if isinstance(v, dict) and "angle_deg" not in v and k in angles:
+            v["angle_deg"] = math.degrees(angles[k])
+    return out
+
+
 def _model(r: _R, name: str) -> ModelParams:
-    node = r.raw("model")[name]
+    node = _with_robot_kick(r.raw("model")[name], name, r.source)
     sub = _R({"m": node}, f"{r.source} [model.{name!r}]")
     kicks_raw = node.get("kicks")
     if not isinstance(kicks_raw, dict):
@@ -253,9 +408,7 @@ def _model(r: _R, name: str) -> ModelParams:
 
 
 def _build(data: dict, source: str) -> FieldConfig:
-    unknown = set(data) - _SECTIONS
-    if unknown:
-        raise ConfigError(f"{source}: unknown section(s) {sorted(unknown)}; known: {sorted(_SECTIONS)}")
+    _config.check(data, FieldFile, source, error=ConfigError)
     r = _R(data, source)
     physics = PhysicsConfig(
         step_hz=r.pos("physics.step_hz"),
@@ -377,6 +530,8 @@ def parse_robot_id(text: str, where: str = "robot id") -> tuple[str, int]:
 
 
 def default_config_text() -> str:
+    from importlib import resources
+
     return (resources.files("field_server") / "field.toml").read_text(encoding="utf-8")
 
 
@@ -399,18 +554,10 @@ NOISE_FREE: dict[str, dict[str, float]] = {
 def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None, *, noise: bool = True) -> FieldConfig:
     """Shipped defaults, merged with the TOML file at ``path``, then :data:`NOISE_FREE` if
     ``noise`` is False, then ``overrides``."""
-    data = tomllib.loads(default_config_text())
-    source = "field_server/field.toml"
+    data, source = _config.read_resource("field_server", "field.toml", error=ConfigError)
     if path is not None:
-        p = Path(path)
-        if not p.is_file():
-            raise ConfigError(f"field-server config {p} does not exist")
-        try:
-            user = tomllib.loads(p.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+        user, source = _config.read(Path(path), error=ConfigError)
         data = _merge(data, user, "")
-        source = str(p)
     if not noise:
         data = _merge(data, NOISE_FREE, "")
         source += " (noise-free)"

@@ -8,11 +8,13 @@ frozen dataclasses and validates it (a wrong key names the file and the key).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
+
+from team_runtime import config as _config
+from team_runtime.config import NonNegative, Positive, PositiveInt, Schema
+from team_runtime.specs import KickGeometry, SpecError, load_robot
 
 LEVELS = ("role", "skill", "behavior", "primitive")
 #: raw case features (the paper's rule example: Robot_x, Robot_y, Goalie_x, Goalie_y; plus the ball and heading)
@@ -21,8 +23,80 @@ ADAPTERS = ("rules", "mlp")
 ACTIVATIONS = ("tanh",)
 
 
-class NaoConfigError(ValueError):
+class NaoConfigError(_config.ConfigError):
     """A NAO configuration, rule file or memory that cannot be used; names the file and key."""
+
+
+# ---------------------------------------------------------------- file schema
+# The shape of nao.toml; the cross-checks (levels in order, features known,
+# labels and edges consistent) stay in load_nao_config.
+
+
+class LevelFile(Schema):
+    solutions: list[str]
+    retrieval: dict[str, Positive]  #: raw case feature -> weight per metre or per radian
+    features: list[str]
+    adapter: str
+    max_distance: Positive
+    context: list[str] = []
+    constrained_by: list[str] = []
+    applies_to: dict[str, list[str]] = {}
+
+
+class FeatureFile(Schema):
+    labels: list[str]
+    order: list[str] | None = None  #: default: labels
+    edges: list[float] | None = None  #: None: categorical
+    goal_area_depth: Positive | None = None  #: m, robot_zone only
+    goal_area_half_width: Positive | None = None  #: m, robot_zone only
+
+
+class MlpFile(Schema):
+    hidden: int
+    learning_rate: float
+    momentum: float
+    activation: str
+    target_rmse: float
+    max_epochs: int
+    batch_size: int
+    target_value: float
+    restarts: int
+
+
+class ControllerFile(Schema):
+    """``[controller]``, read by controller.py (units in the names)."""
+
+    memory: str  #: case memory path, relative to the package
+    turn_gain: NonNegative  #: 1/s
+    walk_gain: NonNegative  #: 1/s
+    approach_slow_m: NonNegative
+    kick_margin_m: NonNegative
+    kick_heading_tolerance_deg: NonNegative
+    push_s: NonNegative
+    search_turn_rad_s: NonNegative
+    search_back_m_s: NonNegative
+    search_back_within_m: NonNegative
+    search_period_s: NonNegative
+    search_pan_frac: NonNegative
+    search_far_nod_deg: NonNegative
+    glance_every_s: NonNegative
+    glance_s: NonNegative
+    goalie_offset_m: NonNegative
+    goalie_memory: NonNegative
+    defender_distance_m: NonNegative
+    keeper_line_m: NonNegative
+    keeper_max_y_m: NonNegative
+
+
+class NaoFile(Schema):
+    """``robot_agent/nao/nao.toml``."""
+
+    pitch: str
+    robot: str  #: the robot spec; its [kick] table gives the kick reach and angles
+    levels: dict[str, LevelFile]
+    features: dict[str, FeatureFile]
+    mlp: MlpFile
+    controller: ControllerFile | None = None
 
 
 @dataclass(frozen=True)
@@ -103,14 +177,8 @@ class MlpSpec:
     restarts: int
 
 
-@dataclass(frozen=True)
-class KickSpec:
-    reach: float  #: m, ahead of the body's front edge
-    lateral_reach: float  #: m
-    angles: tuple[tuple[str, float], ...]  #: primitive -> rad, left positive
-
-    def angle(self, primitive: str) -> float:
-        return dict(self.angles)[primitive]
+#: The robot's kick as the controller knows it: the robot spec's [kick] table.
+KickSpec = KickGeometry
 
 
 @dataclass(frozen=True)
@@ -164,23 +232,13 @@ class _Reader:
         return tuple(v)
 
 
-def _load_text(path: str | Path | None) -> tuple[str, str]:
-    if path is None:
-        res = resources.files("robot_agent.nao") / "nao.toml"
-        return res.read_text(encoding="utf-8"), "robot_agent/nao/nao.toml"
-    p = Path(path)
-    if not p.is_file():
-        raise NaoConfigError(f"NAO config {p} does not exist")
-    return p.read_text(encoding="utf-8"), str(p)
-
-
 def load_nao_config(path: str | Path | None = None) -> NaoConfig:
     """Load the shipped ``nao.toml`` or a user file with the same keys."""
-    text, source = _load_text(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise NaoConfigError(f"{source}: not valid TOML: {exc}") from None
+    if path is None:
+        data, source = _config.read_resource("robot_agent.nao", "nao.toml", error=NaoConfigError)
+    else:
+        data, source = _config.read(Path(path), error=NaoConfigError)
+    _config.check(data, NaoFile, source, error=NaoConfigError)
     r = _Reader(data, source)
 
     feats: list[FeatureSpec] = []
@@ -269,19 +327,19 @@ def load_nao_config(path: str | Path | None = None) -> NaoConfig:
     )
     _check_mlp(mlp, source)
 
-    k = r.get(data, "kick", "", dict)
-    angles = r.get(k, "angles_deg", "kick.", dict)
+    robot = r.get(data, "robot", "", str)
+    try:
+        kick = load_robot(robot).kick
+    except SpecError as exc:
+        raise NaoConfigError(f"{source}: robot = {robot!r}: {exc}") from None
     prim = next(lv for lv in levels if lv.name == "primitive")
-    if set(angles) != set(prim.solutions):
-        raise NaoConfigError(f"{source}: kick.angles_deg must name exactly the primitives {prim.solutions}")
-    kick = KickSpec(
-        reach=r.get(k, "reach", "kick.", float),
-        lateral_reach=r.get(k, "lateral_reach", "kick.", float),
-        angles=tuple((p, math.radians(float(a))) for p, a in angles.items()),
-    )
+    if kick is None or set(dict(kick.angles)) != set(prim.solutions):
+        raise NaoConfigError(
+            f"{source}: the [kick] table of robot {robot!r} must give angles_deg for exactly the primitives {prim.solutions}"
+        )
     return NaoConfig(
         pitch=r.get(data, "pitch", "", str),
-        robot=r.get(data, "robot", "", str),
+        robot=robot,
         levels=tuple(levels),
         features=tuple(feats),
         mlp=mlp,

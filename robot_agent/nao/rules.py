@@ -50,13 +50,14 @@ network learns the one that fires first).
 from __future__ import annotations
 
 import itertools
-import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+
+from team_runtime import config as _config
+from team_runtime.config import Schema
 
 from .config import LEVELS, LevelSpec, NaoConfig, NaoConfigError
 
@@ -218,20 +219,37 @@ def parse_rules(data: Mapping[str, Any], config: NaoConfig, source: str = "<rule
     return out
 
 
+Labels = str | list[str]  #: one label or several
+
+
+class RuleFile(Schema):
+    """One ``[[<level>]]`` rule of rules.toml: IF the conditions hold THEN ``then``."""
+
+    id: str
+    then: str  #: the adapted solution
+    doc: str = ""
+    new: dict[str, Labels] | None = None  #: feature -> label(s) of the new situation
+    retrieved_case: dict[str, Labels] | None = None  #: feature -> label(s) of the retrieved case
+    retrieved: Labels | None = None  #: the retrieved solution(s)
+    context: dict[str, Labels] | None = None  #: upper level -> its adapted solution(s)
+
+
+class RulesFile(Schema):
+    """``robot_agent/nao/rules.toml``: the adaptation rules of each level."""
+
+    role: list[RuleFile] = []
+    skill: list[RuleFile] = []
+    behavior: list[RuleFile] = []
+    primitive: list[RuleFile] = []
+
+
 def load_rules(config: NaoConfig, path: str | Path | None = None) -> dict[str, RuleSet]:
     """Load the shipped ``rules.toml`` or a user file."""
     if path is None:
-        res = resources.files("robot_agent.nao") / "rules.toml"
-        text, source = res.read_text(encoding="utf-8"), "robot_agent/nao/rules.toml"
+        data, source = _config.read_resource("robot_agent.nao", "rules.toml", error=NaoConfigError)
     else:
-        p = Path(path)
-        if not p.is_file():
-            raise NaoConfigError(f"rule file {p} does not exist")
-        text, source = p.read_text(encoding="utf-8"), str(p)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise NaoConfigError(f"{source}: not valid TOML: {exc}") from None
+        data, source = _config.read(Path(path), error=NaoConfigError)
+    _config.check(data, RulesFile, source, error=NaoConfigError)
     return parse_rules(data, config, source)
 
 

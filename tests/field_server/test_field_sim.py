@@ -211,13 +211,13 @@ def test_perception_pose_is_noisy_localization_around_the_truth():
 def test_configuration_errors_name_the_key(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[physics]\nball_deceleration_m_s2 = -1.0\n")
-    with pytest.raises(ConfigError, match="physics.ball_deceleration_m_s2"):
+    with pytest.raises(ConfigError, match=r"\[physics\]\.ball_deceleration_m_s2 = -1.0: must be float >= 0"):
         load_config(bad)
     bad.write_text("[camera]\nmiss_rate = 'often'\n")
-    with pytest.raises(ConfigError, match="camera.miss_rate"):
+    with pytest.raises(ConfigError, match=r"\[camera\]\.miss_rate = 'often': must be float"):
         load_config(bad)
     bad.write_text("[physicks]\nstep_hz = 100\n")
-    with pytest.raises(ConfigError, match="unknown section"):
+    with pytest.raises(ConfigError, match=r"bad.toml: unknown key physicks \(did you mean 'physics'\?\)"):
         load_config(bad)
     good = tmp_path / "good.toml"
     good.write_text('[physics]\nball_deceleration_m_s2 = 0.5\n[robot."blue/1"]\nbias_turn_deg_per_m = 5.0\n')
