@@ -17,38 +17,145 @@ the file and the key.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
+
+import msgspec
+
+from team_runtime import config as _config
+from team_runtime.config import Fraction, NonNegative, NonNegativeInt, Positive, PositiveInt, Schema
 
 
-class ConfigError(ValueError):
+class ConfigError(_config.ConfigError):
     """A CBR configuration file or value that cannot be used; names file and key."""
 
 
 _CONFIG_DIR = resources.files("robot_agent.cbr") / "config"
 
 
-def read_toml(name_or_path: str | Path, default_name: str) -> tuple[dict[str, Any], str]:
-    """Read a TOML file: ``None``-like default name from the package, or a path."""
+# ---------------------------------------------------------------- file schemas
+# The shapes of the three files; the cross-checks (ranges between keys,
+# strictly increasing edges, known slot kinds) stay in their builders.
+
+
+class RetrievalFile(Schema):
+    tie_tolerance: Annotated[float, msgspec.Meta(ge=0.0, le=1e-3)]  #: distance units
+    min_candidates: PositiveInt
+    dtype: Literal["float64", "float32"]
+
+
+class AdaptFile(Schema):
+    distance_exact: Fraction
+    distance_full: Fraction
+    attraction_gain: Positive  #: normalized speed units
+    repulsion_gain: NonNegative
+    repulsion_range: Fraction
+    repulsion_rho_min: Annotated[float, msgspec.Meta(ge=1e-6, le=1.0)]
+    repulsion_max: Positive
+    turn_full_angle_deg: Positive
+
+
+class EfficiencyFile(Schema):
+    smoothness_gain: Positive
+    safety_gain: Positive
+    directness_gain: Positive
+    decision_period_s: Positive
+    trajectory_half_angle_deg: Annotated[float, msgspec.Meta(ge=0.0, le=180.0)]
+
+
+class RetainFile(Schema):
+    eta_threshold: Fraction
+
+
+class VoteFile(Schema):
+    motion_levels: Annotated[int, msgspec.Meta(ge=2)]
+
+
+class MaintainFile(Schema):
+    null_motion_epsilon: Fraction
+    oscillation_distance: Fraction
+    oscillation_cosine: Annotated[float, msgspec.Meta(ge=-1.0, le=1.0)]
+    oscillation_window: Annotated[int, msgspec.Meta(ge=3)]
+
+
+class StoreFile(Schema):
+    synchronous: Literal["FULL", "NORMAL", "EXTRA"]  #: SQLite PRAGMA synchronous
+    busy_timeout_ms: NonNegativeInt
+
+
+class CbrFile(Schema):
+    """``robot_agent/cbr/config/cbr.toml``."""
+
+    retrieval: RetrievalFile
+    adapt: AdaptFile
+    efficiency: EfficiencyFile
+    retain: RetainFile
+    vote: VoteFile
+    maintain: MaintainFile
+    store: StoreFile
+
+
+class SlotFile(Schema):
+    name: str
+    kind: str  #: ball, goal, beacon, mate, rival
+    tag: str = ""
+    role: str = ""
+
+
+class BehaviourFile(Schema):
+    """One ``[<behaviour>]`` table of behaviours.toml."""
+
+    slots: list[SlotFile]
+    description: str = ""
+    head: bool = True
+    scalars: list[str] = []
+    max_robots: NonNegativeInt | None = None
+    target: str | None = None
+    obstacles: list[str] = []
+    reactive: bool = True
+    output: Literal["motion", "behaviour"] = "motion"
+    discretization: str = "coarse"  #: a preset of discretization.toml, or "none"
+    area_max: dict[str, Positive] = {}  #: object kind -> largest image area fraction
+    weights: dict[str, NonNegative] = {}
+
+
+#: ``robot_agent/cbr/config/behaviours.toml``: behaviour name -> layout
+BehavioursFile = dict[str, BehaviourFile]
+
+
+class DiscretizationPresetFile(Schema):
+    """One preset of discretization.toml: the interval edges of each feature type (normalized)."""
+
+    x: list[float]
+    y: list[float]
+    area: list[float]
+    clipped: list[float]
+    pan: list[float]
+    nod: list[float]
+    scalar: list[float]
+
+
+#: ``robot_agent/cbr/config/discretization.toml``: preset name -> tables
+DiscretizationFile = dict[str, DiscretizationPresetFile]
+
+
+def read_toml(name_or_path: str | Path | None, default_name: str, schema: Any = None) -> tuple[dict[str, Any], str]:
+    """Read a TOML file (``None``: ``default_name`` shipped in robot_agent/cbr/config, or a path)
+    and check it against ``schema``."""
     if name_or_path is None:
         name_or_path = default_name
     p = Path(name_or_path)
     if p.is_absolute() or p.exists() or len(p.parts) > 1:
-        if not p.is_file():
-            raise ConfigError(f"config file {p} does not exist")
-        text, source = p.read_text(encoding="utf-8"), str(p)
+        data, source = _config.read(p, error=ConfigError)
     else:
-        res = _CONFIG_DIR / str(name_or_path)
-        if not res.is_file():
+        if not (_CONFIG_DIR / str(name_or_path)).is_file():
             raise ConfigError(f"no shipped config {name_or_path!r} in robot_agent/cbr/config")
-        text, source = res.read_text(encoding="utf-8"), f"robot_agent/cbr/config/{name_or_path}"
-    try:
-        return tomllib.loads(text), source
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+        data, source = _config.read_resource("robot_agent.cbr", f"config/{name_or_path}", error=ConfigError)
+    if schema is not None:
+        _config.check(data, schema, source, error=ConfigError)
+    return data, source
 
 
 class Reader:
@@ -178,7 +285,7 @@ class CbrConfig:
 
 def load_config(path: str | Path | None = None) -> CbrConfig:
     """Load ``cbr.toml`` (the shipped one by default)."""
-    data, source = read_toml(path, "cbr.toml")
+    data, source = read_toml(path, "cbr.toml", CbrFile)
     r = Reader(data, source)
     rt = r.table("retrieval")
     retrieval = RetrievalConfig(

@@ -36,7 +36,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from .case import Case
-from .config import ConfigError, read_toml
+from .config import ConfigError, DiscretizationFile, read_toml
 
 FEATURE_TYPES = ("x", "y", "area", "clipped", "pan", "nod", "scalar")  #: the feature types a table may describe
 PRESETS = ("coarse", "fine")  #: shipped presets
@@ -82,7 +82,7 @@ class Discretizer:
     @classmethod
     def preset(cls, name: str = "coarse", path: str | Path | None = None) -> "Discretizer":
         """Load a preset (``coarse`` or ``fine``) from ``discretization.toml``."""
-        data, source = read_toml(path, "discretization.toml")
+        data, source = read_toml(path, "discretization.toml", DiscretizationFile)
         if name not in data or not isinstance(data[name], dict):
             raise ConfigError(f"{source}: no discretization preset {name!r}; have {', '.join(sorted(data))}")
         tables = {k: _check_edges(source, f"{name}.{k}", v) for k, v in data[name].items()}

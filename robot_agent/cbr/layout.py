@@ -39,7 +39,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from .case import OBJECT_KINDS, CaseError, InputInstance, SceneObject
-from .config import ConfigError, Reader, read_toml
+from .config import BehavioursFile, ConfigError, Reader, read_toml
 
 SLOT_FEATURES = ("x", "y", "area", "clipped")  #: features per object slot (§3.1)
 ROBOT_KINDS = ("mate", "rival")
@@ -402,7 +402,7 @@ def instance_from_camera(
 
 def load_behaviours(path: str | Path | None = None) -> dict[str, BehaviourLayout]:
     """All behaviour layouts of ``behaviours.toml`` (the shipped one by default)."""
-    data, source = read_toml(path, "behaviours.toml")
+    data, source = read_toml(path, "behaviours.toml", BehavioursFile)
     out = {}
     for name, table in data.items():
         if not isinstance(table, dict):

@@ -3,19 +3,54 @@
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, fields, replace
-from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
+from team_runtime import config as _config
+from team_runtime.config import NonNegative, Positive, PositiveInt, Schema
 from team_runtime.specs import CameraSpec
 
 MODES = ("joint", "per_axis")
 
 
-class TrackerConfigError(ValueError):
+class TrackerConfigError(_config.ConfigError):
     """A tracker configuration that cannot be used; names the file and key."""
+
+
+class ProcessFile(Schema):
+    accel_sigma_m_s2: Positive  #: white-noise acceleration of the CV model, m/s^2
+    odom_trans_sigma_frac: NonNegative  #: per metre
+    odom_rot_sigma_frac: NonNegative  #: per radian
+
+
+class MeasurementFile(Schema):
+    centroid_sigma_px: Positive  #: px
+    head_angle_sigma_rad: NonNegative  #: rad
+    range_sigma_floor_m: NonNegative  #: m
+    max_range_m: Positive  #: m
+    accept_clipped: bool
+
+
+class InitFile(Schema):
+    velocity_sigma_m_s: Positive
+
+
+class TrackFile(Schema):
+    lost_timeout_s: Positive
+    max_age_s: Positive
+    gate_chi2: Positive  #: normalized innovation squared gate (2 dof)
+    reinit_after: PositiveInt
+
+
+class TrackerFile(Schema):
+    """``robot_agent/tracking/tracker.toml``."""
+
+    mode: Literal["joint", "per_axis"]
+    process: ProcessFile
+    measurement: MeasurementFile
+    init: InitFile
+    track: TrackFile
 
 
 _MAY_BE_ZERO = ("odom_trans_sigma_frac", "odom_rot_sigma_frac", "range_sigma_floor", "head_angle_sigma")
@@ -92,17 +127,10 @@ _KEYS = {
 def load_tracker_config(path: str | Path | None = None) -> TrackerConfig:
     """Load the shipped ``tracker.toml`` or a user file with the same keys."""
     if path is None:
-        res = resources.files("robot_agent.tracking") / "tracker.toml"
-        text, source = res.read_text(encoding="utf-8"), "robot_agent/tracking/tracker.toml"
+        data, source = _config.read_resource("robot_agent.tracking", "tracker.toml", error=TrackerConfigError)
     else:
-        p = Path(path)
-        if not p.is_file():
-            raise TrackerConfigError(f"tracker config {p} does not exist")
-        text, source = p.read_text(encoding="utf-8"), str(p)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise TrackerConfigError(f"{source}: not valid TOML: {exc}") from None
+        data, source = _config.read(Path(path), error=TrackerConfigError)
+    _config.check(data, TrackerFile, source, error=TrackerConfigError)
     values: dict[str, Any] = {}
     for name, keys in _KEYS.items():
         node: Any = data

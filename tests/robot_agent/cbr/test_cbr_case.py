@@ -141,5 +141,5 @@ def test_behaviours_file_errors_name_the_file(tmp_path):
     with pytest.raises(ConfigError, match="kind 'puck'"):
         load_behaviours(p)
     p.write_text("[x]\nhead = true\n")
-    with pytest.raises(ConfigError, match=r"b\.toml \[x\].*missing key 'slots'"):
+    with pytest.raises(ConfigError, match=r"b\.toml: missing key \[x\]\.slots"):
         load_behaviours(p)

@@ -93,6 +93,10 @@ def test_preset_errors(tmp_path):
         Discretizer.preset("medium")
     p = tmp_path / "d.toml"
     p.write_text("[p]\nx = [0.5, 0.2]\n")
+    with pytest.raises(ConfigError, match=r"d\.toml: missing key \[p\]\.y"):
+        Discretizer.preset("p", p)
+    rest = "".join(f"{t} = [0.5]\n" for t in ("y", "area", "clipped", "pan", "nod", "scalar"))
+    p.write_text("[p]\nx = [0.5, 0.2]\n" + rest)
     with pytest.raises(ConfigError, match="strictly increasing"):
         Discretizer.preset("p", p)
     assert Discretizer.from_dict(FINE.to_dict()) == FINE
