@@ -25,13 +25,13 @@ from __future__ import annotations
 
 import math
 import time
-import tomllib
 from collections import deque
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
+from team_runtime import config as _config
 from team_runtime.messages import Perception
 from team_runtime.specs import PitchSpec, RobotSpec
 
@@ -49,6 +49,7 @@ from .cbr import (
     load_behaviours,
 )
 from .cbr.adapt import potential_field
+from .schemas import HierarchyFile
 
 LATENCY_WINDOW = 100_000  #: retrieval times kept per module (about 55 min at 30 Hz)
 
@@ -56,7 +57,7 @@ LATENCY_WINDOW = 100_000  #: retrieval times kept per module (about 55 min at 30
 ROLES = {"opponent": "goal_opponent", "own": "goal_own"}
 
 
-class HierarchyConfigError(ValueError):
+class HierarchyConfigError(_config.ConfigError):
     """A hierarchy file that cannot be used; names the file and the entry."""
 
 
@@ -116,16 +117,10 @@ def load_hierarchy_config(path: str | Path | None = None) -> HierarchyConfig:
     """Read and check a hierarchy file (the shipped Aibo hierarchy by default)."""
     if path is None:
         res = resources.files("robot_agent") / "config" / "hierarchy.toml"
-        source, text = str(res), res.read_text(encoding="utf-8")
+        data, source = _config.read(res, name=str(res), error=HierarchyConfigError)
     else:
-        p = Path(path)
-        if not p.is_file():
-            raise HierarchyConfigError(f"hierarchy file {p} does not exist")
-        source, text = str(p), p.read_text(encoding="utf-8")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise HierarchyConfigError(f"{source}: not valid TOML: {exc}") from None
+        data, source = _config.read(Path(path), error=HierarchyConfigError)
+    _config.check(data, HierarchyFile, source, error=HierarchyConfigError)
     h = data.get("hierarchy", {})
 
     def num(key: str) -> float:

@@ -34,14 +34,13 @@ Configuration lives in ``robot_agent/vision.toml`` (:func:`load_vision_config`).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
+from team_runtime import config as _config
 from team_runtime.messages import CameraObject, ObjectKind, Perception
 from team_runtime.specs import CameraSpec, HeadSpec, RobotSpec
 
@@ -67,7 +66,7 @@ __all__ = [
 # --------------------------------------------------------------------------- config
 
 
-class ConfigError(ValueError):
+class ConfigError(_config.ConfigError):
     """A configuration file that cannot be used; names the file and the key."""
 
 
@@ -136,20 +135,17 @@ class Section:
         return tuple(out)
 
 
-def read_toml(path: str | Path | None, package: str, default_name: str) -> Section:
-    """Read a TOML file: ``path`` if given, else ``default_name`` shipped in ``package``."""
+def read_toml(path: str | Path | None, package: str, default_name: str, schema: Any = None) -> Section:
+    """Read a TOML file: ``path`` if given, else ``default_name`` shipped in ``package``;
+    checked against ``schema`` (unknown keys, types) by :mod:`team_runtime.config`."""
     if path is None:
-        res = resources.files(package) / default_name
-        source, text = f"{package}/{default_name}", res.read_text(encoding="utf-8")
+        data, source = _config.read_resource(package, default_name, error=ConfigError)
+        source = f"{package}/{default_name}"
     else:
-        p = Path(path)
-        if not p.is_file():
-            raise ConfigError(f"config file {p} does not exist")
-        source, text = str(p), p.read_text(encoding="utf-8")
-    try:
-        return Section(tomllib.loads(text), source)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+        data, source = _config.read(Path(path), error=ConfigError)
+    if schema is not None:
+        _config.check(data, schema, source, error=ConfigError)
+    return Section(data, source)
 
 
 @dataclass(frozen=True)
@@ -195,7 +191,9 @@ def _range_grid(cm: "Section") -> np.ndarray:
 
 def load_vision_config(path: str | Path | None = None) -> VisionConfig:
     """Load ``vision.toml`` (the shipped one when ``path`` is None)."""
-    s = read_toml(path, "robot_agent", "vision.toml")
+    from .schemas import VisionFile
+
+    s = read_toml(path, "robot_agent", "vision.toml", VisionFile)
     cm, tr, se, fo = s.sub("camera_model"), s.sub("tracking"), s.sub("search"), s.sub("focus")
     cf = s.sub("camera_forward_m")
     forward = {name: cf.number(name, -1.0, 1.0) for name in cf.data}

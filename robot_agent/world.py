@@ -65,6 +65,7 @@ from team_runtime.messages import (
 from team_runtime.specs import RobotSpec, load_robot
 
 from .vision import ConfigError, VisionConfig, load_vision_config, point_to_image, read_toml, robot_from_image
+from .schemas import WorldFile
 
 __all__ = [
     "WorldConfig",
@@ -137,7 +138,7 @@ class WorldConfig:
 
 def load_world_config(path: str | Path | None = None) -> WorldConfig:
     """Load ``world.toml`` (the shipped one when ``path`` is None)."""
-    s = read_toml(path, "robot_agent", "world.toml")
+    s = read_toml(path, "robot_agent", "world.toml", WorldFile)
     p, b, r, t = s.sub("pose"), s.sub("ball"), s.sub("robots"), s.sub("team")
     rivals_raw = t.raw("rivals")
     if not isinstance(rivals_raw, dict) or not all(isinstance(v, str) for v in rivals_raw.values()):

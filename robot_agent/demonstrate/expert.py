@@ -86,6 +86,7 @@ from ..vision import (
     read_toml,
     robot_from_image,
 )
+from ..schemas import DemonstrateFile
 
 __all__ = ["ExpertConfig", "load_expert_config", "ScriptedExpert", "Percept"]
 
@@ -129,7 +130,7 @@ class ExpertConfig:
 
 
 def load_expert_config(path: str | Path | None = None) -> ExpertConfig:
-    e = read_toml(path, "robot_agent.demonstrate", "demonstrate.toml").sub("expert")
+    e = read_toml(path, "robot_agent.demonstrate", "demonstrate.toml", DemonstrateFile).sub("expert")
     return ExpertConfig(
         speed_fraction=e.number("speed_fraction", 0.0, 1.0),
         min_forward_fraction=e.number("min_forward_fraction", 0.0, 1.0),

@@ -42,6 +42,7 @@ from team_runtime.messages import Command, Kick, ObjectKind, Perception
 from team_runtime.specs import PitchSpec, RobotSpec, WalkSpec, load_pitch, load_robot
 
 from ..vision import ActiveVision, VisionConfig, read_toml
+from ..schemas import DemonstrateFile
 
 __all__ = [
     "KEYS",
@@ -104,7 +105,7 @@ class TeleopConfig:
 
 
 def load_teleop_config(path: str | Path | None = None) -> TeleopConfig:
-    t = read_toml(path, "robot_agent.demonstrate", "demonstrate.toml").sub("teleop")
+    t = read_toml(path, "robot_agent.demonstrate", "demonstrate.toml", DemonstrateFile).sub("teleop")
     return TeleopConfig(
         forward_step_fraction=t.number("forward_step_fraction", 1e-3, 1.0),
         strafe_step_fraction=t.number("strafe_step_fraction", 1e-3, 1.0),

@@ -174,7 +174,9 @@ def test_camera_forward_comes_from_the_config_table():
 
 
 def test_bad_vision_config_names_the_key(tmp_path):
-    text = (load_vision_config.__globals__["resources"].files("robot_agent") / "vision.toml").read_text()
+    from importlib import resources
+
+    text = (resources.files("robot_agent") / "vision.toml").read_text()
     bad = tmp_path / "vision.toml"
     bad.write_text(text.replace("sweep_speed_deg_s = 120.0", "sweep_speed_deg_s = -1.0"))
     with pytest.raises(ConfigError, match="search.sweep_speed_deg_s"):
