@@ -30,7 +30,6 @@ two things closer than their footprints allow (robots: plus
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -38,6 +37,8 @@ from typing import Any
 
 import numpy as np
 
+from team_runtime import config as _config
+from team_runtime.config import Schema
 from team_runtime.messages import GameState
 
 from .config import ConfigError, parse_robot_id
@@ -46,8 +47,73 @@ from .referee import Rules
 Value = tuple[float, float]  #: a uniform range; a fixed value has lo == hi
 
 
-class ScenarioError(ValueError):
+class ScenarioError(_config.ConfigError):
     """A scenario that cannot be used; names the file and the entry."""
+
+
+# ---------------------------------------------------------------- file schema
+# The keys a scenario file may hold; placement rules, ranges and references
+# are checked by parse_scenario.
+
+Range = float | list[float]  #: a value, or a uniform range [lo, hi]
+
+
+class TeamFile(Schema):
+    count: int  #: 1..11
+    model: str  #: robot spec name
+
+
+class BallFile(Schema):
+    x: Range | None = None  #: m, field frame
+    y: Range | None = None
+    relative_to: str | None = None  #: a robot id
+    distance: Range | None = None  #: m
+    bearing_deg: Range | None = None
+    between: list[str] | None = None  #: two references
+    fraction: Range | None = None  #: along the segment
+    lateral: Range | None = None  #: m, left of the segment
+    vx: Range | None = None  #: m/s
+    vy: Range | None = None
+
+
+class ScenarioRobotFile(Schema):
+    id: str  #: blue/1 .. red/11
+    model: str | None = None
+    role: str | None = None
+    x: Range | None = None
+    y: Range | None = None
+    relative_to: str | None = None
+    distance: Range | None = None
+    bearing_deg: Range | None = None
+    between: list[str] | None = None
+    fraction: Range | None = None
+    lateral: Range | None = None
+    theta_deg: Range | None = None
+    face: str | None = None  #: goal_opponent, goal_own, ball or a robot id
+    head_pan_deg: Range | None = None
+    head_nod_deg: Range | None = None
+    bias_strafe_frac: float | None = None
+    bias_turn_deg_per_m: float | None = None
+
+
+class ScenarioFile(Schema):
+    """``field_server/scenarios/*.toml`` (and a user's scenario file)."""
+
+    name: str | None = None
+    description: str = ""
+    source: str = ""  #: where the scenario comes from (paper, section)
+    mode: str = "scenario"  #: scenario or match
+    pitch: str | None = None
+    start_state: str | None = None
+    on_goal: str | None = None
+    on_out: str | None = None
+    duration_s: float | None = None
+    penalties: bool | None = None
+    kickoff_team: str | None = None
+    ball: BallFile | None = None
+    robots: list[ScenarioRobotFile] | None = None
+    teams: dict[str, TeamFile] | None = None
+    min_separation_m: float | None = None
 
 
 @dataclass(frozen=True)
@@ -301,16 +367,12 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if p.suffix == ".toml" or p.exists():
         if not p.is_file():
             raise ScenarioError(f"scenario file {p} does not exist")
-        text, source = p.read_text(encoding="utf-8"), str(p)
+        data, source = _config.read(p, error=ScenarioError)
     else:
-        res = _DIR / f"{name_or_path}.toml"
-        if not res.is_file():
+        if not (_DIR / f"{name_or_path}.toml").is_file():
             raise ScenarioError(f"unknown scenario {str(name_or_path)!r}; shipped: {', '.join(shipped_scenarios())}")
-        text, source = res.read_text(encoding="utf-8"), f"field_server/scenarios/{name_or_path}.toml"
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
+        data, source = _config.read_resource("field_server", f"scenarios/{name_or_path}.toml", error=ScenarioError)
+    _config.check(data, ScenarioFile, source, error=ScenarioError)
     return parse_scenario(data, source)
 
 

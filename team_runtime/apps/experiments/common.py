@@ -17,9 +17,7 @@ import json
 import math
 import sys
 import time
-import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
@@ -28,13 +26,16 @@ import numpy as np
 from field_server.sim import FieldSimulation
 from robot_agent.brain import AiboBrain
 from robot_agent.cbr import Casebase
+from team_runtime import config as _config
 from team_runtime.specs import load_pitch, load_robot
+
+from .schemas import ExperimentsFile
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 SEED_SPAN = 2**31 - 1  #: simulation seeds are drawn from [0, SEED_SPAN)
 
 
-class ExperimentError(ValueError):
+class ExperimentError(_config.ConfigError):
     """An experiment cannot run with these options (names what is wrong)."""
 
 
@@ -44,17 +45,10 @@ class ExperimentError(ValueError):
 def load_config(section: str, path: str | Path | None = None) -> dict[str, Any]:
     """``[common]`` merged with ``[section]`` of ``experiments.toml`` (or ``path``)."""
     if path is None:
-        text = (resources.files("team_runtime.apps.experiments") / "experiments.toml").read_text(encoding="utf-8")
-        source = "team_runtime/apps/experiments/experiments.toml"
+        data, source = _config.read_resource("team_runtime.apps.experiments", "experiments.toml", error=ExperimentError)
     else:
-        p = Path(path)
-        if not p.is_file():
-            raise ExperimentError(f"experiment config {p} does not exist")
-        text, source = p.read_text(encoding="utf-8"), str(p)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ExperimentError(f"{source}: not valid TOML: {exc}") from None
+        data, source = _config.read(Path(path), error=ExperimentError)
+    _config.check(data, ExperimentsFile, source, error=ExperimentError)
     if section not in data:
         raise ExperimentError(f"{source}: no [{section}] section")
     out = dict(data.get("common", {}))

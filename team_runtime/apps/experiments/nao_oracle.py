@@ -38,14 +38,15 @@ belongs to the offline experiment, never to the agent's controller.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from typing import Any
 
 from field_server.config import load_config
 from field_server.sim import FieldSimulation
+from team_runtime import config as _config
 from team_runtime.messages import Command, GameState, Kick
+
+from .schemas import NaoAdaptationFile
 
 PRIMITIVES = ("straight", "left", "right", "far_left", "far_right")
 ATTACKER = ("blue", 1)
@@ -53,8 +54,10 @@ GOALIE = ("red", 1)
 
 
 def load_experiment_config() -> dict[str, Any]:
-    """``experiment.toml`` of this package, parsed."""
-    return tomllib.loads((resources.files("team_runtime.apps.experiments") / "nao_adaptation.toml").read_text(encoding="utf-8"))
+    """``nao_adaptation.toml`` of this package, parsed and checked against its schema."""
+    data, source = _config.read_resource("team_runtime.apps.experiments", "nao_adaptation.toml")
+    _config.check(data, NaoAdaptationFile, source)
+    return data
 
 
 @dataclass(frozen=True, slots=True)
