@@ -35,11 +35,11 @@ import subprocess
 import sys
 import threading
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from team_runtime import config as _config
 from team_runtime.bus import free_port
 
 GRACE_S = 10.0
@@ -47,8 +47,54 @@ AGENTS_UP_S = 60.0  #: the field server starts without the agents that are not u
 AGENT_MODES = ("learn", "demonstrate", "play", "expert")
 
 
-class MatchFileError(ValueError):
+class MatchFileError(_config.ConfigError):
     """A match file that cannot be used; names the file and the entry."""
+
+
+# ---------------------------------------------------------------- file schema
+# Every key a match file may hold.  Beyond the launcher's own keys, [match]
+# may set field-server options and [[agent]] agent options (the command-line
+# flags without the dashes, e.g. wait_timeout = 30.0 -> --wait-timeout 30.0).
+
+
+class MatchTableFile(_config.Schema):
+    scenario: str  #: shipped name or a TOML path (relative to the match file)
+    duration_s: float  #: simulated seconds, > 0
+    field: str = "match"  #: field name (key prefix)
+    pitch: str = "four-legged"
+    mode: str = "lockstep"  #: lockstep or realtime
+    seed: int = 0
+    port: int = 0  #: router port on 127.0.0.1; 0 picks a free one
+    # field-server options passed through
+    robots: str | None = None
+    config: str | None = None  #: field-server TOML over field_server/field.toml
+    ticks: int | None = None
+    deadline: float | None = None  #: s
+    watchdog: float | None = None  #: s
+    speed: float | None = None
+    wait_agents: int | None = None
+    wait_timeout: float | None = None  #: s
+
+
+class AgentTableFile(_config.Schema):
+    team: str
+    number: int
+    model: str = "aibo-ers7"
+    casebase: str | None = None  #: SQLite casebase (relative to the match file)
+    mode: str = "play"  #: learn, demonstrate, play or expert
+    # agent options passed through
+    hierarchy: str | None = None
+    discretization: str | None = None
+    teleop: bool | None = None
+    behaviour: str | None = None
+    stats_out: str | None = None
+
+
+class MatchFile(_config.Schema):
+    """A match file (``team_runtime/apps/matches/*.toml`` or a user's)."""
+
+    match: MatchTableFile
+    agent: list[AgentTableFile] = []
 
 
 @dataclass(frozen=True)
@@ -81,12 +127,8 @@ class MatchSpec:
 
 def load_match(path: str | Path) -> MatchSpec:
     p = Path(path)
-    if not p.is_file():
-        raise MatchFileError(f"match file {p} does not exist")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise MatchFileError(f"{p}: not valid TOML: {exc}") from None
+    data, _ = _config.read(p, error=MatchFileError)
+    _config.check(data, MatchFile, str(p), error=MatchFileError)
     m = data.get("match")
     if not isinstance(m, dict):
         raise MatchFileError(f"{p}: missing [match] table")

@@ -44,7 +44,6 @@ __all__ = [
     "Positive",
     "NonNegative",
     "Fraction",
-    "Finite",
     "PositiveInt",
     "NonNegativeInt",
     "Angle180",
@@ -74,8 +73,6 @@ Positive = Annotated[float, msgspec.Meta(gt=0.0)]
 NonNegative = Annotated[float, msgspec.Meta(ge=0.0)]
 #: float in [0, 1] (a probability, a fraction, a restitution)
 Fraction = Annotated[float, msgspec.Meta(ge=0.0, le=1.0)]
-#: any float (msgspec refuses nan and inf nowhere by itself; checked in :func:`check`)
-Finite = float
 #: int >= 1
 PositiveInt = Annotated[int, msgspec.Meta(ge=1)]
 #: int >= 0
