@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from team_runtime import config as _config
-from team_runtime.config import NonNegative, Positive, PositiveInt, Schema
+from team_runtime.config import NonNegative, Positive, Schema
 from team_runtime.specs import KickGeometry, SpecError, load_robot
 
 LEVELS = ("role", "skill", "behavior", "primitive")
