@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from team_runtime import codec
+from team_runtime import config as _config
 from team_runtime import messages as M
 from team_runtime.bus import BusConfig, add_bus_arguments, config_from_args
 from team_runtime.keys import parse
@@ -36,7 +37,7 @@ from .cbr.store import StoreError
 from .errors import BrainConfigError
 from .hierarchy import HierarchyConfigError
 from .nao_brain import NaoBrain
-from .vision import read_toml
+from .schemas import AgentFile
 
 MODES = ("learn", "demonstrate", "play", "expert")
 TEAM_WORLD_EVERY = 3  #: publish the team-world message every this many ticks (10 Hz at 30 Hz frames)
@@ -61,8 +62,8 @@ class AgentConfig:
 
 
 def load_agent_config(path: str | Path | None = None) -> AgentConfig:
-    t = read_toml(path, "robot_agent", "agent.toml").sub("telemetry")
-    return AgentConfig(telemetry_hz=t.number("rate_hz", 0.0, 1000.0), latency_window=int(t.number("latency_window", 1, 10_000)))
+    f = (_config.load_resource("robot_agent", "agent.toml", AgentFile) if path is None else _config.load(path, AgentFile))
+    return AgentConfig(telemetry_hz=f.telemetry.rate_hz, latency_window=f.telemetry.latency_window)
 
 
 def telemetry_every(frame_rate_hz: float, telemetry_hz: float) -> int:

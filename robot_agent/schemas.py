@@ -11,11 +11,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from team_runtime.config import NonNegative, Positive, Schema
+from team_runtime.config import NonNegative, Positive, PositiveInt, Schema
 
 from .cbr.config import BehaviourFile
 
-__all__ = ["VisionFile", "WorldFile", "DemonstrateFile", "HierarchyFile"]
+__all__ = ["AgentFile", "VisionFile", "WorldFile", "DemonstrateFile", "HierarchyFile"]
 
 
 class VisionCameraModelFile(Schema):
@@ -190,3 +190,14 @@ class HierarchyFile(Schema):
     module: list[HierarchyModuleFile] = []
 
 
+
+
+class AgentTelemetryFile(Schema):
+    rate_hz: NonNegative  #: telemetry reports per simulated second at most, Hz (0: none)
+    latency_window: PositiveInt  #: newest brain step times whose median a report carries
+
+
+class AgentFile(Schema):
+    """``robot_agent/agent.toml``: what the agent process publishes besides its commands."""
+
+    telemetry: AgentTelemetryFile

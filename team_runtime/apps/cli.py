@@ -14,10 +14,10 @@ import sys
 
 from team_runtime.bus import BusError
 from team_runtime.options import OneLineParser, UsageError
-from team_runtime.specs import SpecError
+from team_runtime.config import ConfigError
 
 #: errors any command may raise that are the user's input, not a bug: printed as one line, exit code 2
-USER_ERRORS: tuple[type[BaseException], ...] = (UsageError, BusError, SpecError)
+USER_ERRORS: tuple[type[BaseException], ...] = (UsageError, BusError, ConfigError)
 
 #: name -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {

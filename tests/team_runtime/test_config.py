@@ -136,7 +136,7 @@ def _schema_for(rel: str):
     from robot_agent.cbr.config import BehavioursFile, CbrFile, DiscretizationFile
     from robot_agent.nao.config import NaoFile
     from robot_agent.nao.rules import RulesFile
-    from robot_agent.schemas import DemonstrateFile, HierarchyFile, VisionFile, WorldFile
+    from robot_agent.schemas import AgentFile, DemonstrateFile, HierarchyFile, VisionFile, WorldFile
     from robot_agent.tracking.config import TrackerFile
     from team_runtime.apps.experiments.schemas import ExperimentsFile, NaoAdaptationFile
     from team_runtime.apps.launcher import MatchFile
@@ -144,6 +144,7 @@ def _schema_for(rel: str):
 
     exact = {
         "field_server/field.toml": FieldFile,
+        "robot_agent/agent.toml": AgentFile,
         "robot_agent/cbr/config/cbr.toml": CbrFile,
         "robot_agent/cbr/config/behaviours.toml": BehavioursFile,
         "robot_agent/cbr/config/discretization.toml": DiscretizationFile,
