@@ -38,6 +38,12 @@ Queryables: ``rc/<field>/ctl/reset`` (payload JSON ``{"scenario": name or
 path or null, "seed": int or null}``; starts that scenario, or a new draw of
 the current one, at tick 0; replies JSON) and ``rc/<field>/ctl/stats``
 (replies JSON: tick, tick rate, misses, rejected messages per key, ...).
+``rc/<field>/ctl/pause`` stops the clock (no ticks, no physics; the tick
+under way is finished first) and replies ``{"ok": true, "paused": true,
+"tick": k}`` once paused; ``rc/<field>/ctl/step`` (only while paused)
+announces and plays exactly one tick, in lockstep waiting for the agents as
+usual, and replies with the new tick; ``rc/<field>/ctl/resume`` lets the
+clock run again (in realtime from the wall time of the resume).
 
 The run ends after ``--ticks`` ticks or ``--duration`` simulated seconds in
 total (over all episodes), or on SIGINT/SIGTERM; the session is closed.
@@ -143,6 +149,9 @@ class FieldProcess:
         self.halted: set[tuple[str, int]] = set()
         self.pending: dict[tuple[str, int], M.Command] = {}
         self.ctl: queue.Queue = queue.Queue()
+        self.paused = False
+        self.steps = 0  #: ticks still to play while paused (ctl/step)
+        self._pause_waiters: list[tuple[threading.Event, dict]] = []  #: replied at the next pause point
         self.counts: Counter = Counter()  #: commands applied, answers by kind, ...
         self.misses: Counter = Counter()
         self.total_ticks = 0
@@ -173,6 +182,18 @@ class FieldProcess:
 
     def _q_stats(self, key: str, payload: bytes | None) -> bytes:  # Zenoh thread
         return json.dumps(self.stats()).encode()
+
+    def _q_clock(self, key: str, payload: bytes | None) -> bytes:  # Zenoh thread: pause, resume, step
+        what = key.rsplit("/", 1)[-1]
+        done = threading.Event()
+        box: dict[str, Any] = {}
+        self.ctl.put((what, done, box))
+        self.node.inbox.put((_CTL, what, None))
+        if not done.wait(RESET_REPLY_TIMEOUT_S):
+            raise TimeoutError(f"the field server did not get to the {what} in time")
+        if "error" in box:
+            raise ValueError(box["error"])
+        return json.dumps(box).encode()
 
     def _q_reset(self, key: str, payload: bytes | None) -> bytes:  # Zenoh thread
         try:
@@ -224,6 +245,8 @@ class FieldProcess:
             "tick_rate_hz": tick_rate,
             "x_realtime": tick_rate / sim.frame_rate,
             "state": sim.state.value,
+            "paused": self.paused,
+            "pitch": sim.pitch.name,
             "score": {"blue": sim.score[0], "red": sim.score[1]},
             "robots": [f"{t}/{n}" for t, n in sim.ids],
             "agents": sorted(f"{t}/{n}" for t, n in self.live),
@@ -327,6 +350,9 @@ class FieldProcess:
                 req = self.ctl.get_nowait()
             except queue.Empty:
                 return did
+            if req[0] != "reset":
+                self._clock_request(*req)
+                continue
             _, scenario, seed, done, box = req
             try:
                 self.sim.reset(scenario=scenario, seed=seed)
@@ -344,6 +370,40 @@ class FieldProcess:
                 box.update(ok=True, scenario=sc.name if sc else "free", seed=self.sim.seed, tick=0, robots=[f"{t}/{n}" for t, n in self.sim.ids])
                 log.info("reset: %s seed %d", box["scenario"], self.sim.seed)
             done.set()
+
+    def _clock_request(self, what: str, done: threading.Event, box: dict) -> None:
+        """pause / resume / step (main thread); pause and step reply at the next pause point."""
+        if what == "pause":
+            self.paused = True
+            self._pause_waiters.append((done, box))
+        elif what == "resume":
+            was = self.paused
+            self.paused, self.steps = False, 0
+            box.update(ok=True, paused=False, was_paused=was, tick=self.sim.tick)
+            log.info("resumed at tick %d", self.sim.tick)
+            done.set()
+        elif what == "step":
+            if not self.paused:
+                box["error"] = "step needs a paused field: send pause first"
+                done.set()
+                return
+            self.steps += 1
+            self._pause_waiters.append((done, box))
+        else:  # pragma: no cover - only the three queryables above put requests
+            box["error"] = f"unknown control request {what!r}"
+            done.set()
+
+    def _hold(self) -> bool:
+        """At the pause point: True while paused with no step to play (answers the waiters)."""
+        if not self.paused or self.steps > 0:
+            return False
+        if self._pause_waiters:
+            for done, box in self._pause_waiters:
+                box.update(ok=True, paused=True, tick=self.sim.tick, total_ticks=self.total_ticks)
+                done.set()
+            self._pause_waiters.clear()
+            log.info("paused at tick %d", self.sim.tick)
+        return True
 
     def _wait_lockstep(self) -> bool:
         """Collect this tick's commands; False if a control request interrupted the tick."""
@@ -416,6 +476,9 @@ class FieldProcess:
             node.bus.watch_liveliness(k.all_alive("agent"), self._on_alive)
             node.bus.queryable(k.ctl("reset"), self._q_reset)
             node.bus.queryable(k.ctl("stats"), self._q_stats)
+            for what in ("pause", "resume", "step"):
+                node.bus.queryable(k.ctl(what), self._q_clock)
+            node.info.update(mode=self.args.mode, pitch=self.sim.pitch.name, tick=self.sim.tick)
             node.announce()
             sim = self.sim
             log.info(
@@ -430,6 +493,14 @@ class FieldProcess:
             while True:
                 if self._do_ctl():
                     begun = False  # a new episode: announce its tick 0 at once
+                if not begun and self._hold():  # paused: no ticks, no physics
+                    item = node.next(POLL_S)
+                    if item is not None:
+                        self._handle(item)
+                    if node.stopping.is_set():
+                        break
+                    next_wall = time.monotonic()  # realtime resumes from the wall time of the resume
+                    continue
                 if not begun:
                     self._register_joining()
                     if self.lockstep:
@@ -451,7 +522,13 @@ class FieldProcess:
                 sim.step(cmds)
                 self.counts["applied"] += len(cmds)
                 self.total_ticks += 1
+                node.info["tick"] = sim.tick
+                if self.paused and self.steps > 0:
+                    self.steps -= 1
                 begun = False
+            for done, box in self._pause_waiters:  # the run ended before the pause point
+                box["error"] = "the field server's run ended"
+                done.set()
             st = self.stats()
             log.info(
                 "field %s done: %d ticks (%.1f simulated s) in %.1f wall s, %d misses, %d rejected",

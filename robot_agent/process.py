@@ -83,6 +83,7 @@ class AgentProcess:
             node.subscribe_inbox(k.referee())
             self.cmd_pub = node.bus.publisher(k.command(self.team, self.number), reliable=True)
             self.world_pub = node.bus.publisher(k.team_world(self.team, self.number), reliable=False)
+            node.info.update(model=self.args.model, mode=self.args.mode, team=self.team, number=self.number, tick=None)
             node.announce()  # after the subscriptions: the field waits for us from now on
             node.log.info("agent %s/%d up (%s, %s)", self.team, self.number, self.args.model, self.args.mode)
             keys = self._open_keyboard()
@@ -181,6 +182,7 @@ class AgentProcess:
             cmd = M.Command(p.tick, p.team, p.number, 0.0, 0.0, 0.0, p.head_pan, p.head_nod, None)
         self.stats["step_s"].append(time.perf_counter() - t0)
         self.stats["perceptions"] += 1
+        self.node.info["tick"] = p.tick  # last tick seen, for team-runtime status
         self.cmd_pub.put(codec.encode(cmd))
         self.stats["commands"] += 1
         if p.tick % TEAM_WORLD_EVERY == 0:

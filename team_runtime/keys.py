@@ -10,6 +10,7 @@ Layout (DESIGN.md, "Data flow")::
     rc/<field>/team/<team>/<n>/world              TeamWorld      may drop
     rc/<field>/ctl/<name>                         queryables (reset, pause, step, stats)
     rc/<field>/alive/<role>/<id...>               liveliness tokens
+    rc/<field>/info/<role>/<id...>                queryable: the node's JSON info (pid, host, model, ...)
 
 "Reliable" keys are published with congestion control BLOCK: a lockstep run
 must never lose a clock tick or a command.  The others use DROP: a newer
@@ -97,6 +98,11 @@ class Keys:
         parts = [_seg("role", role)] + [_seg("id", str(i)) for i in ids]
         return f"{self._base}/alive/" + "/".join(parts)
 
+    def info(self, role: str, *ids: str) -> str:
+        """Queryable of a node's JSON info (``team-runtime status``), next to its liveliness token."""
+        parts = [_seg("role", role)] + [_seg("id", str(i)) for i in ids]
+        return f"{self._base}/info/" + "/".join(parts)
+
     def ping(self, leaf: str) -> str:
         """Keys of the ``team-runtime ping`` smoke test (``req`` and ``rep``)."""
         return f"{self._base}/ping/{_seg('ping leaf', leaf)}"
@@ -113,6 +119,13 @@ class Keys:
 
     def all_alive(self, role: str | None = None) -> str:
         return f"{self._base}/alive/{_seg('role', role)}/**" if role else f"{self._base}/alive/**"
+
+    def all_info(self) -> str:
+        return f"{self._base}/info/**"
+
+    def everything(self) -> str:
+        """Every key of this field (what ``team-runtime record`` subscribes to)."""
+        return f"{self._base}/**"
 
     def all_ctl(self) -> str:
         return f"{self._base}/ctl/**"
@@ -144,11 +157,31 @@ def parse(key: str) -> KeyInfo:
         return KeyInfo(field, "ping", rest=tuple(rest))
     if kind == "ctl" and len(rest) >= 1:
         return KeyInfo(field, "ctl", rest=tuple(rest))
+    if kind == "info" and len(rest) >= 1:
+        return KeyInfo(field, "info", rest=tuple(rest))
     if kind == "alive" and len(rest) >= 1:
         if rest[0] == "agent" and len(rest) == 3 and rest[2].isdigit():
             return KeyInfo(field, "alive", rest[1], int(rest[2]), tuple(rest))
         return KeyInfo(field, "alive", rest=tuple(rest))
     raise KeyExprError(f"{key!r} is not a known key layout")
+
+
+def any_field_alive() -> str:
+    """Liveliness tokens of every field (``team-runtime status`` without ``--field``)."""
+    return f"{ROOT}/*/alive/**"
+
+
+def any_field_info() -> str:
+    return f"{ROOT}/*/info/**"
+
+
+def with_field(key: str, field: str) -> str:
+    """``key`` with its ``<field>`` segment replaced (``team-runtime replay --field``)."""
+    parts = str(key).split("/")
+    if len(parts) < 3 or parts[0] != ROOT:
+        raise KeyExprError(f"{key!r} is not under {ROOT}/<field>/")
+    parts[1] = _seg("field", field)
+    return "/".join(parts)
 
 
 def is_reliable(kind: str) -> bool:

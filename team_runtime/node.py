@@ -15,6 +15,10 @@ Every process (field server, agent, router, ping, recorder) is a :class:`Node`::
 * SIGINT and SIGTERM set :attr:`Node.stopping`; leaving the ``with`` block
   (normally, by exception or by signal) undeclares the token and closes the
   session, because zenoh-python can hang at exit otherwise;
+* :meth:`announce` also answers queries on ``rc/<field>/info/<role>/<ids...>``
+  with the node's JSON info (role, ids, pid, host, uptime and whatever the
+  process keeps in :attr:`Node.info`: model, mode, last tick seen), which
+  ``team-runtime status`` shows next to the liveliness tokens;
 * :meth:`Node.decode` turns a payload into a message or ``None``, logging the
   :class:`~team_runtime.codec.DecodeError` and counting it per key, so that a
   malformed message never stops the process.
@@ -22,10 +26,14 @@ Every process (field server, agent, router, ping, recorder) is a :class:`Node`::
 
 from __future__ import annotations
 
+import json
 import logging
+import os
 import queue
 import signal
+import socket
 import threading
+import time
 from collections import Counter
 from typing import Any, Callable
 
@@ -68,6 +76,10 @@ class Node:
         self._bus = bus
         self._own_bus = bus is None
         self._token: Closable | None = None
+        self._info_q: Closable | None = None
+        #: what ``team-runtime status`` shows about this node besides pid/host/uptime (model, mode, tick...)
+        self.info: dict[str, Any] = {}
+        self._started = time.time()
         self._install_signals = install_signals
         self._old_handlers: dict[int, Any] = {}
         self._closed = False
@@ -90,7 +102,20 @@ class Node:
     def announce(self) -> None:
         """Declare this node's liveliness token ``rc/<field>/alive/<role>/<ids...>``."""
         if self._token is None:
+            self._info_q = self.bus.queryable(self.keys.info(self.role, *self.ids), self._q_info)
             self._token = self.bus.declare_token(self.keys.alive(self.role, *self.ids))
+
+    def describe(self) -> dict[str, Any]:
+        """This node's info as ``team-runtime status`` shows it."""
+        now = time.time()
+        return {
+            "role": self.role, "ids": list(self.ids), "name": self.name, "pid": os.getpid(),
+            "host": socket.gethostname(), "started": self._started, "uptime_s": now - self._started,
+            **dict(self.info),
+        }
+
+    def _q_info(self, key: str, payload: bytes | None) -> bytes:  # Zenoh thread
+        return json.dumps(self.describe(), default=str).encode()
 
     def close(self) -> None:
         if self._closed:
@@ -99,6 +124,9 @@ class Node:
         if self._token is not None:
             self._token.close()
             self._token = None
+        if self._info_q is not None:
+            self._info_q.close()
+            self._info_q = None
         if self._own_bus and self._bus is not None:
             self._bus.close()
         for sig, old in self._old_handlers.items():
