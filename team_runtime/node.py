@@ -109,7 +109,7 @@ class Node:
         """This node's info as ``team-runtime status`` shows it."""
         now = time.time()
         return {
-            "role": self.role, "ids": list(self.ids), "name": self.name, "pid": os.getpid(),
+            "field": self.keys.field, "role": self.role, "ids": list(self.ids), "name": self.name, "pid": os.getpid(),
             "host": socket.gethostname(), "started": self._started, "uptime_s": now - self._started,
             **dict(self.info),
         }

@@ -22,6 +22,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "ping": ("team_runtime.apps.ping", "smoke test: two nodes in two processes exchange typed messages, print round trips"),
     "casebase": ("team_runtime.apps.casebase", "inspect, export and maintain a casebase file"),
     "experiment": ("team_runtime.apps.experiments", "regenerate the papers' experiments (fig10, fig11, growth, nao-adaptation)"),
+    "record": ("team_runtime.apps.record", "record every key of a field into an MCAP file (with a Foxglove top view)"),
+    "replay": ("team_runtime.apps.replay", "publish an MCAP recording back on Zenoh at its timing"),
+    "status": ("team_runtime.apps.status", "the live nodes (liveliness) and the field's stats"),
+    "ctl": ("team_runtime.apps.ctl", "control a running field: reset, pause, resume, step, stats"),
 }
 
 
