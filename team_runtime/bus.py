@@ -246,6 +246,10 @@ class ZenohBus:
         return self._keep(self._session.declare_subscriber(keyexpr, on_sample))
 
     def queryable(self, keyexpr: str, handler: QueryHandler) -> Closable:
+        # A concrete queryable replies on its own key: replies to a wildcard query
+        # (rc/<field>/info/**) then differ by key and are not consolidated into one.
+        own = keyexpr if "*" not in keyexpr else None
+
         def on_query(query: Any) -> None:
             key = str(query.key_expr)
             payload = query.payload.to_bytes() if query.payload is not None else None
@@ -255,7 +259,7 @@ class ZenohBus:
                 log.warning("query %s failed: %s", key, exc)
                 query.reply_err(json.dumps({"error": str(exc)}).encode())
                 return
-            query.reply(key, reply)
+            query.reply(own or key, reply)
 
         return self._keep(self._session.declare_queryable(keyexpr, on_query))
 
@@ -423,7 +427,7 @@ class FakeBus:
         out = []
         for expr, h in handlers:
             try:
-                out.append((key, h(key, payload)))
+                out.append((expr if "*" not in expr else key, h(key, payload)))
             except Exception as exc:
                 out.append(("error", json.dumps({"error": str(exc)}).encode()))
         return out

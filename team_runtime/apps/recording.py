@@ -197,7 +197,7 @@ class RecordingWriter:
             raise RecordingError(f"{self.path} exists; not overwriting it (choose another -o)") from None
         except OSError as exc:
             raise RecordingError(f"cannot create {self.path}: {exc.strerror}") from None
-        self._w = Writer(self._fh, compression=CompressionType.ZSTD)
+        self._w = Writer(self._fh, compression=CompressionType.ZSTD, enable_data_crcs=True)
         self._w.start(profile=PROFILE, library="team-runtime record")
         self._w.add_metadata(METADATA_NAME, {"field": field, "pitch": pitch_name, "start_ns": str(start_ns)})
         self._schemas: dict[str, int] = {}
@@ -252,7 +252,7 @@ class Recording:
     """A recording read completely at open: ``(key, receive_time_ns, payload)`` in time order."""
 
     def __init__(self, path: str | Path):
-        from mcap.reader import make_reader
+        from mcap.reader import NonSeekingReader, make_reader
 
         self.path = Path(path)
         if not self.path.is_file():
@@ -263,27 +263,31 @@ class Recording:
         items: list[tuple[str, int, bytes]] = []
         try:
             with open(self.path, "rb") as fh:
-                reader = make_reader(fh, validate_crcs=True)
-                summary = reader.get_summary()
+                summary = make_reader(fh).get_summary()
                 if summary is None:
                     raise RecordingError(f"{self.path}: no summary section (the file is truncated or was not finished)")
-                for schema, channel, msg in reader.iter_messages(log_time_order=True):
+            with open(self.path, "rb") as fh:
+                # one linear pass checking the chunk and data-section CRCs, to the footer
+                reader = NonSeekingReader(fh, validate_crcs=True)
+                for schema, channel, msg in reader.iter_messages(log_time_order=False):
                     if channel.message_encoding != MESSAGE_ENCODING:
                         continue  # the top view and other derived channels
                     items.append((channel.topic, msg.log_time, bytes(msg.data)))
                     if channel.topic not in self.types:
                         self.types[channel.topic] = schema.name if schema is not None else "raw"
-                for m in reader.iter_metadata():
+            with open(self.path, "rb") as fh:
+                for m in make_reader(fh).iter_metadata():
                     if m.name == METADATA_NAME:
                         self.metadata = dict(m.metadata)
-                expected = sum(n for cid, n in summary.statistics.channel_message_counts.items()
-                               if summary.channels[cid].message_encoding == MESSAGE_ENCODING) if summary.statistics else len(items)
+            expected = sum(n for cid, n in summary.statistics.channel_message_counts.items()
+                           if summary.channels[cid].message_encoding == MESSAGE_ENCODING) if summary.statistics else len(items)
         except RecordingError:
             raise
         except Exception as exc:  # mcap raises many unrelated classes on damaged input
             raise RecordingError(f"{self.path}: not a readable MCAP file (truncated or corrupt): {type(exc).__name__}: {exc}") from None
         if expected != len(items):
             raise RecordingError(f"{self.path}: {len(items)} messages readable, the summary says {expected} (corrupt)")
+        items.sort(key=lambda it: it[1])  # receive-time order (stable: file order among equal times)
         self._items = items
         self._times = [t for _, t, _ in items]
         self.keys = {k for k, _, _ in items}
