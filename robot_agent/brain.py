@@ -316,6 +316,7 @@ class AiboBrain:
     def stats(self) -> dict[str, Any]:
         out: dict[str, Any] = {"mode": self.mode, "counts": dict(self.counts)}
         out["casebase_sizes"] = {name: len(cb) for name, cb in self.hierarchy.casebases.items()}
+        out["retrievals"] = sum(getattr(m, "retrievals", 0) for m in self.hierarchy.reactive)
         if self.mode == "demonstrate":
             out["recorded"] = self.recorded
         if self.learners:

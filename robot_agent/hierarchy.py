@@ -245,6 +245,7 @@ class ReactiveModule:
         self.requires, self.provides = decl.requires, decl.provides
         self.name = decl.name
         self.retrieve_s: deque = deque(maxlen=LATENCY_WINDOW)  #: wall time of each retrieval, s (the newest, for latency reports)
+        self.retrievals = 0  #: retrievals so far (all of them, unlike the bounded latency window)
 
     def instance(self, p: Perception) -> InputInstance:
         return self.layout.instance_from_camera(p.objects, p.head_pan, p.head_nod, self.robot.head, ROLES)
@@ -261,6 +262,7 @@ class ReactiveModule:
             t0 = time.perf_counter()
             res = self.casebase.retrieve(inst)
             self.retrieve_s.append(time.perf_counter() - t0)
+            self.retrievals += 1
         else:
             res = None
         if res is not None:

@@ -83,3 +83,25 @@ def test_launch_names_the_failed_process(tmp_path):
                        capture_output=True, text=True, timeout=180, stdin=subprocess.DEVNULL)
     assert r.returncode == 1
     assert "failed: agent blue/1" in r.stderr
+
+
+def test_launch_prints_progress_and_writes_the_summary_with_the_table(tmp_path):
+    import json
+
+    m = write(tmp_path, MATCH.format(duration=6, mode="learn"))
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "team_runtime.apps.cli", "launch", str(m), "--timeout", "120", "--out", str(out)], cwd=ROOT,
+                       capture_output=True, text=True, timeout=180, stdin=subprocess.DEVNULL)
+    assert r.returncode == 0, r.stdout + r.stderr
+    progress = [ln for ln in r.stdout.splitlines() if ln.strip().startswith("t ") and "blue" in ln]
+    assert len(progress) >= 2, r.stdout  # at least t 0 and t 5
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["score"] is not None and summary["simulated_s"] > 5.0
+    robots = {x["robot"]: x for x in summary["robots"]}
+    assert set(robots) == {"blue/1", "red/1"}
+    assert robots["blue/1"]["retrievals"] is not None and robots["blue/1"]["step_ms_p50"] > 0
+    assert "result: blue" in r.stdout and "blue/1" in r.stdout and "retrievals" in r.stdout
+    from team_runtime.apps.recording import Recording
+
+    rec = Recording(out / "lt.mcap")  # recorded by default, a valid file
+    assert "rc/lt/truth" in rec.keys and "rc/lt/robot/blue/1/cmd" in rec.keys
