@@ -19,7 +19,11 @@ that resets episodes through ``rc/<field>/ctl/reset`` and watches
 
 It ends by itself, prints a summary table and writes a report folder:
 ``casebases/``, ``agents/*.json`` (each agent's statistics), ``trajectory.png``
-(an episode's path like the paper's Fig. 10) and ``summary.json``.
+(an episode's path like the paper's Fig. 10), ``episodes.png`` (every
+autonomous episode), ``match.png`` (the paths of all robots and the ball in
+the 3 v 3, from the match's recording), ``recordings/<phase>.mcap`` (each
+phase recorded by ``team-runtime record``; ``--no-record`` skips them) and
+``summary.json``.
 """
 
 from __future__ import annotations
@@ -58,6 +62,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--match-s", type=float, default=60.0, help="simulated seconds of the 3 v 3 match (default 60)")
     p.add_argument("--episode-s", type=float, default=EPISODE_S, help=f"episode time limit, simulated s (default {EPISODE_S})")
     p.add_argument("--quick", action="store_true", help="a short run for the test suite")
+    p.add_argument("--no-record", action="store_true", help="do not record the phases into <out>/recordings/*.mcap")
 
 
 @dataclass
@@ -189,10 +194,15 @@ def run_episode(drv: Driver, phase: str, scenario: str, seed: int, limit_s: floa
     return ep
 
 
-def _phase(out: Path, name: str, field_name: str, scenario: str, seed: int, duration: float, agents: list[AgentSpec], log: Any) -> tuple[Launcher, Driver]:
+def _phase(out: Path, name: str, field_name: str, scenario: str, seed: int, duration: float, agents: list[AgentSpec], log: Any,
+           record: bool = True) -> tuple[Launcher, Driver]:
     spec = MatchSpec(field=field_name, pitch="four-legged", scenario=scenario, mode="lockstep", seed=seed, duration_s=duration,
                      port=0, agents=tuple(agents), field_extra={}, source=out / f"{name}.match")
-    launcher = Launcher(spec, log_level="WARNING")
+    rec = None
+    if record:
+        (out / "recordings").mkdir(parents=True, exist_ok=True)
+        rec = out / "recordings" / f"{name}.mcap"
+    launcher = Launcher(spec, log_level="WARNING", record=rec)
     launcher.start()
     drv = Driver(field_name, launcher.port).__enter__()
     try:
@@ -222,10 +232,7 @@ def _agent_stats(path: Path) -> dict[str, Any]:
         return {}
 
 
-def plot_episode(ep: Episode, path: Path, title: str, pitch_half: tuple[float, float] = (2.7, 2.0)) -> None:
-    from .experiments.common import pyplot, save_figure
-
-    fig, ax = pyplot().subplots(figsize=(6.4, 4.8))
+def _draw_episode(ax: Any, ep: Episode, title: str, pitch_half: tuple[float, float], legend: bool = True) -> None:
     hx, hy = pitch_half
     ax.plot([-hx, hx, hx, -hx, -hx], [-hy, -hy, hy, hy, -hy], color="0.6", lw=1)
     xs, ys = zip(*ep.path) if ep.path else ((), ())
@@ -239,14 +246,79 @@ def plot_episode(ep: Episode, path: Path, title: str, pitch_half: tuple[float, f
         ax.plot(bx, by, color="deeppink", lw=1, ls="--", label="ball path")
     for team, x, y in ep.others:
         ax.plot(x, y, "s", color="tab:red" if team == "red" else "tab:cyan", ms=10, label=f"{'rival' if team == 'red' else 'mate'}")
-    h, l = ax.get_legend_handles_labels()
-    uniq = dict(zip(l, h))
-    ax.legend(uniq.values(), uniq.keys(), loc="upper left", fontsize=8)
+    if legend:
+        h, l = ax.get_legend_handles_labels()
+        uniq = dict(zip(l, h))
+        ax.legend(uniq.values(), uniq.keys(), loc="upper left", fontsize=8)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title, fontsize=9 if not legend else None)
+
+
+def plot_episode(ep: Episode, path: Path, title: str, pitch_half: tuple[float, float] = (2.7, 2.0)) -> None:
+    from .experiments.common import pyplot, save_figure
+
+    fig, ax = pyplot().subplots(figsize=(6.4, 4.8))
+    _draw_episode(ax, ep, title, pitch_half)
+    save_figure(fig, path)
+
+
+def plot_episodes(eps: list[Episode], path: Path, pitch_half: tuple[float, float] = (2.7, 2.0)) -> None:
+    """Every autonomous episode, one panel each."""
+    from .experiments.common import pyplot, save_figure
+
+    cols = min(len(eps), 4)
+    rows = math.ceil(len(eps) / cols)
+    fig, axes = pyplot().subplots(rows, cols, figsize=(3.6 * cols, 2.9 * rows), squeeze=False)
+    for i, ax in enumerate(axes.flat):
+        if i >= len(eps):
+            ax.axis("off")
+            continue
+        e = eps[i]
+        _draw_episode(ax, e, f"{i + 1}: {e.scenario} ({'%.1f s' % e.time_s if e.reached else 'not reached'})", pitch_half, legend=i == 0)
+    save_figure(fig, path)
+
+
+def plot_match(truths: list[M.Truth], path: Path, title: str, pitch_half: tuple[float, float] = (2.7, 2.0)) -> None:
+    """Paths of every robot (team colours) and the ball over a whole match, from its truth messages."""
+    from .experiments.common import pyplot, save_figure
+
+    fig, ax = pyplot().subplots(figsize=(7.2, 5.4))
+    hx, hy = pitch_half
+    ax.plot([-hx, hx, hx, -hx, -hx], [-hy, -hy, hy, hy, -hy], color="0.6", lw=1)
+    ax.plot([0, 0], [-hy, hy], color="0.8", lw=1)
+    paths: dict[tuple[str, int], list[tuple[float, float]]] = {}
+    for t in truths:
+        for r in t.robots:
+            paths.setdefault((r.team, r.number), []).append((r.pose.x, r.pose.y))
+    shades = {"blue": ("tab:blue", "royalblue", "navy"), "red": ("tab:red", "salmon", "darkred")}
+    for (team, n), pts in sorted(paths.items()):
+        c = shades.get(team, ("0.4",) * 3)[(n - 1) % 3]
+        xs, ys = zip(*pts)
+        ax.plot(xs, ys, color=c, lw=1.2, label=f"{team} {n}")
+        ax.plot(xs[-1], ys[-1], "s", color=c, ms=7)
+    if truths:
+        ax.plot([t.ball_x for t in truths], [t.ball_y for t in truths], color="deeppink", lw=1, ls="--", label="ball")
+        ax.plot(truths[-1].ball_x, truths[-1].ball_y, "o", color="deeppink", ms=8)
+    ax.legend(loc="upper left", fontsize=7, ncol=2)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(title)
     save_figure(fig, path)
+
+
+def _match_truths(rec_path: Path, seen: list[M.Truth]) -> list[M.Truth]:
+    """The match's truths: from its recording when there is one (every tick), else those the driver saw."""
+    if rec_path.is_file():
+        from .recording import Recording, RecordingError
+
+        try:
+            return [t for _, t in Recording(rec_path).truths()]
+        except RecordingError as exc:
+            print(f"demo: {exc}; the match picture uses the truths seen live", file=sys.stderr)
+    return seen
 
 
 def main(args: argparse.Namespace) -> int:
@@ -268,7 +340,7 @@ def main(args: argparse.Namespace) -> int:
 
     # ---- phase 1: demonstration
     agent = AgentSpec("blue", 1, "aibo-ers7", str(cb1), "demonstrate", {"stats_out": str(out / "agents" / "demonstrate-blue-1.json")})
-    launcher, drv = _phase(out, "demonstration", "demo-train", TRAINED[0], args.seed, 1e6, [agent], log)
+    launcher, drv = _phase(out, "demonstration", "demo-train", TRAINED[0], args.seed, 1e6, [agent], log, not args.no_record)
     train_eps: list[Episode] = []
     sim_s = 0.0
     try:
@@ -292,7 +364,7 @@ def main(args: argparse.Namespace) -> int:
 
     # ---- phase 2: autonomous episodes with learning by own experience
     agent = AgentSpec("blue", 1, "aibo-ers7", str(cb1), "learn", {"stats_out": str(out / "agents" / "learn-blue-1.json")})
-    launcher, drv = _phase(out, "autonomous", "demo-play", TRAINED[0], args.seed + 1, 1e6, [agent], log)
+    launcher, drv = _phase(out, "autonomous", "demo-play", TRAINED[0], args.seed + 1, 1e6, [agent], log, not args.no_record)
     play_eps: list[Episode] = []
     try:
         scen = TRAINED + UNTRAINED
@@ -318,15 +390,17 @@ def main(args: argparse.Namespace) -> int:
     for n in (1, 2, 3):
         agents.append(AgentSpec("red", n, "aibo-ers7", None, "expert", {"stats_out": str(out / "agents" / f"match-red-{n}.json")}))
     # the field server runs a little longer than the match so that its statistics can still be asked
-    launcher, drv = _phase(out, "match", "demo-match", "match_3v3", args.seed + 2, args.match_s + MATCH_SLACK_S, agents, log)
+    launcher, drv = _phase(out, "match", "demo-match", "match_3v3", args.seed + 2, args.match_s + MATCH_SLACK_S, agents, log, not args.no_record)
     try:
         last, t = -1, None
         next_report = 10.0
+        seen: list[M.Truth] = []
         while True:
             nt = drv.next_truth(last, timeout=15.0)
             if nt is None:
                 break  # the field server ended the match
             t, last = nt, nt.tick
+            seen.append(t)
             if t.sim_time >= next_report:
                 print(f"[match]         {t.sim_time:5.1f}/{args.match_s:.0f} simulated s, score blue {t.score_blue} : {t.score_red} red", flush=True)
                 next_report += 10.0
@@ -375,8 +449,13 @@ def main(args: argparse.Namespace) -> int:
     if best is not None:
         plot_episode(best, out / "trajectory.png", f"autonomous episode: {best.scenario} (seed {best.seed})"
                      + (f", reached in {best.time_s:.1f} s" if best.reached else ", not reached"))
+    if play_eps:
+        plot_episodes(play_eps, out / "episodes.png")
+    truths = [x for x in _match_truths(out / "recordings" / "match.mcap", seen) if x.sim_time <= args.match_s + 1e-6]
+    plot_match(truths, out / "match.png", f"3 v 3 match, {args.match_s:.0f} simulated s: blue {score[0]} : {score[1]} red")
     _print_summary(summary)
-    print(f"demo: report written to {out}/ (summary.json, trajectory.png, casebases/, agents/)")
+    print(f"demo: report written to {out}/ (summary.json, trajectory.png, episodes.png, match.png, "
+          + ("recordings/, " if not args.no_record else "") + "casebases/, agents/)")
     return 0
 
 

@@ -28,5 +28,11 @@ def test_demo_quick_runs_every_phase_and_writes_its_report(tmp_path):
     assert 0 < lat["retrieval_ms_p50"] <= lat["retrieval_ms_p99"]
     assert 0 < lat["command_rtt_ms_p50"] <= lat["command_rtt_ms_p99"]
     assert (out / "trajectory.png").stat().st_size > 10_000
+    assert (out / "episodes.png").stat().st_size > 10_000 and (out / "match.png").stat().st_size > 10_000
+    from team_runtime.apps.recording import Recording
+
+    match = Recording(out / "recordings" / "match.mcap")
+    assert {f"rc/demo-match/robot/{t}/{n}/cmd" for t in ("blue", "red") for n in (1, 2, 3)} <= match.keys
+    assert sum(1 for _ in match.truths()) > 100
     assert (out / "casebases" / "blue-1.sqlite").exists() and (out / "casebases" / "blue-3.sqlite").exists()
     assert {p.name for p in (out / "agents").iterdir()} >= {"demonstrate-blue-1.json", "learn-blue-1.json", "match-red-1.json"}
