@@ -46,13 +46,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from field_server.scenario import ScenarioError, load_scenario
 from team_runtime import config as _config
 from team_runtime.bus import free_port
+from team_runtime.messages import MAX_ROBOT_NUMBER
+from team_runtime.options import TEAMS
+from team_runtime.specs import SpecError, load_pitch, load_robot
 
-GRACE_S = 10.0
+from . import outdir
+
+GRACE_S = 3.0  #: wall seconds a process has to end after SIGTERM before SIGKILL (all end within 5 s)
+RECORDER_FINISH_S = 1.5  #: wall seconds the recorder may take to finish its file after the field ended
+POLL_S = 0.1  #: wall seconds between two looks at the processes
 PROGRESS_EVERY_S = 5.0  #: simulated seconds between two progress lines
 PROGRESS_EVENTS = ("goal", "state", "out", "timeout", "scenario")  #: referee events printed as they happen
-AGENTS_UP_S = 60.0  #: the field server starts without the agents that are not up after this many wall seconds  #: seconds a process has to end after SIGTERM before SIGKILL
+AGENTS_UP_S = 60.0  #: the field server starts without the agents that are not up after this many wall seconds
 AGENT_MODES = ("learn", "demonstrate", "play", "expert")
 
 
@@ -83,6 +91,10 @@ class MatchTableFile(_config.Schema):
     speed: float | None = None
     wait_agents: int | None = None
     wait_timeout: float | None = None  #: s
+    # supervision of the agents (each [[agent]] may override)
+    restart: str = "on-failure"  #: never | on-failure | always
+    max_restarts: int = 3  #: restarts of one agent in a match at most
+    restart_backoff_s: float = 0.5  #: wall seconds before the first restart; doubles with each further one
 
 
 class AgentTableFile(_config.Schema):
@@ -97,6 +109,18 @@ class AgentTableFile(_config.Schema):
     teleop: bool | None = None
     behaviour: str | None = None
     stats_out: str | None = None
+    # supervision (default: the [match] values)
+    restart: str | None = None
+    max_restarts: int | None = None
+    restart_backoff_s: float | None = None
+
+
+#: [match] keys passed to the field server as options, [[agent]] keys passed to the agent
+FIELD_PASS_THROUGH = ("robots", "config", "ticks", "deadline", "watchdog", "speed", "wait_agents", "wait_timeout")
+AGENT_PASS_THROUGH = ("hierarchy", "discretization", "teleop", "behaviour", "stats_out")
+RESTART_WHEN = ("never", "on-failure", "always")
+#: what a launch writes into its output folder and replaces on the next run (recordings are never replaced)
+LAUNCH_OWNED = ("agents", "summary.json")
 
 
 class MatchFile(_config.Schema):
@@ -107,6 +131,23 @@ class MatchFile(_config.Schema):
 
 
 @dataclass(frozen=True)
+class RestartPolicy:
+    """When a process that ended is started again (after dora-rs and systemd's ``Restart=``)."""
+
+    when: str = "on-failure"  #: never | on-failure (a non-zero exit, a signal) | always (any exit before the match ends)
+    max_restarts: int = 3
+    backoff_s: float = 0.5  #: wall seconds before the first restart, doubling with each further one
+
+    def wants(self, returncode: int, restarts: int) -> bool:
+        if restarts >= self.max_restarts or self.when == "never":
+            return False
+        return self.when == "always" or returncode != 0
+
+    def delay(self, restarts: int) -> float:
+        return self.backoff_s * (2.0 ** restarts)
+
+
+@dataclass(frozen=True)
 class AgentSpec:
     team: str
     number: int
@@ -114,6 +155,7 @@ class AgentSpec:
     casebase: str | None = None
     mode: str = "play"
     extra: dict[str, Any] = field(default_factory=dict)
+    restart: RestartPolicy = RestartPolicy()
 
     @property
     def name(self) -> str:
@@ -135,61 +177,85 @@ class MatchSpec:
 
 
 def load_match(path: str | Path) -> MatchSpec:
+    """Read and check a whole match file before anything starts.
+
+    Every key is known (the schema), and every value is usable: teams and
+    shirt numbers, robot models and the pitch (their spec files load),
+    the scenario (it loads), modes and restart policies.  The first problem
+    found is raised as a :class:`MatchFileError` naming the file and entry.
+    """
     p = Path(path)
-    data, _ = _config.read(p, error=MatchFileError)
-    _config.check(data, MatchFile, str(p), error=MatchFileError)
-    m = data.get("match")
-    if not isinstance(m, dict):
-        raise MatchFileError(f"{p}: missing [match] table")
-
-    def need(table: dict, key: str, kind: type, where: str) -> Any:
-        if key not in table:
-            raise MatchFileError(f"{p}: {where} is missing {key!r}")
-        v = table[key]
-        if kind is float and isinstance(v, int) and not isinstance(v, bool):
-            v = float(v)
-        if not isinstance(v, kind) or (kind is int and isinstance(v, bool)):
-            raise MatchFileError(f"{p}: {where}.{key} must be {kind.__name__}, got {type(v).__name__}")
-        return v
-
-    known = {"field", "pitch", "scenario", "mode", "seed", "duration_s", "port"}
-    mode = m.get("mode", "lockstep")
-    if mode not in ("lockstep", "realtime"):
-        raise MatchFileError(f"{p}: [match].mode must be lockstep or realtime, got {mode!r}")
+    f = _config.load(p, MatchFile, error=MatchFileError)
+    m = f.match
+    if m.mode not in ("lockstep", "realtime"):
+        raise MatchFileError(f"{p}: [match].mode must be lockstep or realtime, got {m.mode!r}")
+    if not m.duration_s > 0:
+        raise MatchFileError(f"{p}: [match].duration_s must be > 0, got {m.duration_s}")
+    if not 0 <= m.port <= 65535:
+        raise MatchFileError(f"{p}: [match].port must be 0..65535, got {m.port}")
+    default_policy = RestartPolicy(m.restart, m.max_restarts, m.restart_backoff_s)
+    _check_policy(p, "[match]", default_policy)
     agents = []
     seen = set()
-    for i, a in enumerate(data.get("agent", [])):
+    models: dict[str, None] = {}
+    for i, a in enumerate(f.agent):
         where = f"[[agent]] #{i + 1}"
-        team, number = need(a, "team", str, where), need(a, "number", int, where)
-        if (team, number) in seen:
-            raise MatchFileError(f"{p}: {where}: robot {team}/{number} appears twice")
-        seen.add((team, number))
-        amode = a.get("mode", "play")
-        if amode not in AGENT_MODES:
-            raise MatchFileError(f"{p}: {where}.mode must be one of {', '.join(AGENT_MODES)}, got {amode!r}")
-        cb = a.get("casebase")
+        if a.team not in TEAMS:
+            raise MatchFileError(f"{p}: {where}.team must be one of {', '.join(TEAMS)}, got {a.team!r}")
+        if not 1 <= a.number <= MAX_ROBOT_NUMBER:
+            raise MatchFileError(f"{p}: {where}.number must be 1..{MAX_ROBOT_NUMBER}, got {a.number}")
+        if (a.team, a.number) in seen:
+            raise MatchFileError(f"{p}: {where}: robot {a.team}/{a.number} appears twice")
+        seen.add((a.team, a.number))
+        if a.mode not in AGENT_MODES:
+            raise MatchFileError(f"{p}: {where}.mode must be one of {', '.join(AGENT_MODES)}, got {a.mode!r}")
+        if a.model not in models:
+            try:
+                load_robot(a.model)
+            except SpecError as exc:
+                raise MatchFileError(f"{p}: {where}.model: {exc}") from None
+            models[a.model] = None
+        cb = a.casebase
         if cb is not None:
             cb = str((p.parent / cb).resolve()) if not os.path.isabs(cb) else cb
-        extra = {k: v for k, v in a.items() if k not in ("team", "number", "model", "casebase", "mode")}
-        agents.append(AgentSpec(team, number, a.get("model", "aibo-ers7"), cb, amode, extra))
-    scenario = need(m, "scenario", str, "[match]")
+        policy = RestartPolicy(a.restart if a.restart is not None else m.restart,
+                               a.max_restarts if a.max_restarts is not None else m.max_restarts,
+                               a.restart_backoff_s if a.restart_backoff_s is not None else m.restart_backoff_s)
+        _check_policy(p, where, policy)
+        extra = {k: getattr(a, k) for k in AGENT_PASS_THROUGH if getattr(a, k) is not None}
+        agents.append(AgentSpec(a.team, a.number, a.model, cb, a.mode, extra, policy))
+    try:
+        load_pitch(m.pitch)
+    except SpecError as exc:
+        raise MatchFileError(f"{p}: [match].pitch: {exc}") from None
+    scenario = m.scenario
     if scenario.endswith(".toml") and not os.path.isabs(scenario):
         scenario = str((p.parent / scenario).resolve())  # a scenario file next to the match file
-    duration = need(m, "duration_s", float, "[match]")
-    if duration <= 0:
-        raise MatchFileError(f"{p}: [match].duration_s must be > 0")
+    try:
+        load_scenario(scenario)
+    except (ScenarioError, OSError) as exc:
+        raise MatchFileError(f"{p}: [match].scenario: {exc}") from None
     return MatchSpec(
-        field=m.get("field", "match"),
-        pitch=m.get("pitch", "four-legged"),
+        field=m.field,
+        pitch=m.pitch,
         scenario=scenario,
-        mode=mode,
-        seed=m.get("seed", 0),
-        duration_s=duration,
-        port=m.get("port", 0),
+        mode=m.mode,
+        seed=m.seed,
+        duration_s=float(m.duration_s),
+        port=m.port,
         agents=tuple(agents),
-        field_extra={k: v for k, v in m.items() if k not in known},
+        field_extra={k: getattr(m, k) for k in FIELD_PASS_THROUGH if getattr(m, k) is not None},
         source=p,
     )
+
+
+def _check_policy(p: Path, where: str, policy: "RestartPolicy") -> None:
+    if policy.when not in RESTART_WHEN:
+        raise MatchFileError(f"{p}: {where}.restart must be one of {', '.join(RESTART_WHEN)}, got {policy.when!r}")
+    if policy.max_restarts < 0:
+        raise MatchFileError(f"{p}: {where}.max_restarts must be >= 0, got {policy.max_restarts}")
+    if not policy.backoff_s >= 0:
+        raise MatchFileError(f"{p}: {where}.restart_backoff_s must be >= 0, got {policy.backoff_s}")
 
 
 def _opts(extra: dict[str, Any]) -> list[str]:
@@ -228,7 +294,7 @@ class Launcher:
     """Runs one match: starts, watches and stops its processes by pid."""
 
     def __init__(self, spec: MatchSpec, *, log_level: str = "WARNING", stdout: Any = None, record: Path | None = None,
-                 stats_dir: Path | None = None):
+                 stats_dir: Path | None = None, log: Any = None):
         """``record``: MCAP file the match is recorded into (None: no recorder); ``stats_dir``: agents' stats files."""
         self.spec = spec
         self.record = record
@@ -237,11 +303,25 @@ class Launcher:
         self.log_level = log_level
         self.stdout = stdout
         self.procs: dict[str, subprocess.Popen] = {}
+        self.commands: dict[str, list[str]] = {}
+        self.policies: dict[str, RestartPolicy] = {}  #: supervised processes (the agents)
+        self.restarts: dict[str, int] = {}  #: name -> restarts so far
+        self.exits: dict[str, list[int]] = {}  #: name -> exit codes of the runs that were restarted
+        self.failed: str | None = None  #: an agent that ended for good with a failure
+        self._due: dict[str, float] = {}  #: name -> monotonic time of its pending restart
+        self._pgid: int | None = None
         self._stop = threading.Event()
+        self.log = log or (lambda line: print(line, file=sys.stderr, flush=True))
 
     def _start(self, name: str, cmd: list[str]) -> subprocess.Popen:
-        p = subprocess.Popen(cmd + ["--log-level", self.log_level], stdin=subprocess.DEVNULL, stdout=self.stdout, start_new_session=True)
+        """Start a process in the match's own process group (the field server's, which it leads)."""
+        group = 0 if self._pgid is None else self._pgid
+        p = subprocess.Popen(cmd + ["--log-level", self.log_level], stdin=subprocess.DEVNULL, stdout=self.stdout,
+                             process_group=group)
+        if self._pgid is None:
+            self._pgid = p.pid
         self.procs[name] = p
+        self.commands[name] = cmd
         return p
 
     def start(self) -> None:
@@ -253,6 +333,7 @@ class Launcher:
             cmd = agent_command(self.spec, a, self.port, self.spec.seed * 1000 + i + 1)
             if self.stats_dir is not None and "stats_out" not in a.extra:
                 cmd += ["--stats-out", str(self.stats_path(a))]
+            self.policies[a.name] = a.restart
             self._start(a.name, cmd)
 
     def stats_path(self, a: AgentSpec) -> Path:
@@ -263,30 +344,53 @@ class Launcher:
     def request_stop(self, *_: Any) -> None:
         self._stop.set()
 
+    def _supervise(self, now: float) -> str | None:
+        """Restart agents that ended as their policy says; the name of one that ended for good with a failure."""
+        for name, p in list(self.procs.items()):
+            code = p.poll()
+            if code is None or name not in self.policies:
+                continue
+            due = self._due.get(name)
+            if due is None:
+                n = self.restarts.get(name, 0)
+                if not self.policies[name].wants(code, n):
+                    if code != 0:
+                        return name
+                    continue
+                self._due[name] = now + self.policies[name].delay(n)
+                self.log(f"launch: {name} ended (exit {code}); restart {n + 1} of at most "
+                         f"{self.policies[name].max_restarts} in {self.policies[name].delay(n):.1f} s")
+            elif now >= due:
+                del self._due[name]
+                self.restarts[name] = self.restarts.get(name, 0) + 1
+                self.exits.setdefault(name, []).append(code)
+                q = self._start(name, self.commands[name])
+                self.log(f"launch: {name} restarted (pid {q.pid})")
+        return None
+
     def wait(self, timeout_s: float | None = None) -> dict[str, int | None]:
-        """Wait for the field server to end (or a stop request or a failed agent), then stop all."""
+        """Wait for the field server to end (or a stop request, or an agent that failed for good), then stop all."""
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
         field = self.procs["field server"]
-        failed: str | None = None
         while not self._stop.is_set():
             if field.poll() is not None:
                 break
-            for name, p in self.procs.items():
-                if p.poll() not in (None, 0):
-                    failed = name
-            if failed or (deadline and time.monotonic() > deadline):
+            now = time.monotonic()
+            self.failed = self._supervise(now)
+            if self.failed or (deadline and now > deadline):
                 break
-            time.sleep(0.1)
+            self._stop.wait(POLL_S)
         return self.stop_all()
 
     def stop_all(self) -> dict[str, int | None]:
+        """End every process of the match within :data:`GRACE_S` (SIGTERM, then SIGKILL to the whole group)."""
         # agents first (they close their casebases), then the recorder (it ends with the field
         # anyway), the field server (router) last
         order = [n for n in self.procs if n not in ("field server", "recorder")] + [n for n in ("recorder", "field server") if n in self.procs]
         rec = self.procs.get("recorder")
         if rec is not None and self.procs["field server"].poll() is not None:
             try:  # the field ended: the recorder finishes its file by itself
-                rec.wait(GRACE_S)
+                rec.wait(RECORDER_FINISH_S)
             except subprocess.TimeoutExpired:
                 pass
         for name in order:
@@ -302,8 +406,16 @@ class Launcher:
             try:
                 p.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                os.kill(p.pid, signal.SIGKILL)
+                try:
+                    os.kill(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
                 p.wait()
+        if self._pgid is not None:  # anything a process of the match started in its group
+            try:
+                os.killpg(self._pgid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
         return {name: p.returncode for name, p in self.procs.items()}
 
 
@@ -403,6 +515,7 @@ def result(spec: MatchSpec, launcher: "Launcher", progress: Progress | None, cod
             "retrieval_ms_p50": brain.get("retrieval_ms_p50"), "retrieval_ms_p99": brain.get("retrieval_ms_p99"),
             "step_ms_p50": st.get("step_ms_p50"), "step_ms_p99": st.get("step_ms_p99"),
             "commands": st.get("commands"), "stats_file": str(path) if st else None,
+            "restarts": launcher.restarts.get(a.name, 0), "restarted_after_exit": launcher.exits.get(a.name, []),
         })
     t = progress.truth if progress is not None else None
     return {
@@ -425,21 +538,16 @@ def _fmt(v: Any, digits: int = 2) -> str:
 def result_table(r: dict[str, Any]) -> str:
     sc = r["score"]
     lines = [f"result: blue {sc['blue']} : {sc['red']} red after {r['simulated_s']:.1f} simulated s" if sc else "result: no truth received",
-             f"  {'robot':<8} {'mode':<12} {'cases':>6} {'retrievals':>10} {'retr. ms p50':>12} {'p99':>7} {'step ms p50':>11} {'p99':>7}"]
+             f"  {'robot':<8} {'mode':<12} {'cases':>6} {'retrievals':>10} {'retr. ms p50':>12} {'p99':>7} {'step ms p50':>11} {'p99':>7} {'restarts':>8}"]
     for x in r["robots"]:
         lines.append(f"  {x['robot']:<8} {x['mode']:<12} {_fmt(x['cases']):>6} {_fmt(x['retrievals']):>10} {_fmt(x['retrieval_ms_p50'], 3):>12} "
-                     f"{_fmt(x['retrieval_ms_p99'], 3):>7} {_fmt(x['step_ms_p50'], 3):>11} {_fmt(x['step_ms_p99'], 3):>7}")
+                     f"{_fmt(x['retrieval_ms_p99'], 3):>7} {_fmt(x['step_ms_p50'], 3):>11} {_fmt(x['step_ms_p99'], 3):>7} {x.get('restarts', 0):>8}")
     return "\n".join(lines)
 
 
 def main(args: argparse.Namespace) -> int:
-    try:
-        spec = load_match(args.match)
-    except MatchFileError as exc:
-        print(f"launch: {exc}", file=sys.stderr)
-        return 2
-    out = Path(args.out) if args.out else spec.source.parent / f"out-{spec.field}"
-    out.mkdir(parents=True, exist_ok=True)
+    spec = load_match(args.match)  # a bad file ends as one line 'team-runtime launch: ...' (a ConfigError)
+    out = outdir.prepare(args.out if args.out else spec.source.parent / f"out-{spec.field}", "launch", LAUNCH_OWNED)
     record = None if args.no_record else fresh_path(out / f"{spec.field}.mcap")
     launcher = Launcher(spec, log_level=args.child_log_level, record=record, stats_dir=out / "agents")
     signal.signal(signal.SIGTERM, launcher.request_stop)
