@@ -23,17 +23,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from field_server.sim import FieldSimulation  # noqa: E402
 from team_runtime import codec  # noqa: E402
 from team_runtime.messages import ObjectKind  # noqa: E402
+from team_runtime.specs import load_robot  # noqa: E402
 from robot_agent.demonstrate import Recorder, ScriptedExpert  # noqa: E402
 from robot_agent.vision import ActiveVision, _FIT_CACHE, robot_from_image  # noqa: E402
 from robot_agent.world import World  # noqa: E402
 
+AIBO = load_robot("aibo-ers7")
 ROUNDS = 5
 SECONDS = 20.0
 
 
 def record_episode():
     sim = FieldSimulation(scenario="p1_ball_rival", seed=3)
-    expert = ScriptedExpert("aibo-ers7", sim.pitch)
+    expert = ScriptedExpert(AIBO, sim.pitch)
     frames = []
     for _ in range(int(SECONDS * 30)):
         p = sim.perceptions()[("blue", 1)]
@@ -70,13 +72,13 @@ def main() -> int:
     base = per_frame_us(frames, lambda: None, decode_all)
     rows = [
         ("baseline: codec decode of the perception", base),
-        ("robot blob fits (no memo)", per_frame_us(frames, lambda: World("blue", 1), fit_all)),
-        ("World.update (pose EKF, robots, expiry)", per_frame_us(frames, lambda: World("blue", 1), lambda w, p: w.update(p))),
-        ("ActiveVision.step (ball)", per_frame_us(frames, lambda: ActiveVision(World("blue", 1).robot), lambda v, p: v.step(p, ObjectKind.BALL))),
-        ("ScriptedExpert.command", per_frame_us(frames, lambda: ScriptedExpert("aibo-ers7", pitch), lambda e, p: e.command(p))),
+        ("robot blob fits (no memo)", per_frame_us(frames, lambda: World("blue", 1, AIBO), fit_all)),
+        ("World.update (pose EKF, robots, expiry)", per_frame_us(frames, lambda: World("blue", 1, AIBO), lambda w, p: w.update(p))),
+        ("ActiveVision.step (ball)", per_frame_us(frames, lambda: ActiveVision(World("blue", 1, AIBO).robot), lambda v, p: v.step(p, ObjectKind.BALL))),
+        ("ScriptedExpert.command", per_frame_us(frames, lambda: ScriptedExpert(AIBO, pitch), lambda e, p: e.command(p))),
     ]
     rec = Recorder()
-    cmds = [ScriptedExpert("aibo-ers7", pitch).command(p) for p in frames]
+    cmds = [ScriptedExpert(AIBO, pitch).command(p) for p in frames]
     rows.append(("Recorder.offer", per_frame_us(frames, Recorder, lambda r, p: r.offer(p, cmds[p.tick]))))
     del rec
     print(f"{len(frames)} frames of p1_ball_rival (seed 3), {robots / len(frames):.2f} robot blobs per frame; median of {ROUNDS} runs")

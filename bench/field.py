@@ -36,6 +36,7 @@ import sys
 import time
 
 from team_runtime.messages import Command, Kick
+from team_runtime.specs import load_pitch, load_robot
 
 from field_server.sim import FieldSimulation
 
@@ -93,8 +94,9 @@ POLICIES = {"roles": roles, "chase": chase}
 
 def run(seconds: float, seed: int, cameras: bool, policy: str = "roles") -> tuple[float, float, float, int]:
     """Play ``seconds`` of a scripted match; return (simulated s, wall s, CPU s, camera objects) of the timed calls."""
-    robots = [(t, n, "nao") for t in ("blue", "red") for n in range(1, 6)]
-    sim = FieldSimulation("spl", robots=robots, seed=seed)
+    nao = load_robot("nao")
+    robots = [(t, n, nao) for t in ("blue", "red") for n in range(1, 6)]
+    sim = FieldSimulation(load_pitch("spl"), robots=robots, seed=seed)
     ticks = int(round(seconds * sim.frame_rate))
     wall = cpu = 0.0
     objects = 0

@@ -62,6 +62,7 @@ from team_runtime.keys import KeyExprError, parse
 from team_runtime.latency import percentiles_ms
 from team_runtime.lockstep import Answer, LockstepCoordinator, Watchdog
 from team_runtime.node import Node
+from team_runtime.specs import load_pitch, load_robot
 
 from .config import load_config
 from .scenario import ScenarioError, load_scenario
@@ -124,8 +125,13 @@ class FieldProcess:
         sc = load_scenario(args.scenario) if args.scenario else None
         if pitch is None:
             pitch = sc.pitch if sc is not None and sc.pitch else "four-legged"
-        robots = parse_robots(args.robots) if args.robots else None
-        self.sim = FieldSimulation(pitch, robots=robots, config=cfg, seed=args.seed, scenario=sc)
+        # names become specs here, at the edge, once
+        robots = None
+        if args.robots:
+            named = parse_robots(args.robots)
+            models = {m: load_robot(m) for m in dict.fromkeys(m for _, _, m in named)}
+            robots = [(t, n, models[m]) for t, n, m in named]
+        self.sim = FieldSimulation(load_pitch(pitch), robots=robots, config=cfg, seed=args.seed, scenario=sc)
         self.lockstep = args.mode == "lockstep"
         self.deadline = args.deadline if args.deadline is not None else cfg.lockstep_deadline_s
         self.watchdog_s = args.watchdog if args.watchdog is not None else cfg.watchdog_s

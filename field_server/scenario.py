@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from team_runtime.messages import GameState
+from team_runtime.specs import PitchSpec, RobotSpec, load_pitch, load_robot
 
 from .config import ConfigError, parse_robot_id
 from .referee import Rules
@@ -112,6 +113,15 @@ class Scenario:
     @property
     def roster(self) -> list[tuple[str, int, str]]:
         return [(r.team, r.number, r.model) for r in self.robots]
+
+    def pitch_spec(self) -> PitchSpec | None:
+        """The pitch the scenario names, resolved to its spec (None when it names none)."""
+        return load_pitch(self.pitch) if self.pitch is not None else None
+
+    def robot_specs(self) -> list[tuple[str, int, RobotSpec]]:
+        """The roster with each robot model name resolved once to its spec."""
+        specs = {m: load_robot(m) for m in dict.fromkeys(r.model for r in self.robots)}
+        return [(r.team, r.number, specs[r.model]) for r in self.robots]
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ In-process use (no Zenoh)::
     from team_runtime.messages import Command
 
     sim = FieldSimulation(scenario="p1_ball_rival", seed=7)       # roster and pitch from the scenario
-    # or: FieldSimulation("spl", robots=[("blue", 1, "nao"), ("red", 1, "nao")], seed=7)
+    # or: FieldSimulation(load_pitch("spl"), robots=[("blue", 1, nao), ("red", 1, nao)], seed=7)  # nao = load_robot("nao")
     for _ in range(300):
         p = sim.perceptions()[("blue", 1)]                          # Perception for tick sim.tick
         sim.step({("blue", 1): Command(sim.tick, "blue", 1, 0.2, 0.0, 0.0, 0.0, 0.3)})
@@ -62,7 +62,7 @@ from team_runtime.messages import (
     Truth,
     MAX_OBJECTS,
 )
-from team_runtime.specs import PitchSpec, RobotSpec, load_pitch, load_robot
+from team_runtime.specs import PitchSpec, RobotSpec
 
 from ._fast import maker
 from .camera import CameraRig, Frame
@@ -104,17 +104,19 @@ class KickOutcome:
     state: GameState
 
 
-def _as_pitch(pitch: str | Path | PitchSpec) -> PitchSpec:
-    return pitch if isinstance(pitch, PitchSpec) else load_pitch(pitch)
-
-
 class FieldSimulation:
-    """Pitch, robots, ball, cameras and referee, advanced one control tick at a time."""
+    """Pitch, robots, ball, cameras and referee, advanced one control tick at a time.
+
+    ``pitch`` and the free-play ``robots`` models are specs
+    (:func:`team_runtime.specs.load_pitch`, :func:`~team_runtime.specs.load_robot`
+    resolve names at the edge); a ``scenario`` resolves the names it holds
+    (:meth:`Scenario.pitch_spec`, :meth:`Scenario.robot_specs`).
+    """
 
     def __init__(
         self,
-        pitch: str | Path | PitchSpec | None = None,
-        robots: Sequence[tuple[str, int, str]] | None = None,
+        pitch: PitchSpec | None = None,
+        robots: Sequence[tuple[str, int, RobotSpec]] | None = None,
         config: FieldConfig | str | Path | None = None,
         seed: int = 0,
         scenario: str | Path | Scenario | None = None,
@@ -122,18 +124,19 @@ class FieldSimulation:
         self.cfg = config if isinstance(config, FieldConfig) else load_config(config)
         sc = self._scenario_of(scenario) if scenario is not None else None
         if pitch is None:
-            if sc is None or sc.pitch is None:
-                raise ValueError("give a pitch (four-legged, spl or a TOML path) or a scenario that names one")
-            pitch = sc.pitch
-        self.pitch = _as_pitch(pitch)
+            pitch = sc.pitch_spec() if sc is not None else None
+            if pitch is None:
+                raise ValueError("give a pitch (a PitchSpec: team_runtime.specs.load_pitch) or a scenario that names one")
+        if not isinstance(pitch, PitchSpec):
+            raise TypeError(f"pitch must be a PitchSpec (resolve names with team_runtime.specs.load_pitch), got {pitch!r}")
+        self.pitch = pitch
         self.geometry = FieldGeometry(self.pitch)
-        self._specs: dict[str, RobotSpec] = {}
         self.scenario: Scenario | None = None
         self._free_roster = list(robots) if robots is not None else None
         if (robots is None) == (sc is None):
             raise ValueError("give either robots=[(team, number, model), ...] (free play) or a scenario (its roster), not both")
         self._seed(seed)
-        self._roster: list[tuple[str, int, str]] | None = None
+        self._roster: list[tuple[str, int, str]] | None = None  # (team, number, model name) of the built roster
         self.reset(scenario=sc, seed=None)
 
     # ------------------------------------------------------------ setup
@@ -148,12 +151,7 @@ class FieldSimulation:
         streams = np.random.default_rng(self.seed).spawn(5)
         self._rng_scenario, self._rng_exec, self._rng_sense, self._rng_camera, _ = streams
 
-    def _spec(self, model: str) -> RobotSpec:
-        if model not in self._specs:
-            self._specs[model] = load_robot(model)
-        return self._specs[model]
-
-    def _build(self, roster: list[tuple[str, int, str]]) -> None:
+    def _build(self, roster: list[tuple[str, int, RobotSpec]]) -> None:
         if not roster:
             raise ValueError("a simulation needs at least one robot")
         seen = set()
@@ -165,6 +163,8 @@ class FieldSimulation:
             if len(entry) != 3:
                 raise ValueError(f"robot entry {entry!r} is not (team, number, model)")
             team, number, model = entry
+            if not isinstance(model, RobotSpec):
+                raise TypeError(f"robot {team}/{number}: the model must be a RobotSpec (team_runtime.specs.load_robot), got {model!r}")
             if team not in _TEAMS:
                 raise ValueError(f"robot {entry!r}: team must be blue or red")
             if isinstance(number, bool) or not isinstance(number, int) or not 1 <= number <= 11:
@@ -173,7 +173,7 @@ class FieldSimulation:
                 raise ValueError(f"robot {team}/{number} appears twice")
             seen.add((team, number))
         entries = [
-            RobotEntry(t, n, str(m), self._spec(str(m)), self.cfg.model(self._spec(str(m)).name)) for t, n, m in roster
+            RobotEntry(t, n, spec.name, spec, self.cfg.model(spec.name)) for t, n, spec in roster
         ]
         rates = {e.spec.camera.frame_rate_hz for e in entries}
         if len(rates) != 1:
@@ -189,7 +189,7 @@ class FieldSimulation:
         self._push_speed = BALL_PUSH_FACTOR * max(
             max(e.spec.walk.forward_max, e.spec.walk.backward_max, e.spec.walk.strafe_max) for e in entries
         )
-        self._roster = list(roster)
+        self._roster = [(t, n, spec.name) for t, n, spec in roster]
 
     # ------------------------------------------------------------ reset
 
@@ -203,13 +203,17 @@ class FieldSimulation:
             self._seed(seed)
         if scenario is not None:
             sc = self._scenario_of(scenario)
-            if sc.pitch is not None and _as_pitch(sc.pitch).name != self.pitch.name:
+            sc_pitch = sc.pitch_spec()
+            if sc_pitch is not None and sc_pitch.name != self.pitch.name:
                 raise ScenarioError(f"scenario {sc.name} is for pitch {sc.pitch!r}, this simulation has {self.pitch.name!r}")
             self.scenario = sc
         sc = self.scenario
-        roster = sc.roster if sc is not None else self._free_roster
-        if roster != self._roster:
-            self._build(roster)
+        if sc is not None:
+            if sc.roster != self._roster:
+                self._build(sc.robot_specs())
+                self._roster = sc.roster
+        elif self._roster is None:
+            self._build(self._free_roster)
         if sc is not None:
             rules = sc.rules
             full_time = sc.mode == "match"

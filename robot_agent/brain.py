@@ -38,7 +38,7 @@ from team_runtime.messages import CameraObject, Command, GameState, Kick, Object
 from team_runtime.specs import PitchSpec, RobotSpec
 
 from .cbr import Case, MotionVector, Provenance, Solution
-from .errors import BrainConfigError
+from .errors import BrainConfigError, require_spec
 from .experience import ExperienceLearner
 from .hierarchy import Decision, Hierarchy, load_hierarchy_config, situation
 from .tracking import BallTracker
@@ -81,6 +81,7 @@ class AiboBrain:
         demo_behaviour: str = DEMO_BEHAVIOUR,
         demonstrator: Any = None,
     ):
+        require_spec(robot, RobotSpec, "robot"), require_spec(pitch, PitchSpec, "pitch")
         self.robot, self.pitch, self.team, self.number, self.mode = robot, pitch, team, number, mode
         self.config = load_hierarchy_config(hierarchy)
         self.hierarchy = Hierarchy.open(self.config, robot, casebase)

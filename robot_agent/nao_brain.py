@@ -18,7 +18,7 @@ from typing import Any
 from team_runtime.messages import Command, GameState, Perception, TeamWorld
 from team_runtime.specs import PitchSpec, RobotSpec
 
-from .errors import BrainConfigError
+from .errors import BrainConfigError, require_spec
 
 NAO_MODES = ("play", "learn")  #: paper 2 adapts online but does not retain cases: both modes play
 
@@ -29,6 +29,7 @@ class NaoBrain:
         from .nao.config import NaoConfigError
         from .nao.controller import NaoController
 
+        require_spec(robot, RobotSpec, "robot"), require_spec(pitch, PitchSpec, "pitch")
         if mode not in NAO_MODES:
             raise BrainConfigError(f"the NAO agent plays paper 2's controller: --mode must be one of {', '.join(NAO_MODES)}, got {mode!r}")
         if casebase is not None and not Path(casebase).is_file():

@@ -62,8 +62,9 @@ from team_runtime.messages import (
     SeenRobot,
     TeamWorld,
 )
-from team_runtime.specs import RobotSpec, load_robot
+from team_runtime.specs import RobotSpec
 
+from .errors import require_spec
 from .vision import ConfigError, VisionConfig, load_vision_config, point_to_image, read_toml, robot_from_image
 
 __all__ = [
@@ -442,8 +443,8 @@ def _clamp(v: float, lo: float, hi: float) -> float:
 class World:
     """One agent's world model (see the module docstring).
 
-    ``team``/``number`` name the agent; ``robot`` its robot model (name, path
-    or :class:`~team_runtime.specs.RobotSpec`); ``rival_team`` the other
+    ``team``/``number`` name the agent; ``robot`` its robot model's
+    :class:`~team_runtime.specs.RobotSpec`; ``rival_team`` the other
     team's name (default from ``world.toml``: blue plays red).
     """
 
@@ -451,13 +452,13 @@ class World:
         self,
         team: str,
         number: int,
-        robot: RobotSpec | str = "aibo-ers7",
+        robot: RobotSpec,
         cfg: WorldConfig | None = None,
         vision_cfg: VisionConfig | None = None,
         rival_team: str | None = None,
     ):
         self.team, self.number = team, int(number)
-        self.robot = robot if isinstance(robot, RobotSpec) else load_robot(robot)
+        self.robot = require_spec(robot, RobotSpec, "robot")
         self.cfg = cfg or load_world_config()
         self.vision_cfg = vision_cfg or load_vision_config()
         if rival_team is None:

@@ -74,8 +74,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from team_runtime.messages import Command, ObjectKind, Perception, Pose2D
-from team_runtime.specs import PitchSpec, RobotSpec, load_pitch, load_robot
+from team_runtime.specs import PitchSpec, RobotSpec
 
+from ..errors import require_spec
 from ..vision import (
     ActiveVision,
     VisionConfig,
@@ -217,13 +218,13 @@ class ScriptedExpert:
 
     def __init__(
         self,
-        robot: RobotSpec | str = "aibo-ers7",
-        pitch: PitchSpec | str = "four-legged",
+        robot: RobotSpec,
+        pitch: PitchSpec,
         cfg: ExpertConfig | None = None,
         vision_cfg: VisionConfig | None = None,
     ):
-        self.robot = robot if isinstance(robot, RobotSpec) else load_robot(robot)
-        self.pitch = pitch if isinstance(pitch, PitchSpec) else load_pitch(pitch)
+        self.robot = require_spec(robot, RobotSpec, "robot")
+        self.pitch = require_spec(pitch, PitchSpec, "pitch")
         self.cfg = cfg or load_expert_config()
         self.vision_cfg = vision_cfg or load_vision_config()
         self.vision = ActiveVision(self.robot, self.vision_cfg, self.pitch.ball_radius)

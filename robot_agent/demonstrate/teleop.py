@@ -39,8 +39,9 @@ from pathlib import Path
 from typing import IO, Iterable
 
 from team_runtime.messages import Command, Kick, ObjectKind, Perception
-from team_runtime.specs import PitchSpec, RobotSpec, WalkSpec, load_pitch, load_robot
+from team_runtime.specs import PitchSpec, RobotSpec, WalkSpec
 
+from ..errors import require_spec
 from ..vision import ActiveVision, VisionConfig, read_toml
 
 __all__ = [
@@ -203,13 +204,13 @@ class TeleopDemonstrator:
 
     def __init__(
         self,
-        robot: RobotSpec | str = "aibo-ers7",
-        pitch: PitchSpec | str = "four-legged",
+        robot: RobotSpec,
+        pitch: PitchSpec,
         cfg: TeleopConfig | None = None,
         vision_cfg: VisionConfig | None = None,
     ):
-        self.robot = robot if isinstance(robot, RobotSpec) else load_robot(robot)
-        self.pitch = pitch if isinstance(pitch, PitchSpec) else load_pitch(pitch)
+        self.robot = require_spec(robot, RobotSpec, "robot")
+        self.pitch = require_spec(pitch, PitchSpec, "pitch")
         self.cfg = cfg or load_teleop_config()
         self.vision = ActiveVision(self.robot, vision_cfg, self.pitch.ball_radius)
         self.state = TeleopState()

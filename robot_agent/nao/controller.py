@@ -34,8 +34,9 @@ from pathlib import Path
 from typing import Any
 
 from team_runtime.messages import BallEstimate, Command, Kick, Perception, Pose2D
-from team_runtime.specs import PitchSpec, RobotSpec, load_pitch, load_robot
+from team_runtime.specs import PitchSpec, RobotSpec
 
+from ..errors import require_spec
 from ..tracking import BallTracker, TrackedBall, load_tracker_config, to_field
 from .config import NaoConfig, NaoConfigError, load_nao_config
 from .features import Geometry, Situation, canonical, canonical_heading, wrap
@@ -111,8 +112,8 @@ class NaoController:
 
     def __init__(
         self,
-        robot: RobotSpec | str,
-        pitch: PitchSpec | str,
+        robot: RobotSpec,
+        pitch: PitchSpec,
         team: str,
         number: int,
         memory_path: str | Path | None = None,
@@ -121,8 +122,8 @@ class NaoController:
         adaptation: str | None = None,
         config: NaoConfig | None = None,
     ):
-        self.robot = load_robot(robot) if isinstance(robot, str) else robot
-        self.pitch = load_pitch(pitch) if isinstance(pitch, str) else pitch
+        self.robot = require_spec(robot, RobotSpec, "robot")
+        self.pitch = require_spec(pitch, PitchSpec, "pitch")
         if team not in ("blue", "red"):
             raise NaoConfigError(f"team must be 'blue' or 'red', got {team!r}")
         if isinstance(number, bool) or not isinstance(number, int) or number < 1:

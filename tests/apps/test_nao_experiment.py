@@ -8,6 +8,7 @@ import pytest
 
 from team_runtime.apps.experiments import nao_adaptation as experiment
 from robot_agent.nao.controller import NaoController
+from team_runtime.specs import load_pitch, load_robot
 
 pytestmark = [pytest.mark.slow]
 
@@ -50,7 +51,7 @@ def test_quick_run_writes_table_plot_and_memory(quick_run):
 
 def test_the_memory_it_writes_drives_the_controller(quick_run):
     out, _, _ = quick_run
-    ctl = NaoController("nao", "spl", "blue", 1, out / "nao_memory.json", 7)
+    ctl = NaoController(load_robot("nao"), load_pitch("spl"), "blue", 1, out / "nao_memory.json", 7)
     assert ctl.adaptation == "mlp" and len(ctl.adapter.memory) == 100
 
 

@@ -11,13 +11,13 @@ from field_server.camera import CameraRig
 from field_server.config import load_config
 from field_server.sim import FieldSimulation
 from team_runtime.messages import ObjectKind
-from team_runtime.specs import load_robot
+from team_runtime.specs import load_pitch, load_robot
 
 B1, B2, R1, R2 = ("blue", 1), ("blue", 2), ("red", 1), ("red", 2)
 
 
 def quiet(pitch, robots, overrides=None, seed=0):
-    return FieldSimulation(pitch, robots=list(robots), config=load_config(noise=False, overrides=overrides), seed=seed)
+    return FieldSimulation(load_pitch(pitch), robots=[(t, n, load_robot(m)) for t, n, m in robots], config=load_config(noise=False, overrides=overrides), seed=seed)
 
 
 def objs(sim, rid=B1):
@@ -142,7 +142,7 @@ def test_beacons_carry_their_pitch_tag():
 
 def test_pixel_noise_and_miss_rate_follow_the_configuration():
     base = {"camera": {"pixel_noise_px": 2.0, "area_noise_frac": 0.0, "miss_rate": 0.0}}
-    sim = FieldSimulation("spl", robots=[("blue", 1, "nao")], config=load_config(overrides=base), seed=4)
+    sim = FieldSimulation(load_pitch("spl"), robots=[("blue", 1, load_robot("nao"))], config=load_config(overrides=base), seed=4)
     sim.place(ball=(1.55, 0.0), robots={B1: (0.0, 0.0, 0.0)}, heads={B1: (0.0, math.atan2(0.45, 1.5))})
     us = []
     for _ in range(300):
@@ -151,7 +151,7 @@ def test_pixel_noise_and_miss_rate_follow_the_configuration():
     sigma = 2.0 / load_robot("nao").camera.width_px
     assert np.mean(us) == pytest.approx(0.5, abs=3 * sigma / math.sqrt(300) * 2)
     assert np.std(us) == pytest.approx(sigma, rel=0.15)
-    miss = FieldSimulation("spl", robots=[("blue", 1, "nao")], config=load_config(overrides={"camera": {"miss_rate": 0.3}}), seed=4)
+    miss = FieldSimulation(load_pitch("spl"), robots=[("blue", 1, load_robot("nao"))], config=load_config(overrides={"camera": {"miss_rate": 0.3}}), seed=4)
     miss.place(ball=(1.55, 0.0), robots={B1: (0.0, 0.0, 0.0)}, heads={B1: (0.0, math.atan2(0.45, 1.5))})
     seen = 0
     for _ in range(400):

@@ -10,7 +10,7 @@ import pytest
 from field_server.config import load_config
 from field_server.sim import FieldSimulation
 from team_runtime.messages import Command, Kick
-from team_runtime.specs import load_robot
+from team_runtime.specs import load_pitch, load_robot
 
 B1 = ("blue", 1)
 
@@ -20,7 +20,7 @@ def cmd(rid=B1, fwd=0.0, strafe=0.0, turn=0.0, pan=0.0, nod=0.0, kick=None, tick
 
 
 def quiet_sim(pitch="spl", robots=(("blue", 1, "nao"),), overrides=None, seed=0):
-    return FieldSimulation(pitch, robots=list(robots), config=load_config(noise=False, overrides=overrides), seed=seed)
+    return FieldSimulation(load_pitch(pitch), robots=[(t, n, load_robot(m)) for t, n, m in robots], config=load_config(noise=False, overrides=overrides), seed=seed)
 
 
 def speed(tr):
@@ -199,7 +199,7 @@ def test_odometry_drift_and_noise_follow_the_configuration():
         dist += math.hypot(p.odom_dx, p.odom_dy)
     assert dth == pytest.approx(math.radians(3.0) * dist, rel=1e-9)
     assert sim.truth().robots[0].pose.theta == pytest.approx(0.0, abs=1e-12)
-    noisy = FieldSimulation("spl", robots=[("blue", 1, "nao")], seed=3)
+    noisy = FieldSimulation(load_pitch("spl"), robots=[("blue", 1, load_robot("nao"))], seed=3)
     noisy.place(ball=(4.0, 2.5), robots={B1: (-3.0, 0.0, 0.0)})
     errs = []
     for _ in range(60):

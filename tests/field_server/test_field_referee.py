@@ -9,6 +9,7 @@ import pytest
 from field_server.config import load_config
 from field_server.sim import FieldSimulation
 from team_runtime.messages import Command, GameState, Kick
+from team_runtime.specs import load_pitch, load_robot
 
 B1, R1 = ("blue", 1), ("red", 1)
 
@@ -17,7 +18,7 @@ def quiet(pitch="spl", robots=(("blue", 1, "nao"), ("red", 1, "nao")), scenario=
     cfg = load_config(noise=False, overrides=overrides)
     if scenario is not None:
         return FieldSimulation(scenario=scenario, config=cfg, seed=seed)
-    return FieldSimulation(pitch, robots=list(robots), config=cfg, seed=seed)
+    return FieldSimulation(load_pitch(pitch), robots=[(t, n, load_robot(m)) for t, n, m in robots], config=cfg, seed=seed)
 
 
 def kinds(events, kind):

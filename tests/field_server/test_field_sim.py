@@ -13,6 +13,7 @@ from field_server.scenario import ScenarioError, load_scenario, parse_scenario, 
 from field_server.sim import CommandError, FieldSimulation
 from team_runtime import codec
 from team_runtime.messages import Command, GameState, Kick, ObjectKind, Perception, Truth
+from team_runtime.specs import load_pitch, load_robot
 
 B1, B2, R1 = ("blue", 1), ("blue", 2), ("red", 1)
 
@@ -151,7 +152,7 @@ def test_bad_commands_are_rejected_with_the_reason():
 
 
 def test_a_robot_without_a_new_command_keeps_walking_and_kicks_only_once():
-    sim = FieldSimulation("spl", robots=[("blue", 1, "nao")], config=load_config(noise=False), seed=0)
+    sim = FieldSimulation(load_pitch("spl"), robots=[("blue", 1, load_robot("nao"))], config=load_config(noise=False), seed=0)
     sim.place(ball=(3.0, 2.0), robots={B1: (0.0, 0.0, 0.0)})
     sim.step({B1: Command(0, "blue", 1, 0.25, 0.0, 0.0, 0.0, 0.0)})
     sim.run(30)
@@ -245,7 +246,7 @@ def test_scenario_errors_name_the_problem():
         parse(base + 'relative_to = "red/9"\ndistance = 1.0\nbearing_deg = 0.0\n')
     sc = parse(base + 'relative_to = "ball"\ndistance = 1.0\nbearing_deg = 0.0\n[ball]\nrelative_to = "blue/1"\ndistance = 1.0\nbearing_deg = 0.0\n')
     with pytest.raises(ScenarioError, match="cycle"):
-        FieldSimulation(scenario=sc, pitch="spl")
+        FieldSimulation(scenario=sc, pitch=load_pitch("spl"))
     with pytest.raises(ScenarioError, match="unknown scenario"):
         load_scenario("no_such_scenario")
 

@@ -185,8 +185,8 @@ class Observer:
 
         self.p = params
         self.cfg = cfg
-        self.sim = FieldSimulation(cfg.pitch, robots=[(*ATTACKER, cfg.robot), (*GOALIE, cfg.robot)], seed=seed)
         self.robot = load_robot(cfg.robot)
+        self.sim = FieldSimulation(load_pitch(cfg.pitch), robots=[(*ATTACKER, self.robot), (*GOALIE, self.robot)], seed=seed)
         self.pitch = self.sim.pitch
         self.tracker_cfg = load_tracker_config()
         self.fwd = self.robot.camera.forward
@@ -343,8 +343,8 @@ def format_table(results: dict, cfg: NaoConfig, rules, seed: int) -> str:
 def track_run(seed: int, params: dict, cfg: NaoConfig) -> dict[str, Any]:
     """A rolling ball seen by a walking, turning NAO: true, raw and EKF ball along x and y (Fig. 4a/4b)."""
 
-    sim = FieldSimulation(cfg.pitch, robots=[(*ATTACKER, cfg.robot)], seed=seed)
     robot = load_robot(cfg.robot)
+    sim = FieldSimulation(load_pitch(cfg.pitch), robots=[(*ATTACKER, robot)], seed=seed)
     pitch = sim.pitch
     tcfg = load_tracker_config()
     fwd = robot.camera.forward

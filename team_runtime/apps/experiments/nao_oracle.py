@@ -46,6 +46,7 @@ from typing import Any
 from field_server.config import load_config
 from field_server.sim import FieldSimulation
 from team_runtime.messages import Command, GameState, Kick
+from team_runtime.specs import load_pitch, load_robot
 
 PRIMITIVES = ("straight", "left", "right", "far_left", "far_right")
 ATTACKER = ("blue", 1)
@@ -113,7 +114,8 @@ class PhysicsOracle:
             }
         )
         self.seed = int(seed)
-        self.sim = FieldSimulation(pitch, robots=[(*ATTACKER, robot), (*GOALIE, robot)], config=cfg, seed=self.seed)
+        spec = load_robot(robot)
+        self.sim = FieldSimulation(load_pitch(pitch), robots=[(*ATTACKER, spec), (*GOALIE, spec)], config=cfg, seed=self.seed)
         self.field_cfg = cfg
         self.pitch = self.sim.pitch
         e = self.sim.entries[0]

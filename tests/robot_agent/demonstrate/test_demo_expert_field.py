@@ -15,7 +15,9 @@ import pytest
 
 from field_server.sim import FieldSimulation
 from robot_agent.demonstrate import Recorder, ScriptedExpert
+from team_runtime.specs import load_robot
 
+AIBO = load_robot("aibo-ers7")
 ME = ("blue", 1)
 SECONDS = 40.0  #: per episode, simulated
 FRAME_HZ = 30.0
@@ -24,7 +26,7 @@ SEEDS = range(10)
 
 def episode(scenario: str, seed: int, recorder: Recorder | None = None):
     sim = FieldSimulation(scenario=scenario, seed=seed)
-    expert = ScriptedExpert("aibo-ers7", sim.pitch)
+    expert = ScriptedExpert(AIBO, sim.pitch)
     for _ in range(int(SECONDS * FRAME_HZ)):
         p = sim.perceptions()[ME]
         cmd = expert.command(p)

@@ -12,7 +12,7 @@ import time
 import pytest
 
 from team_runtime.messages import CameraObject, Kick, ObjectKind, Perception, Pose2D
-from team_runtime.specs import load_robot
+from team_runtime.specs import load_pitch, load_robot
 from robot_agent.demonstrate import (
     KEYS,
     KeyReader,
@@ -83,7 +83,7 @@ def perception(k: int, objects=()) -> Perception:
 
 
 def test_demonstrator_commands_latched_speeds_a_single_kick_and_a_tracking_head():
-    tele = TeleopDemonstrator(AIBO)
+    tele = TeleopDemonstrator(AIBO, load_pitch("four-legged"))
     tele.press(["up", "left", "kick"])
     ball = CameraObject(ObjectKind.BALL, 0.8, 0.6, 0.01)
     c1 = tele.command(perception(1, [ball]))

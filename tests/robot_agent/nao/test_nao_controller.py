@@ -8,6 +8,9 @@ from field_server.sim import FieldSimulation
 from robot_agent.nao.config import NaoConfigError
 from robot_agent.nao.controller import NaoController, default_memory_path
 from team_runtime.messages import Command
+from team_runtime.specs import load_pitch, load_robot
+
+NAO, SPL = load_robot("nao"), load_pitch("spl")
 
 TICKS = 30 * 30  # 30 s of play at 30 Hz
 
@@ -32,9 +35,9 @@ def test_the_shipped_memory_exists():
 
 @pytest.mark.parametrize("adaptation", ["rules", "mlp"])
 def test_blue_attacker_shoots_at_the_goal(adaptation):
-    sim = FieldSimulation("spl", robots=[("blue", 1, "nao"), ("red", 1, "nao")], seed=3)
+    sim = FieldSimulation(SPL, robots=[("blue", 1, NAO), ("red", 1, NAO)], seed=3)
     sim.place(ball=(2.6, 0.4), robots={("blue", 1): (1.4, -0.6, 1.2), ("red", 1): (4.25, -0.45, math.pi)})
-    ctl = NaoController("nao", "spl", "blue", 1, None, 3, adaptation=adaptation)
+    ctl = NaoController(NAO, SPL, "blue", 1, None, 3, adaptation=adaptation)
     assert ctl.adaptation == adaptation
     beh = _play(sim, ctl, ("blue", 1), ("red", 1))
     assert sim.score == (1, 0), beh
@@ -46,17 +49,17 @@ def test_blue_attacker_shoots_at_the_goal(adaptation):
 
 def test_red_attacker_scores_at_the_other_end():
     """A red robot's view is mirrored into the canonical frame; it attacks -x."""
-    sim = FieldSimulation("spl", robots=[("blue", 1, "nao"), ("red", 1, "nao")], seed=4)
+    sim = FieldSimulation(SPL, robots=[("blue", 1, NAO), ("red", 1, NAO)], seed=4)
     sim.place(ball=(-3.0, -0.3), robots={("red", 1): (-2.2, 0.2, math.pi), ("blue", 1): (-4.25, 0.5, 0.0)})
-    ctl = NaoController("nao", "spl", "red", 1, None, 4, adaptation="rules")
+    ctl = NaoController(NAO, SPL, "red", 1, None, 4, adaptation="rules")
     beh = _play(sim, ctl, ("red", 1), ("blue", 1))
     assert sim.score == (0, 1), beh
 
 
 def test_ball_estimate_in_the_field_frame():
-    sim = FieldSimulation("spl", robots=[("blue", 1, "nao")], seed=5)
+    sim = FieldSimulation(SPL, robots=[("blue", 1, NAO)], seed=5)
     sim.place(ball=(1.5, 1.0), robots={("blue", 1): (0.0, 0.0, 0.6)})
-    ctl = NaoController("nao", "spl", "blue", 1, None, 5, adaptation="rules")
+    ctl = NaoController(NAO, SPL, "blue", 1, None, 5, adaptation="rules")
     assert ctl.ball_estimate() is None
     for _ in range(20):
         p = sim.perceptions()[("blue", 1)]
@@ -70,8 +73,8 @@ def test_ball_estimate_in_the_field_frame():
 
 def test_bad_use_is_named():
     with pytest.raises(NaoConfigError, match="team"):
-        NaoController("nao", "spl", "green", 1, None, 0, adaptation="rules")
-    ctl = NaoController("nao", "spl", "blue", 2, None, 0, adaptation="rules")
-    sim = FieldSimulation("spl", robots=[("blue", 1, "nao")], seed=0)
+        NaoController(NAO, SPL, "green", 1, None, 0, adaptation="rules")
+    ctl = NaoController(NAO, SPL, "blue", 2, None, 0, adaptation="rules")
+    sim = FieldSimulation(SPL, robots=[("blue", 1, NAO)], seed=0)
     with pytest.raises(NaoConfigError, match="blue/1 given to the controller of blue/2"):
         ctl.act(sim.perceptions()[("blue", 1)])

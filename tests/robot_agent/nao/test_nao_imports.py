@@ -32,12 +32,12 @@ def test_tracker_and_rule_path_do_not_import_torch():
 from robot_agent.nao.config import load_nao_config
 from robot_agent.nao.rules import load_rules, RuleAdapter
 cfg = load_nao_config(); RuleAdapter(load_rules(cfg)).adapt('role', {'robot_zone': 'opp_half', 'ball_side': 'ahead'}, {'robot_zone': 'opp_half', 'ball_side': 'ahead'}, 'defender')
-from team_runtime.specs import load_robot
+from team_runtime.specs import load_pitch, load_robot
 from robot_agent.tracking import BallTracker
 t = BallTracker.for_robot(load_robot('aibo-ers7'), ball_radius=0.04)
 t.step(0.03, observation=t.observation_from_point(1.0, 0.0))
 from robot_agent.nao.controller import NaoController
-NaoController('nao', 'spl', 'blue', 1, None, 0, adaptation='rules')  # the shipped memory, rule path
+NaoController(load_robot('nao'), load_pitch('spl'), 'blue', 1, None, 0, adaptation='rules')  # the shipped memory, rule path
 """
     mods = _loaded_after(code)
     assert "torch" not in mods

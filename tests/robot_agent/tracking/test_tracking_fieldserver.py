@@ -11,7 +11,7 @@ import pytest
 from field_server.camera import K_BALL
 from field_server.sim import FieldSimulation
 from robot_agent.tracking import BallTracker, ground_point
-from team_runtime.specs import load_robot
+from team_runtime.specs import load_pitch, load_robot
 
 CASES = [("nao", "spl"), ("aibo-ers7", "four-legged")]
 
@@ -25,7 +25,7 @@ def _robot_frame(pose, bx, by):
 def test_recovers_the_ground_position_of_the_field_servers_projection(model, pitch):
     spec = load_robot(model)
     fwd = spec.camera.forward  # team_runtime/config/robots/*.toml camera.forward_m
-    sim = FieldSimulation(pitch, robots=[("blue", 1, model)], seed=0)
+    sim = FieldSimulation(load_pitch(pitch), robots=[("blue", 1, spec)], seed=0)
     rng = np.random.default_rng(4)
     checked = 0
     for _ in range(300):
@@ -54,7 +54,7 @@ def test_recovers_the_ground_position_of_the_field_servers_projection(model, pit
 def test_tracker_on_the_field_servers_noisy_perception(model, pitch):
     """With the field's pixel, head and localisation noise a still ball is tracked to a few cm."""
     spec = load_robot(model)
-    sim = FieldSimulation(pitch, robots=[("blue", 1, model)], seed=2)
+    sim = FieldSimulation(load_pitch(pitch), robots=[("blue", 1, spec)], seed=2)
     sim.place(ball=(1.0, 0.3), robots={("blue", 1): (0.0, 0.0, 0.2)}, heads={("blue", 1): (0.1, 0.45)})
     tracker = BallTracker.for_robot(spec, ball_radius=sim.pitch.ball_radius)
     raw_err, est = [], None
