@@ -40,7 +40,7 @@ def record_episode():
     for _ in range(int(SECONDS * 30)):
         p = sim.perceptions()[("blue", 1)]
         frames.append(p)
-        sim.step({("blue", 1): expert.command(p)})
+        sim.step({("blue", 1): expert.step(p)})
     return frames, sim.pitch
 
 
@@ -73,13 +73,13 @@ def main() -> int:
     rows = [
         ("baseline: codec decode of the perception", base),
         ("robot blob fits (no memo)", per_frame_us(frames, lambda: World("blue", 1, AIBO), fit_all)),
-        ("World.update (pose EKF, robots, expiry)", per_frame_us(frames, lambda: World("blue", 1, AIBO), lambda w, p: w.update(p))),
+        ("World.step (pose EKF, robots, expiry)", per_frame_us(frames, lambda: World("blue", 1, AIBO), lambda w, p: w.step(p))),
         ("ActiveVision.step (ball)", per_frame_us(frames, lambda: ActiveVision(World("blue", 1, AIBO).robot), lambda v, p: v.step(p, ObjectKind.BALL))),
-        ("ScriptedExpert.command", per_frame_us(frames, lambda: ScriptedExpert(AIBO, pitch), lambda e, p: e.command(p))),
+        ("ScriptedExpert.step", per_frame_us(frames, lambda: ScriptedExpert(AIBO, pitch), lambda e, p: e.step(p))),
     ]
     rec = Recorder()
-    cmds = [ScriptedExpert(AIBO, pitch).command(p) for p in frames]
-    rows.append(("Recorder.offer", per_frame_us(frames, Recorder, lambda r, p: r.offer(p, cmds[p.tick]))))
+    cmds = [ScriptedExpert(AIBO, pitch).step(p) for p in frames]
+    rows.append(("Recorder.step", per_frame_us(frames, Recorder, lambda r, p: r.step(p, cmds[p.tick]))))
     del rec
     print(f"{len(frames)} frames of p1_ball_rival (seed 3), {robots / len(frames):.2f} robot blobs per frame; median of {ROUNDS} runs")
     print(f"{'what':48s} {'us/frame':>10s} {'x baseline':>11s}")

@@ -257,7 +257,7 @@ def profile_in_process(ticks: int) -> dict[str, float]:
                     obs = tr.observe(o.u, o.v, p.head_pan, p.head_nod)
                 except Exception:
                     obs = None
-            tr.step(1.0 / FRAME_HZ, (p.odom_dx, p.odom_dy, p.odom_dtheta), obs)
+            tr.advance(1.0 / FRAME_HZ, (p.odom_dx, p.odom_dy, p.odom_dtheta), obs)
         e = clock()
         sim.step(back)
         f = clock()

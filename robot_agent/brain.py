@@ -2,21 +2,31 @@
 
 :class:`AiboBrain` is what one Aibo agent runs each camera frame; the agent
 process (:mod:`robot_agent.process`) only moves messages between the bus and
-it, and the experiments drive it in-process.  Parts, in the order they run:
+it, and the experiments drive it in-process.  Its parts, in the order they
+run, with what each requires and provides (generated from their
+``REQUIRES``/``PROVIDES`` by :meth:`AiboBrain.table`; ``Perception`` is each
+frame's input, see :mod:`robot_agent.parts`):
 
-=================  ==========================================  ==========================
-part               requires                                    provides
-=================  ==========================================  ==========================
-BallTracker        ball percept (u, v), head angles, odometry  ball in the robot frame
-World              perception, tracker ball, mates' TeamWorld  own pose, ball, mates, rivals
-situation()        world state                                 level-1 features
-Hierarchy          perception, situation                       emergent motion, behaviour id
-ActiveVision       perception, focus object, ball estimate     head pan/nod (search turn)
-ExperienceLearner  module outputs, executed motion             retained cases (store)
-ScriptedExpert /   perception                                  demonstrated command
-TeleopDemonstrator
-Recorder           (perception, command) at 30 Hz              samples at 4 Hz → cases
-=================  ==========================================  ==========================
+=================  ================================  ========================================================  ===========
+part               modes                             requires                                                  provides
+=================  ================================  ========================================================  ===========
+BallTracker        learn, play, demonstrate, expert  Perception                                                TrackedBall
+World              learn, play, demonstrate, expert  Perception, TrackedBall                                   WorldState
+SituationFeatures  learn, play                       WorldState, TrackedBall                                   Situation
+Hierarchy          learn, play                       Perception, Situation                                     Decision
+ActiveVision       learn, play                       Perception, Decision, TrackedBall                         HeadCommand
+MotionCommand      learn, play                       Perception, Decision, HeadCommand, Situation, WorldState  Command
+ExperienceLearner  learn                             Decision, Command                                         Case
+ScriptedExpert     demonstrate, expert               Perception                                                Command
+Recorder           demonstrate                       Perception, Command                                       DemoSample
+=================  ================================  ========================================================  ===========
+
+The tracker also takes an occlusion test (the robots seen in the frame, when
+hierarchy.toml [object_permanence] is on); the world model also receives the
+mates' TeamWorld messages (``receive``); the teleoperator
+(:class:`~robot_agent.demonstrate.TeleopDemonstrator`, requires Perception,
+TrackedBall) may replace the scripted expert.  Outside PLAYING only active
+vision runs (head on the ball, no motion).
 
 Modes: ``learn`` (autonomous, learning by own experience), ``play``
 (autonomous, casebase read-only), ``demonstrate`` (the scripted expert or
@@ -38,17 +48,20 @@ from team_runtime.messages import CameraObject, Command, GameState, Kick, Object
 from team_runtime.specs import PitchSpec, RobotSpec
 
 from .cbr import Case, MotionVector, Provenance, Solution
+from .demonstrate import Recorder, ScriptedExpert
 from .errors import BrainConfigError, require_spec
 from .experience import ExperienceLearner
-from .hierarchy import Decision, Hierarchy, load_hierarchy_config, situation
+from .hierarchy import Decision, Hierarchy, SituationFeatures, SituationParams, load_hierarchy_config
+from .parts import parts_table
 from .tracking import BallTracker
-from .vision import ActiveVision, point_to_image, robot_from_image
-from .world import World
+from .vision import ActiveVision, HeadCommand, point_to_image, robot_from_image
+from .world import World, WorldState
 
 LATENCY_WINDOW = 100_000  #: latency samples kept for the statistics (about 55 min at 30 Hz)
 DEMO_BEHAVIOUR = "seek_ball"  #: the behaviour a demonstration trains unless told otherwise
-
-
+MODES = ("learn", "play", "demonstrate", "expert")  #: the Aibo brain's modes (module docstring)
+AUTONOMOUS = ("learn", "play")  #: the modes in which the hierarchy drives
+DEMONSTRATING = ("demonstrate", "expert")  #: the modes in which a demonstrator drives
 
 
 def normalize_motion(forward: float, strafe: float, turn: float, robot: RobotSpec) -> MotionVector:
@@ -65,8 +78,64 @@ def denormalize_motion(m: MotionVector, robot: RobotSpec) -> tuple[float, float,
     return fwd, m.strafe * w.strafe_max, m.rotation * w.turn_max
 
 
+class MotionCommand:
+    """Decision and head → Command: the emergent motion in m/s and rad/s, turning on the spot while the
+    head searches the ball, and a straight kick when the behaviour shoots or passes with the ball at the feet."""
+
+    REQUIRES: tuple[str, ...] = ("Perception", "Decision", "HeadCommand", "Situation", "WorldState")
+    PROVIDES: tuple[str, ...] = ("Command",)
+
+    def __init__(self, robot: RobotSpec, pitch: PitchSpec, team: str, params: SituationParams, counts: Counter):
+        self.robot, self.pitch, self.team, self.params = robot, pitch, team, params
+        self.counts = counts  #: the brain's counters (search_frames, kicks.*)
+
+    def step(self, p: Perception, dec: Decision, head: HeadCommand, sit: dict, ws: WorldState) -> Command:
+        fwd, strafe, turn = denormalize_motion(dec.motion, self.robot)
+        if head.turn is not None and not any(o.active for o in dec.lower if o.module == "seek_ball"):
+            fwd, strafe, turn = 0.0, 0.0, head.turn  # searching: turn on the spot
+            self.counts["search_frames"] += 1
+        kick = self._kick(dec, sit, ws)
+        return Command(p.tick, p.team, p.number, fwd, strafe, turn, head.pan, head.nod, kick)
+
+    def _kick(self, dec: Decision, sit: dict, ws: WorldState) -> Kick | None:
+        if not sit.get("have_ball"):
+            return None
+        prm = self.params
+        if dec.behaviour == "shoot":
+            gx = self.pitch.opponent_goal_x(self.team)
+            gxr, gyr = ws.in_robot_frame(gx, 0.0)
+            if abs(math.atan2(gyr, gxr)) <= prm.shoot_bearing:
+                self.counts["kicks.shoot"] += 1
+                return Kick.STRAIGHT
+        elif dec.behaviour == "pass" and ws.mates:
+            gx = self.pitch.opponent_goal_x(self.team)
+            mate = min(ws.mates, key=lambda m: abs(gx - m.x))
+            mxr, myr = ws.in_robot_frame(mate.x, mate.y)
+            if abs(math.atan2(myr, mxr)) <= prm.pass_bearing:
+                self.counts["kicks.pass"] += 1
+                return Kick.STRAIGHT
+        return None
+
+
 class AiboBrain:
-    """One Aibo's decision loop (see the module docstring)."""
+    """One Aibo's decision loop (see the module docstring).
+
+    :attr:`PARTS` lists its parts in the order :meth:`step` runs them, with the
+    modes they run in; :meth:`parts` gives this brain's instances.
+    """
+
+    #: (attribute, class, modes): the parts in the order they run each frame
+    PARTS: tuple[tuple[str, type, tuple[str, ...]], ...] = (
+        ("tracker", BallTracker, MODES),
+        ("world", World, MODES),
+        ("situation", SituationFeatures, AUTONOMOUS),
+        ("hierarchy", Hierarchy, AUTONOMOUS),
+        ("vision", ActiveVision, AUTONOMOUS),
+        ("motion", MotionCommand, AUTONOMOUS),
+        ("learners", ExperienceLearner, ("learn",)),
+        ("demonstrator", ScriptedExpert, DEMONSTRATING),
+        ("recorder", Recorder, ("demonstrate",)),
+    )
 
     def __init__(
         self,
@@ -111,13 +180,9 @@ class AiboBrain:
         self.recorder = None
         self.demo_casebase = None
         self.recorded = 0
-        if mode in ("demonstrate", "expert") and demonstrator is None:
-            from .demonstrate import ScriptedExpert
-
+        if mode in DEMONSTRATING and demonstrator is None:
             self.demonstrator = ScriptedExpert(robot, pitch)
         if mode == "demonstrate":
-            from .demonstrate import Recorder
-
             try:
                 module = self.hierarchy.module(demo_behaviour)
             except KeyError:
@@ -127,8 +192,24 @@ class AiboBrain:
             self.recorder = Recorder(sink=self._record, keep=False)
         self.behaviour = "seek"
         self.counts: Counter = Counter()
+        self.situation = SituationFeatures(self.config.params, pitch, self.team)
+        self.motion = MotionCommand(robot, pitch, self.team, self.config.params, self.counts)
         self.last_decision: Decision | None = None
         self.retrieval_s: deque = deque(maxlen=LATENCY_WINDOW)  #: hierarchy step wall times, s (the newest)
+
+    @classmethod
+    def table(cls) -> str:
+        """The module docstring's table of the parts, from their declarations."""
+        return parts_table((c.__name__, ", ".join(m), c.REQUIRES, c.PROVIDES) for _, c, m in cls.PARTS)
+
+    def parts(self) -> tuple[Any, ...]:
+        """This brain's parts in the order :meth:`step` runs them (those of its mode)."""
+        out: list[Any] = []
+        for attr, _, modes in self.PARTS:
+            if self.mode in modes:
+                v = getattr(self, attr)
+                out.extend(v.values() if isinstance(v, dict) else [v])
+        return tuple(out)
 
     # -------------------------------------------------------------- inputs
 
@@ -163,7 +244,7 @@ class AiboBrain:
             def hidden(x: float, y: float) -> bool:  # a ball hidden behind a seen robot is not missed
                 return self._hidden(x, y, occluders)
         bad = self.tracker.bad_percepts
-        ball = self.tracker.update(p, hidden=hidden)
+        ball = self.tracker.step(p, hidden=hidden)
         if self.tracker.bad_percepts > bad:
             self.counts["bad_ball_percepts"] += 1
         return ball
@@ -217,25 +298,22 @@ class AiboBrain:
             raise ValueError(f"perception of {p.team}/{p.number} given to the brain of {self.team}/{self.number}")
         occluders = self._occluders(p) if self.permanence.enabled else None
         ball = self._track(p, occluders)
-        ws = self.world.update(p, ball)
+        ws = self.world.step(p, ball)
         est = (ball.x, ball.y) if ball is not None and not ball.lost else None
         lost = ball is None or ball.lost
         if state is not GameState.PLAYING:
             head = self.vision.step(p, ObjectKind.BALL, est, lost)
             return Command(p.tick, p.team, p.number, 0.0, 0.0, 0.0, head.pan, head.nod, None)
-        if self.mode in ("demonstrate", "expert"):
-            if hasattr(self.demonstrator, "command") and getattr(self.demonstrator, "behaviour", "") == "teleop":
-                cmd = self.demonstrator.command(p, est, lost)
+        if self.mode in DEMONSTRATING:
+            if "TrackedBall" in getattr(self.demonstrator, "REQUIRES", ()):  # the teleoperator's head follows the tracker
+                cmd = self.demonstrator.step(p, est, lost)
             else:
-                cmd = self.demonstrator.command(p)
+                cmd = self.demonstrator.step(p)
             self.behaviour = getattr(self.demonstrator, "behaviour", "demonstrate")
             if self.recorder is not None:
-                self.recorder.offer(p, cmd)
+                self.recorder.step(p, cmd)
             return cmd
-        mates = [(m.x, m.y) for m in ws.mates]
-        rivals = [(r.x, r.y) for r in ws.rivals]
-        ball_field = (ws.ball.x, ws.ball.y) if ws.ball is not None else None
-        sit = situation(self.config.params, self.pitch, self.team, ws.pose, est, ball_field, mates, rivals)
+        sit = self.situation.step(ws, est)
         seen = p
         hidden = self._predicted_ball(p, ball, occluders) if occluders else None
         self.hidden_ball = hidden is not None
@@ -248,17 +326,12 @@ class AiboBrain:
         self.last_decision = dec
         self.behaviour = dec.behaviour
         self.counts[f"behaviour.{dec.behaviour}"] += 1
-        motion = dec.motion
         focus = self.vision.focus_for(dec.dominant or "seek_ball")
         head = self.vision.step(p, focus, est if focus is ObjectKind.BALL else None, lost if focus is ObjectKind.BALL else False)
         if focus is not ObjectKind.BALL and lost:
             head = self.vision.step(p, ObjectKind.BALL, est, lost)
-        fwd, strafe, turn = denormalize_motion(motion, self.robot)
-        if head.turn is not None and not any(o.active for o in dec.lower if o.module == "seek_ball"):
-            fwd, strafe, turn = 0.0, 0.0, head.turn  # searching: turn on the spot
-            self.counts["search_frames"] += 1
-        kick = self._kick(dec, sit, ws)
-        executed = normalize_motion(fwd, strafe, turn, self.robot)
+        cmd = self.motion.step(p, dec, head, sit, ws)
+        executed = normalize_motion(cmd.forward, cmd.strafe, cmd.turn, self.robot)
         for lo in dec.lower:
             lr = self.learners.get(lo.module)
             if lr is None:
@@ -266,29 +339,10 @@ class AiboBrain:
             if lo.module not in dec.used_weights:  # deactivated: its output is not what the robot does
                 lr.abandon(p.sim_time, "inactive")
                 continue
-            ev = lr.observe(p.sim_time, lo, executed)
+            ev = lr.step(p.sim_time, lo, executed)
             if ev is not None:
                 self.counts[f"experience.{ev.reason}"] += 1
-        return Command(p.tick, p.team, p.number, fwd, strafe, turn, head.pan, head.nod, kick)
-
-    def _kick(self, dec: Decision, sit: dict, ws) -> Kick | None:
-        if not sit.get("have_ball"):
-            return None
-        prm = self.config.params
-        if dec.behaviour == "shoot":
-            gx = self.pitch.opponent_goal_x(self.team)
-            gxr, gyr = ws.in_robot_frame(gx, 0.0)
-            if abs(math.atan2(gyr, gxr)) <= prm.shoot_bearing:
-                self.counts["kicks.shoot"] += 1
-                return Kick.STRAIGHT
-        elif dec.behaviour == "pass" and ws.mates:
-            gx = self.pitch.opponent_goal_x(self.team)
-            mate = min(ws.mates, key=lambda m: abs(gx - m.x))
-            mxr, myr = ws.in_robot_frame(mate.x, mate.y)
-            if abs(math.atan2(myr, mxr)) <= prm.pass_bearing:
-                self.counts["kicks.pass"] += 1
-                return Kick.STRAIGHT
-        return None
+        return cmd
 
     # -------------------------------------------------------------- demonstration
 

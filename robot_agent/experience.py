@@ -52,7 +52,15 @@ class ExperienceEvent:
 
 
 class ExperienceLearner:
-    """Per reactive module: candidates from novel scenes, η over the following frames, retain."""
+    """Per reactive module: candidates from novel scenes, η over the following frames, retain.
+
+    Requires the module's output in the frame's :class:`Decision` and the
+    motion the robot executed (the :class:`Command`); provides retained cases
+    (its module's casebase) and :class:`ExperienceEvent` records.
+    """
+
+    REQUIRES: tuple[str, ...] = ("Decision", "Command")
+    PROVIDES: tuple[str, ...] = ("Case",)
 
     def __init__(self, module: str, casebase: Casebase, robot: RobotSpec, *, novelty_distance: float = NOVELTY_DISTANCE,
                  window_s: float = WINDOW_S, min_frames: int = MIN_FRAMES):
@@ -76,7 +84,7 @@ class ExperienceLearner:
             self.events.append(ExperienceEvent(self.module, sim_time, False, eta, None, reason))
             self.pending = None
 
-    def observe(self, sim_time: float, out: ReactiveOutput, executed: MotionVector) -> ExperienceEvent | None:
+    def step(self, sim_time: float, out: ReactiveOutput, executed: MotionVector) -> ExperienceEvent | None:
         """Feed one frame: this module's output and the motion the robot executed (normalized)."""
         event = None
         c = self.pending

@@ -234,7 +234,15 @@ class Decision:
 
 
 class ReactiveModule:
-    """Level 0 (Fig. 2): camera instance → retrieval → Eq. 2 adaptation → motion."""
+    """Level 0 (Fig. 2): camera instance → retrieval → Eq. 2 adaptation → motion.
+
+    ``REQUIRES``/``PROVIDES`` name the representations of the agent's parts;
+    the lower-case ``requires``/``provides`` are this module's declaration in
+    hierarchy.toml (the objects it needs in view, the behaviour it provides).
+    """
+
+    REQUIRES: tuple[str, ...] = ("Perception",)
+    PROVIDES: tuple[str, ...] = ("ReactiveOutput",)
 
     requires: tuple[str, ...]
     provides: tuple[str, ...]
@@ -274,6 +282,9 @@ class ReactiveModule:
 class HigherModule:
     """Level 1 (Fig. 1): lower ids + team world → behaviour id and weights for the lower modules."""
 
+    REQUIRES: tuple[str, ...] = ("ReactiveOutput", "Situation")
+    PROVIDES: tuple[str, ...] = ("HigherOutput",)
+
     def __init__(self, decl: ModuleDecl, casebase: Casebase):
         self.decl, self.casebase = decl, casebase
         self.layout = decl.layout
@@ -300,7 +311,14 @@ class HigherModule:
 
 
 class Hierarchy:
-    """Reactive modules below, one higher module above, weighted combination (§2.2)."""
+    """Reactive modules below, one higher module above, weighted combination (§2.2).
+
+    Its parts, in the order :meth:`step` runs them: the reactive modules, the
+    higher module, then :func:`combine` (ReactiveOutput, HigherOutput → Decision).
+    """
+
+    REQUIRES: tuple[str, ...] = ("Perception", "Situation")
+    PROVIDES: tuple[str, ...] = ("Decision",)
 
     def __init__(self, config: HierarchyConfig, casebases: Mapping[str, Casebase], robot: RobotSpec):
         self.config = config
@@ -330,6 +348,10 @@ class Hierarchy:
             if m.name == name:
                 return m
         raise KeyError(f"no reactive module {name!r}")
+
+    def parts(self) -> tuple[Any, ...]:
+        """The modules in the order :meth:`step` runs them."""
+        return (*self.reactive, self.higher)
 
     def step(self, p: Perception, situation: Mapping[str, float]) -> Decision:
         lower = tuple(m.step(p) for m in self.reactive)
@@ -365,6 +387,23 @@ def combine(lower: tuple[ReactiveOutput, ...], higher: HigherOutput) -> Decision
 
 
 # ------------------------------------------------------------------ situation
+
+
+class SituationFeatures:
+    """The level-1 situation of each frame (:func:`situation`) from the world model and the tracker's ball."""
+
+    REQUIRES: tuple[str, ...] = ("WorldState", "TrackedBall")
+    PROVIDES: tuple[str, ...] = ("Situation",)
+
+    def __init__(self, params: SituationParams, pitch: PitchSpec, team: str):
+        self.params, self.pitch, self.team = params, pitch, team
+
+    def step(self, ws: Any, ball_robot: tuple[float, float] | None) -> dict[str, float]:
+        """``ws`` a :class:`~robot_agent.world.WorldState`; ``ball_robot`` the tracked ball (robot frame, m) or None when lost."""
+        mates = [(m.x, m.y) for m in ws.mates]
+        rivals = [(r.x, r.y) for r in ws.rivals]
+        ball_field = (ws.ball.x, ws.ball.y) if ws.ball is not None else None
+        return situation(self.params, self.pitch, self.team, ws.pose, ball_robot, ball_field, mates, rivals)
 
 
 def situation(

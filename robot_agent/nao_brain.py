@@ -7,6 +7,17 @@ Behaviors / Primitives → command) to the interface the agent process drives:
 ``close``.  ``--casebase`` names the NAO case memory file (JSON, with the MLP
 weights beside it); without it the shipped memory is used.  torch is imported
 only when that memory carries MLP weights.
+
+Its parts, in the order they run each frame (generated from their
+``REQUIRES``/``PROVIDES`` by :meth:`NaoBrain.table`; see
+:mod:`robot_agent.parts`); the controller runs its own tracker first:
+
+=============  ===========  =======================  ===========
+part           modes        requires                 provides
+=============  ===========  =======================  ===========
+BallTracker    play, learn  Perception               TrackedBall
+NaoController  play, learn  Perception, TrackedBall  Command
+=============  ===========  =======================  ===========
 """
 
 from __future__ import annotations
@@ -19,6 +30,7 @@ from team_runtime.messages import Command, GameState, Perception, TeamWorld
 from team_runtime.specs import PitchSpec, RobotSpec
 
 from .errors import BrainConfigError, require_spec
+from .parts import declaration, parts_table
 
 NAO_MODES = ("play", "learn")  #: paper 2 adapts online but does not retain cases: both modes play
 
@@ -46,11 +58,19 @@ class NaoBrain:
         self.counts: Counter = Counter()
         self._pose = None
 
+    def parts(self) -> tuple[Any, ...]:
+        """The parts in the order they run each frame: the controller's ball tracker, then the controller."""
+        return (self.controller.tracker, self.controller)
+
+    def table(self) -> str:
+        """The module docstring's table of the parts, from their declarations."""
+        return parts_table((type(p).__name__, ", ".join(NAO_MODES), *declaration(p)) for p in self.parts())
+
     def step(self, p: Perception, state: GameState = GameState.PLAYING) -> Command:
         self._pose = p.pose
         if state is not GameState.PLAYING:
             return Command(p.tick, p.team, p.number, 0.0, 0.0, 0.0, p.head_pan, p.head_nod, None)
-        cmd = self.controller.act(p)
+        cmd = self.controller.step(p)
         self.counts[f"behaviour.{self.controller.behaviour}"] += 1
         if cmd.kick is not None:
             self.counts[f"kick.{cmd.kick.value}"] += 1

@@ -584,6 +584,9 @@ class ActiveVision:
     for the ball, run :class:`SearchBall`; else look ahead at ``idle_nod``.
     """
 
+    REQUIRES: tuple[str, ...] = ("Perception", "Decision", "TrackedBall")  #: Decision: the focus object (focus_for)
+    PROVIDES: tuple[str, ...] = ("HeadCommand",)
+
     def __init__(self, robot: RobotSpec, cfg: VisionConfig | None = None, ball_radius: float = 0.04):
         self.robot = robot
         self.cfg = cfg or load_vision_config()

@@ -8,7 +8,7 @@ robot-frame estimate (:class:`RobotBall`, or any object with the attributes
 :class:`~team_runtime.messages.TeamWorld` messages (:meth:`World.receive`).
 
 Provides: a :class:`WorldState` snapshot (field frame) after every
-:meth:`World.update`, and the agent's own TeamWorld message
+:meth:`World.step`, and the agent's own TeamWorld message
 (:meth:`World.to_team_world`).
 
 Own pose
@@ -448,6 +448,9 @@ class World:
     team's name (default from ``world.toml``: blue plays red).
     """
 
+    REQUIRES: tuple[str, ...] = ("Perception", "TrackedBall")  #: and, as messages, the mates' TeamWorld (receive)
+    PROVIDES: tuple[str, ...] = ("WorldState",)
+
     def __init__(
         self,
         team: str,
@@ -488,7 +491,7 @@ class World:
         self._own_ball = None
         self._state = None
 
-    def update(self, perception: Perception, ball: Any | None = None) -> WorldState:
+    def step(self, perception: Perception, ball: Any | None = None) -> WorldState:
         """Fold in one perception and the tracker's robot-frame ball (or None); returns the snapshot."""
         if perception.team != self.team or perception.number != self.number:
             raise ValueError(
@@ -537,7 +540,7 @@ class World:
     def to_team_world(self, tick: int, behaviour: str = "") -> TeamWorld:
         """Our TeamWorld message: fused pose, own ball (if not lost), robots our camera sees."""
         if self._state is None:
-            raise RuntimeError("no world state yet: call update() with a perception first")
+            raise RuntimeError("no world state yet: call step() with a perception first")
         lim = MAX_FIELD_COORD_M
         p = self._state.pose
         pose = Pose2D(_clamp(p.x, -lim, lim), _clamp(p.y, -lim, lim), wrap_angle(p.theta))

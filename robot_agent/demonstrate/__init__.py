@@ -6,8 +6,9 @@
 * :class:`TeleopDemonstrator` with :class:`KeyReader` lets a person drive the
   robot from a terminal.
 
-Both demonstrators answer ``command(perception) -> Command`` and expose
-``behaviour`` (the active behaviour id for the TeamWorld message).
+Both demonstrators answer ``step(perception) -> Command`` (the teleoperator
+also takes the tracker's ball: ``"TrackedBall"`` in its ``REQUIRES``) and
+expose ``behaviour`` (the active behaviour id for the TeamWorld message).
 """
 
 from .expert import ExpertConfig, ScriptedExpert, load_expert_config

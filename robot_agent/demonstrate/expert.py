@@ -212,9 +212,12 @@ class ScriptedExpert:
     """The scripted ball-seeking demonstrator (see the module docstring).
 
     Requires: each :class:`~team_runtime.messages.Perception` of its robot, in
-    order.  Provides: :meth:`command` → :class:`~team_runtime.messages.Command`
+    order.  Provides: :meth:`step` → :class:`~team_runtime.messages.Command`
     within the robot's walk limits, head pan/nod from the head tracker.
     """
+
+    REQUIRES: tuple[str, ...] = ("Perception",)
+    PROVIDES: tuple[str, ...] = ("Command",)
 
     def __init__(
         self,
@@ -496,7 +499,7 @@ class ScriptedExpert:
         strafe = _clamp(c.strafe_gain * w.strafe_max * math.sin(alpha), w.strafe_max)
         return forward, strafe, turn
 
-    def command(self, p: Perception) -> Command:
+    def step(self, p: Perception) -> Command:
         """The expert's command answering perception ``p`` (same tick, team, number)."""
         self.perceive(p)
         self._alpha = None
@@ -520,4 +523,4 @@ class ScriptedExpert:
             p.tick, p.team, p.number, float(forward), float(strafe), float(turn), float(pan), float(head.nod), None
         )
 
-    __call__ = command
+    __call__ = step

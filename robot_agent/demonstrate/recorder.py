@@ -60,6 +60,9 @@ class Recorder:
     :attr:`samples`.
     """
 
+    REQUIRES: tuple[str, ...] = ("Perception", "Command")
+    PROVIDES: tuple[str, ...] = ("DemoSample",)
+
     def __init__(
         self,
         rate_hz: float | None = None,
@@ -74,7 +77,7 @@ class Recorder:
         self.period = 1.0 / rate
         self.instance_fn, self.sink, self.keep = instance_fn, sink, keep
         self.samples: list[DemoSample] = []
-        self.offered = 0  #: pairs seen
+        self.frames = 0  #: pairs stepped
         self._t0: float | None = None
         self._k = 0  # samples kept
         self._grid_k = 0  # index of the next grid instant
@@ -89,11 +92,11 @@ class Recorder:
         """Start a new grid at the next perception (a new episode or a clock reset); keeps samples."""
         self._t0, self._last_time, self._grid_k = None, None, 0
 
-    def offer(self, perception: Perception, command: Command) -> DemoSample | None:
+    def step(self, perception: Perception, command: Command) -> DemoSample | None:
         """Consider one pair; returns the sample when this frame is kept, else None."""
         if not isinstance(perception, Perception) or not isinstance(command, Command):
             raise TypeError(
-                f"Recorder.offer expects (Perception, Command), got ({type(perception).__name__}, {type(command).__name__})"
+                f"Recorder.step expects (Perception, Command), got ({type(perception).__name__}, {type(command).__name__})"
             )
         if command.tick != perception.tick or command.team != perception.team or command.number != perception.number:
             raise ValueError(
@@ -105,7 +108,7 @@ class Recorder:
             raise ValueError(
                 f"perception sim_time went backwards ({t} s after {self._last_time} s): call restart() for a new clock"
             )
-        self.offered += 1
+        self.frames += 1
         self._last_time = t
         if self._t0 is None:
             self._t0 = t

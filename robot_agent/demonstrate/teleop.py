@@ -197,10 +197,13 @@ class TeleopDemonstrator:
     """Key presses plus perceptions → commands; the head follows the ball.
 
     Requires: key names (:meth:`press`, e.g. from :class:`KeyReader`) and each
-    perception.  Provides: :meth:`command` → Command with the latched speeds,
+    perception (and the tracker's ball).  Provides: :meth:`step` → Command with the latched speeds,
     a straight kick once after the space key, and head targets from active
     vision; :attr:`quit` after q.
     """
+
+    REQUIRES: tuple[str, ...] = ("Perception", "TrackedBall")
+    PROVIDES: tuple[str, ...] = ("Command",)
 
     def __init__(
         self,
@@ -226,7 +229,7 @@ class TeleopDemonstrator:
             self.state = apply_key(self.state, k, self.robot.walk, self.cfg)
         return self.state
 
-    def command(self, p: Perception, ball_estimate: tuple[float, float] | None = None, ball_lost: bool = False) -> Command:
+    def step(self, p: Perception, ball_estimate: tuple[float, float] | None = None, ball_lost: bool = False) -> Command:
         """The command answering ``p``: latched speeds, one-shot kick, head on the ball.
 
         ``ball_estimate`` (robot frame, m) lets the head look where the tracker
@@ -241,7 +244,7 @@ class TeleopDemonstrator:
             p.tick, p.team, p.number, float(s.forward), float(s.strafe), float(s.turn), float(head.pan), float(head.nod), kick
         )
 
-    __call__ = command
+    __call__ = step
 
 
 class NotATerminalError(RuntimeError):

@@ -1,6 +1,6 @@
 """The NAO controller of the agent process: tracker -> hierarchical CBR-neural adaptation -> command.
 
-Paper 2 Fig. 4 as a control loop, one call of :meth:`NaoController.act` per
+Paper 2 Fig. 4 as a control loop, one call of :meth:`NaoController.step` per
 perception:
 
 1. the EKF ball tracker (paper 2 §3.1) updates from the percept, the head
@@ -101,7 +101,7 @@ def _clamp(v: float, lo: float, hi: float) -> float:
 
 
 class NaoController:
-    """One NAO's controller: ``act(perception) -> Command``, ``ball_estimate()`` for the team world.
+    """One NAO's controller: ``step(perception) -> Command``, ``ball_estimate()`` for the team world.
 
     ``memory_path`` is a file written by :func:`robot_agent.nao.store.save_memory`
     (None: the shipped one).  ``adaptation`` is ``"mlp"``, ``"rules"`` or
@@ -109,6 +109,12 @@ class NaoController:
     ``"rules"``.  ``seed`` is accepted for the agent interface; the
     controller itself draws no random numbers.
     """
+
+    #: its tracker (:attr:`tracker`) runs first in each :meth:`step`; then paper 2's
+    #: Situation, the Role/Skill/Behaviors/Primitives adaptation (a query of
+    #: :class:`HierarchicalAdapter`) and the command
+    REQUIRES: tuple[str, ...] = ("Perception", "TrackedBall")
+    PROVIDES: tuple[str, ...] = ("Command",)
 
     def __init__(
         self,
@@ -194,7 +200,7 @@ class NaoController:
         return c * dx + s * dy, -s * dx + c * dy
 
     # ------------------------------------------------------------ the loop
-    def act(self, perception: Perception) -> Command:
+    def step(self, perception: Perception) -> Command:
         """One control step: the command answering ``perception`` (same tick)."""
         p = perception
         if (p.team, p.number) != (self.team, self.number):
@@ -202,7 +208,7 @@ class NaoController:
         if self._t0 is None:
             self._t0 = p.sim_time
         t = p.sim_time - self._t0
-        est = self.tracker.update(p)
+        est = self.tracker.step(p)
         self._pose, self._ball = p.pose, est
         px, py = canonical(self.team, p.pose.x, p.pose.y)
         pose_c = Pose2D(px, py, canonical_heading(self.team, p.pose.theta))

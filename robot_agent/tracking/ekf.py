@@ -355,10 +355,15 @@ def make_filter(mode: str, config: TrackerConfig) -> BallFilter:
 class BallTracker:
     """Typed ball tracker: percepts and odometry in, frozen :class:`TrackedBall` out.
 
-    Hides filterpy's mutable matrices.  One :meth:`step` per camera frame:
-    predict with the elapsed time and the robot's odometry, then update with
+    Hides filterpy's mutable matrices.  One :meth:`step` per camera frame
+    (the agent's per-frame verb): from the :class:`Perception` it takes the
+    elapsed time, the odometry and the ball percept and calls :meth:`advance`,
+    which predicts with the elapsed time and the odometry, then updates with
     the observation if the ball was seen (predict only otherwise).
     """
+
+    REQUIRES: tuple[str, ...] = ("Perception",)  #: optional: the caller's occlusion test ``hidden(x, y)``
+    PROVIDES: tuple[str, ...] = ("TrackedBall",)
 
     def __init__(
         self,
@@ -387,7 +392,7 @@ class BallTracker:
         self._gated = 0
         self._last_time: float | None = None
         self._estimate: TrackedBall | None = None
-        #: the measurement that the last :meth:`update` used (None if it had none)
+        #: the measurement that the last :meth:`step` used (None if it had none)
         self.last_observation: BallObservation | None = None
         #: ball percepts that did not inverse-project (skipped), since construction
         self.bad_percepts = 0
@@ -446,7 +451,7 @@ class BallTracker:
         """The latest estimate, or None before the ball was ever seen."""
         return self._estimate
 
-    def step(
+    def advance(
         self,
         dt: float,
         odometry: tuple[float, float, float] = (0.0, 0.0, 0.0),
@@ -455,6 +460,9 @@ class BallTracker:
         visible: Callable[[float, float], bool] | None = None,
     ) -> TrackedBall | None:
         """Advance by ``dt`` seconds with odometry ``(dx, dy, dtheta)`` (previous robot frame).
+
+        The filter underneath :meth:`step`, for callers that hold the elapsed
+        time, odometry and measurement themselves (tests, benchmarks).
 
         ``visible(x, y)`` tells whether a ball at robot-frame ``(x, y)`` would
         be in view now; a frame without the ball counts towards ``lost`` only
@@ -568,7 +576,7 @@ class BallTracker:
         best = max(balls, key=lambda o: o.area)
         return self.observe(best.u, best.v, perception.head_pan, perception.head_nod)
 
-    def update(
+    def step(
         self, perception: Perception, *, hidden: Callable[[float, float], bool] | None = None
     ) -> TrackedBall | None:
         """One step from a :class:`Perception`: the one per-frame path of both robots' agents.
@@ -613,7 +621,7 @@ class BallTracker:
         def visible(x: float, y: float) -> bool:
             return self.in_view(x, y, pan, nod) and not (hidden is not None and hidden(x, y))
 
-        return self.step(
+        return self.advance(
             dt,
             (perception.odom_dx, perception.odom_dy, perception.odom_dtheta),
             self.last_observation,

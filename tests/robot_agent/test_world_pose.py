@@ -33,7 +33,7 @@ def test_fusion_beats_raw_localization():
     world = World("blue", 1, AIBO)
     raw, fused, head = [], [], []
     for p, (x, y, th) in drive(SEED):
-        s = world.update(p)
+        s = world.step(p)
         raw.append(math.hypot(p.pose.x - x, p.pose.y - y))
         fused.append(math.hypot(s.pose.x - x, s.pose.y - y))
         head.append(abs(wrap_angle(s.pose.theta - th)) - abs(wrap_angle(p.pose.theta - th)))
@@ -97,7 +97,7 @@ def test_perception_of_another_robot_or_from_the_past_is_refused():
     world = World("blue", 1, AIBO)
     p = Perception(3, 0.1, "blue", 2, 0.0, 0.0, 0.0, 0.0, 0.0, Pose2D(0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="blue/2"):
-        world.update(p)
-    world.update(Perception(3, 0.1, "blue", 1, 0.0, 0.0, 0.0, 0.0, 0.0, Pose2D(0.0, 0.0, 0.0)))
+        world.step(p)
+    world.step(Perception(3, 0.1, "blue", 1, 0.0, 0.0, 0.0, 0.0, 0.0, Pose2D(0.0, 0.0, 0.0)))
     with pytest.raises(ValueError, match="older"):
-        world.update(Perception(2, 0.05, "blue", 1, 0.0, 0.0, 0.0, 0.0, 0.0, Pose2D(0.0, 0.0, 0.0)))
+        world.step(Perception(2, 0.05, "blue", 1, 0.0, 0.0, 0.0, 0.0, 0.0, Pose2D(0.0, 0.0, 0.0)))

@@ -102,8 +102,8 @@ def demonstrate(sim, scenario: str, demo_s: float, episode_s: float, rng: np.ran
         rec.restart()
         for _ in range(ticks_per_episode):
             p = sim.perceptions()[learner]
-            cmd = expert.command(p)
-            rec.offer(p, cmd)
+            cmd = expert.step(p)
+            rec.step(p, cmd)
             sim.step({learner: cmd})
             if learner_distance(sim.truth(), learner)[0] <= reach_m:
                 break

@@ -224,7 +224,7 @@ class Observer:
         goalie_seen: list[tuple[float, float]] = []  # every sighting; the goalie stands still
         for k in range(ticks):
             per = sim.perceptions()[ATTACKER]
-            est = tracker.update(per)
+            est = tracker.step(per)
             pose = per.pose
             c, sn = math.cos(pose.theta), math.sin(pose.theta)
             ob = tracker.last_observation  # the raw single-frame measurement (same percept selection)
@@ -251,7 +251,7 @@ class Observer:
             sim.step({ATTACKER: Command(sim.tick, ATTACKER[0], ATTACKER[1], fwd, 0.0, 0.0, pan, nod)})
         # the decision is taken on the last perception; the truth is the state it describes
         per = sim.perceptions()[ATTACKER]
-        est = tracker.update(per)
+        est = tracker.step(per)
         truth = sim.truth()
         rt = {(r.team, r.number): r.pose for r in truth.robots}
         t_sit = Situation(
@@ -360,7 +360,7 @@ def track_run(seed: int, params: dict, cfg: NaoConfig) -> dict[str, Any]:
     for k in range(ticks):
         per = sim.perceptions()[ATTACKER]
         truth = sim.truth()
-        est = tracker.update(per)
+        est = tracker.step(per)
         # in the robot frame, as paper 2 §3.1 filters it ("relative to the robot's torso")
         tp = next(r.pose for r in truth.robots if (r.team, r.number) == ATTACKER)
         c, s = math.cos(tp.theta), math.sin(tp.theta)

@@ -50,7 +50,7 @@ def episode(robot, ball, rivals, seed, seconds=25.0):
     reached = None
     for _ in range(int(seconds * FRAME_HZ)):
         p = sim.perceive("blue", 1)
-        cmd = expert.command(p)
+        cmd = expert.step(p)
         commands.append(cmd)
         sim.command(cmd)
         sim.step()
@@ -126,11 +126,11 @@ def test_expert_is_deterministic_given_its_perceptions():
     for _ in range(240):
         p = sim.perceive("blue", 1)
         perceptions.append(p)
-        c = a.command(p)
+        c = a.step(p)
         cmds_a.append(c)
         sim.command(c)
         sim.step()
-    assert [b.command(p) for p in perceptions] == cmds_a
+    assert [b.step(p) for p in perceptions] == cmds_a
     assert len({(c.forward, c.turn) for c in cmds_a}) > 20  # and it did not stand still
 
 
@@ -142,8 +142,8 @@ def test_expert_reads_only_the_perception():
     p = sim.perceive("blue", 1)
     moved = KinSim(AIBO, PITCH, np.random.default_rng(SEED + 9), camera_forward=FWD)
     moved.add_robot("blue", 1, 2.0, 1.0, 2.0)  # elsewhere, nothing in view
-    assert ScriptedExpert(AIBO, PITCH).command(p) == ScriptedExpert(AIBO, PITCH).command(p)
-    assert ScriptedExpert(AIBO, PITCH).command(moved.perceive("blue", 1)).forward == 0.0  # nothing seen: search
+    assert ScriptedExpert(AIBO, PITCH).step(p) == ScriptedExpert(AIBO, PITCH).step(p)
+    assert ScriptedExpert(AIBO, PITCH).step(moved.perceive("blue", 1)).forward == 0.0  # nothing seen: search
 
 
 def test_time_going_backwards_needs_a_reset():
@@ -151,9 +151,9 @@ def test_time_going_backwards_needs_a_reset():
     sim.add_robot("blue", 1, 0.0, 0.0, 0.0)
     ex = ScriptedExpert(AIBO, PITCH)
     sim.time = 5.0
-    ex.command(sim.perceive("blue", 1))
+    ex.step(sim.perceive("blue", 1))
     sim.time = 1.0
     with pytest.raises(ValueError, match="backwards"):
-        ex.command(sim.perceive("blue", 1))
+        ex.step(sim.perceive("blue", 1))
     ex.reset()
-    ex.command(sim.perceive("blue", 1))
+    ex.step(sim.perceive("blue", 1))

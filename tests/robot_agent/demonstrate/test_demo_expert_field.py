@@ -29,9 +29,9 @@ def episode(scenario: str, seed: int, recorder: Recorder | None = None):
     expert = ScriptedExpert(AIBO, sim.pitch)
     for _ in range(int(SECONDS * FRAME_HZ)):
         p = sim.perceptions()[ME]
-        cmd = expert.command(p)
+        cmd = expert.step(p)
         if recorder is not None:
-            recorder.offer(p, cmd)
+            recorder.step(p, cmd)
         sim.step({ME: cmd})
         tr = sim.truth()
         me = next(r for r in tr.robots if (r.team, r.number) == ME)

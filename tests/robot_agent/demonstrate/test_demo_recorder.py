@@ -41,9 +41,9 @@ def test_shipped_rate_is_the_papers_four_per_second():
 def test_thirty_hertz_stream_gives_four_hertz_on_a_drift_free_grid():
     rec = Recorder(4.0)
     n = int(60 * FRAME_HZ)
-    kept = [rec.offer(*pair(k, 12.5 + k / FRAME_HZ)) for k in range(n)]
+    kept = [rec.step(*pair(k, 12.5 + k / FRAME_HZ)) for k in range(n)]
     check_four_hertz(rec, 60.0)
-    assert rec.offered == n and rec.recorded == len(rec.samples)
+    assert rec.frames == n and rec.recorded == len(rec.samples)
     frames = np.diff([s.tick for s in rec.samples])
     assert set(frames) == {7, 8}  # 30/4 = 7.5 frames per sample
     # the k-th sample is the first frame at or after 12.5 + k/4 s: no drift over a minute
@@ -56,49 +56,49 @@ def test_sampling_follows_sim_time_not_the_number_of_frames_or_the_wall_clock():
     """The same 10 s of simulated time at 30 Hz and at 100 Hz give the same count."""
     a, b = Recorder(4.0), Recorder(4.0)
     for k in range(300):
-        a.offer(*pair(k, k / 30.0))
+        a.step(*pair(k, k / 30.0))
     for k in range(1000):
-        b.offer(*pair(k, k / 100.0))
+        b.step(*pair(k, k / 100.0))
     assert len(a.samples) == len(b.samples) == 40
     # a simulation running 3x faster than real time in lockstep: perceptions arrive
     # instantly in wall time, sampling still keys on sim_time
     c = Recorder(4.0)
     for k in range(0, 300, 3):  # every third frame only (dropped frames)
-        c.offer(*pair(k, k / 30.0))
+        c.step(*pair(k, k / 30.0))
     assert len(c.samples) == 40
 
 
 def test_a_gap_in_the_stream_does_not_burst():
     rec = Recorder(4.0)
     for k in range(30):
-        rec.offer(*pair(k, k / 30.0))
+        rec.step(*pair(k, k / 30.0))
     before = len(rec.samples)
     for k in range(150, 160):  # 4 s of missing frames, then the stream resumes
-        rec.offer(*pair(k, k / 30.0))
+        rec.step(*pair(k, k / 30.0))
     assert len(rec.samples) - before == 2  # 5.0 s and 5.25 s, not the 16 missed instants
 
 
 def test_bad_streams_are_refused():
     rec = Recorder(4.0)
-    rec.offer(*pair(10, 1.0))
+    rec.step(*pair(10, 1.0))
     with pytest.raises(ValueError, match="backwards"):
-        rec.offer(*pair(11, 0.5))
+        rec.step(*pair(11, 0.5))
     p, _ = pair(12, 1.1)
     with pytest.raises(ValueError, match="does not answer"):
-        rec.offer(p, Command(13, "blue", 1, 0.0, 0.0, 0.0, 0.0, 0.0))
+        rec.step(p, Command(13, "blue", 1, 0.0, 0.0, 0.0, 0.0, 0.0))
     with pytest.raises(TypeError, match="Perception, Command"):
-        rec.offer(p, "forward")
+        rec.step(p, "forward")
     with pytest.raises(ValueError, match="positive"):
         Recorder(0.0)
     rec.restart()  # a new clock: sampling starts again from the next perception
-    assert rec.offer(*pair(0, 0.0)) is not None
+    assert rec.step(*pair(0, 0.0)) is not None
 
 
 def test_instance_builder_and_sink_see_every_sample():
     sunk = []
     rec = Recorder(4.0, instance_fn=lambda p: ("instance", p.tick), sink=sunk.append, keep=False)
     for k in range(90):
-        rec.offer(*pair(k, k / 30.0))
+        rec.step(*pair(k, k / 30.0))
     assert rec.samples == [] and len(sunk) == rec.recorded == 12
     assert all(s.instance == ("instance", s.tick) for s in sunk)
 
@@ -114,9 +114,9 @@ def test_recording_the_scripted_expert_at_four_hertz():
     seconds = 8.0
     for _ in range(int(seconds * FRAME_HZ)):
         p = sim.perceive("blue", 1)
-        cmd = expert.command(p)
+        cmd = expert.step(p)
         sent[p.tick] = cmd
-        rec.offer(p, cmd)
+        rec.step(p, cmd)
         sim.command(cmd)
         sim.step()
     check_four_hertz(rec, seconds)
@@ -133,9 +133,9 @@ def test_recording_teleoperation_at_four_hertz():
         if k in presses:
             tele.press(presses[k])
         p = Perception(k, k / FRAME_HZ, "blue", 1, 0.0, 0.2, 0.0, 0.0, 0.0, Pose2D(0.0, 0.0, 0.0))
-        cmd = tele.command(p)
+        cmd = tele.step(p)
         commands.append(cmd)
-        rec.offer(p, cmd)
+        rec.step(p, cmd)
     check_four_hertz(rec, 10.0)
     step_f = tele.cfg.forward_step_fraction * AIBO.walk.forward_max
     step_t = tele.cfg.turn_step_fraction * AIBO.walk.turn_max

@@ -86,8 +86,8 @@ def test_demonstrator_commands_latched_speeds_a_single_kick_and_a_tracking_head(
     tele = TeleopDemonstrator(AIBO, load_pitch("four-legged"))
     tele.press(["up", "left", "kick"])
     ball = CameraObject(ObjectKind.BALL, 0.8, 0.6, 0.01)
-    c1 = tele.command(perception(1, [ball]))
-    c2 = tele.command(perception(2, [ball]))
+    c1 = tele.step(perception(1, [ball]))
+    c2 = tele.step(perception(2, [ball]))
     assert c1.kick is Kick.STRAIGHT and c2.kick is None
     assert c1.forward == c2.forward > 0.0 and c1.turn == c2.turn > 0.0
     assert c1.head_pan < 0.0  # the head turns towards the ball on the right of the image

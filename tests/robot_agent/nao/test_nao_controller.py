@@ -19,7 +19,7 @@ def _play(sim, ctl, rid, keeper, ticks=TICKS):
     behaviours = []
     for _ in range(ticks):
         p = sim.perceptions()[rid]
-        cmd = ctl.act(p)
+        cmd = ctl.step(p)
         assert cmd.tick == p.tick and (cmd.team, cmd.number) == rid
         if not behaviours or behaviours[-1] != ctl.behaviour:
             behaviours.append(ctl.behaviour)
@@ -63,7 +63,7 @@ def test_ball_estimate_in_the_field_frame():
     assert ctl.ball_estimate() is None
     for _ in range(20):
         p = sim.perceptions()[("blue", 1)]
-        sim.step({("blue", 1): ctl.act(p)})
+        sim.step({("blue", 1): ctl.step(p)})
     b = ctl.ball_estimate()
     t = sim.truth()
     # within the self-localisation error of the field server (0.08 m, 3 deg)
@@ -77,4 +77,4 @@ def test_bad_use_is_named():
     ctl = NaoController(NAO, SPL, "blue", 2, None, 0, adaptation="rules")
     sim = FieldSimulation(SPL, robots=[("blue", 1, NAO)], seed=0)
     with pytest.raises(NaoConfigError, match="blue/1 given to the controller of blue/2"):
-        ctl.act(sim.perceptions()[("blue", 1)])
+        ctl.step(sim.perceptions()[("blue", 1)])

@@ -35,7 +35,7 @@ cfg = load_nao_config(); RuleAdapter(load_rules(cfg)).adapt('role', {'robot_zone
 from team_runtime.specs import load_pitch, load_robot
 from robot_agent.tracking import BallTracker
 t = BallTracker.for_robot(load_robot('aibo-ers7'), ball_radius=0.04)
-t.step(0.03, observation=t.observation_from_point(1.0, 0.0))
+t.advance(0.03, observation=t.observation_from_point(1.0, 0.0))
 from robot_agent.nao.controller import NaoController
 NaoController(load_robot('nao'), load_pitch('spl'), 'blue', 1, None, 0, adaptation='rules')  # the shipped memory, rule path
 """

@@ -95,16 +95,16 @@ def test_lost_after_timeout_and_reacquired():
     cam = load_robot("nao").camera
     cfg = load_tracker_config().with_(lost_timeout=0.5)
     tracker = BallTracker(cam, ball_radius=BALL_R, config=cfg)
-    assert tracker.step(0.033) is None  # never seen: no estimate
+    assert tracker.advance(0.033) is None  # never seen: no estimate
     obs = tracker.observation_from_point(2.0, 0.0)
-    assert not tracker.step(0.033, observation=obs).lost
-    states = [tracker.step(0.1) for _ in range(10)]
+    assert not tracker.advance(0.033, observation=obs).lost
+    states = [tracker.advance(0.1) for _ in range(10)]
     ages = [s.age for s in states]
     assert ages == pytest.approx([0.1 * (k + 1) for k in range(10)])
     assert [s.lost for s in states] == [a > 0.5 for a in ages]
     assert states[-1].lost
     # seen again far away: re-initialised at the new measurement, no longer lost
-    back = tracker.step(0.033, observation=tracker.observation_from_point(-1.0, 2.0))
+    back = tracker.advance(0.033, observation=tracker.observation_from_point(-1.0, 2.0))
     assert not back.lost and back.seen and back.age == 0.0
     assert (back.x, back.y) == pytest.approx((-1.0, 2.0))
 
@@ -115,13 +115,13 @@ def test_odometry_compensation_rotates_and_translates_the_ball():
     for mode in ("joint", "per_axis"):
         cfg = load_tracker_config().with_(odom_trans_sigma_frac=0.0, odom_rot_sigma_frac=0.0)
         tracker = BallTracker(cam, ball_radius=BALL_R, config=cfg, mode=mode)
-        tracker.step(0.0, observation=tracker.observation_from_point(2.0, 0.0))
+        tracker.advance(0.0, observation=tracker.observation_from_point(2.0, 0.0))
         # walk 1 m forward (10 steps), then turn left by 90 degrees: the ball is then 1 m to the right
         for _ in range(10):
-            e = tracker.step(0.0, (0.1, 0.0, 0.0))
+            e = tracker.advance(0.0, (0.1, 0.0, 0.0))
         assert (e.x, e.y) == pytest.approx((1.0, 0.0), abs=1e-9)
         for _ in range(9):
-            e = tracker.step(0.0, (0.0, 0.0, math.pi / 18))
+            e = tracker.advance(0.0, (0.0, 0.0, math.pi / 18))
         assert (e.x, e.y) == pytest.approx((0.0, -1.0), abs=1e-9), mode
 
 
@@ -133,7 +133,7 @@ def test_lens_offset_tracker_for_robot():
 
     for _ in range(30):
         uv = image_point(1.0, -0.3, 0.04, -0.3, 0.4, spec.camera, camera_forward=0.13)
-        e = tracker.step(0.033, observation=tracker.observe(uv[0], uv[1], -0.3, 0.4))
+        e = tracker.advance(0.033, observation=tracker.observe(uv[0], uv[1], -0.3, 0.4))
     # body-centre coordinates, not the lens's
     assert (e.x, e.y) == pytest.approx((1.0, -0.3), abs=1e-6)
 
@@ -142,13 +142,13 @@ def test_gate_reinitialises_after_a_jump():
     cam = load_robot("nao").camera
     tracker = BallTracker(cam, ball_radius=BALL_R)
     for _ in range(20):
-        tracker.step(0.033, observation=tracker.observation_from_point(1.0, 0.0))
+        tracker.advance(0.033, observation=tracker.observation_from_point(1.0, 0.0))
     cfg = tracker.config
     far = tracker.observation_from_point(1.0, 1.5)  # the referee moved the ball
     for k in range(cfg.reinit_after - 1):
-        e = tracker.step(0.033, observation=far)
+        e = tracker.advance(0.033, observation=far)
         assert e.x == pytest.approx(1.0, abs=0.05) and not e.seen
-    e = tracker.step(0.033, observation=far)
+    e = tracker.advance(0.033, observation=far)
     assert e.seen and (e.x, e.y) == pytest.approx((1.0, 1.5))
 
 
@@ -168,7 +168,7 @@ def test_perception_update_and_field_frame():
             CameraObject(ObjectKind.BALL, u, v, 0.01),
         ),
     )
-    e = tracker.update(p)
+    e = tracker.step(p)
     assert (e.x, e.y) == pytest.approx((1.2, 0.4))
     f = to_field(e, pose)
     # robot at (1, -0.5) facing +y: forward 1.2 -> +y, left 0.4 -> -x
@@ -176,16 +176,16 @@ def test_perception_update_and_field_frame():
     assert f.cov_xx == pytest.approx(e.cov[1][1]) and f.cov_yy == pytest.approx(e.cov[0][0])
     # time must not go backwards
     with pytest.raises(TrackerError, match="backwards"):
-        tracker.update(Perception(**{**{s: getattr(p, s) for s in p.__slots__}, "sim_time": 0.1}))
+        tracker.step(Perception(**{**{s: getattr(p, s) for s in p.__slots__}, "sim_time": 0.1}))
 
 
 def test_bad_input_and_config_are_named(tmp_path):
     cam = load_robot("nao").camera
     tracker = BallTracker(cam, ball_radius=BALL_R)
     with pytest.raises(TrackerError, match="dt"):
-        tracker.step(-0.1)
+        tracker.advance(-0.1)
     with pytest.raises(TrackerError, match="odometry"):
-        tracker.step(0.1, (0.0, math.nan, 0.0))
+        tracker.advance(0.1, (0.0, math.nan, 0.0))
     with pytest.raises(TrackerError, match="ball_radius"):
         BallTracker(cam, ball_radius=1.0)
     with pytest.raises(TrackerError, match="mode"):
@@ -203,19 +203,19 @@ def test_a_ball_out_of_view_is_predicted_not_lost():
     cam = load_robot("nao").camera
     cfg = load_tracker_config().with_(lost_timeout=0.5, max_age=2.0)
     tracker = BallTracker(cam, ball_radius=BALL_R, config=cfg, camera_forward=0.05)
-    tracker.step(0.033, observation=tracker.observation_from_point(0.6, 0.0))
+    tracker.advance(0.033, observation=tracker.observation_from_point(0.6, 0.0))
     # walking onto the ball: it slips below the image
     for _ in range(10):
-        e = tracker.step(0.1, (0.04, 0.0, 0.0), visible=lambda x, y: tracker.in_view(x, y, 0.0, 0.5))
+        e = tracker.advance(0.1, (0.04, 0.0, 0.0), visible=lambda x, y: tracker.in_view(x, y, 0.0, 0.5))
     assert e.x == pytest.approx(0.2, abs=0.02)
     assert not tracker.in_view(e.x, e.y, 0.0, 0.5)
     assert e.age == pytest.approx(1.0) and not e.lost  # 1 s > lost_timeout, but never in view
     for _ in range(11):
-        e = tracker.step(0.1, visible=lambda x, y: False)
+        e = tracker.advance(0.1, visible=lambda x, y: False)
     assert e.age > cfg.max_age and e.lost
     # the same gap with the ball in view is lost after lost_timeout
     t2 = BallTracker(cam, ball_radius=BALL_R, config=cfg, camera_forward=0.05)
-    t2.step(0.033, observation=t2.observation_from_point(1.5, 0.0))
-    states = [t2.step(0.1, visible=lambda x, y: t2.in_view(x, y, 0.0, 0.5)) for _ in range(6)]
+    t2.advance(0.033, observation=t2.observation_from_point(1.5, 0.0))
+    states = [t2.advance(0.1, visible=lambda x, y: t2.in_view(x, y, 0.0, 0.5)) for _ in range(6)]
     assert t2.in_view(1.5, 0.0, 0.0, 0.5)
     assert [s.lost for s in states] == [False] * 5 + [True]

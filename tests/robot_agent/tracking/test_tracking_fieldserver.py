@@ -60,7 +60,7 @@ def test_tracker_on_the_field_servers_noisy_perception(model, pitch):
     raw_err, est = [], None
     for _ in range(60):
         p = sim.perceptions()[("blue", 1)]
-        est = tracker.update(p)
+        est = tracker.step(p)
         t = sim.truth()
         want = _robot_frame(t.robots[0].pose, t.ball_x, t.ball_y)
         if tracker.last_observation is not None:

@@ -38,7 +38,7 @@ def test_first_resightings_after_a_3s_gap_are_accepted(mode, seed):
     for f in frames:
         out_of_view = GAP[0] <= f.t < GAP[1]
         obs = None if f.uv is None else tracker.observe(f.uv[0], f.uv[1], f.pan, f.nod)
-        e = tracker.step(dt, f.odometry, obs, visible=lambda x, y: not out_of_view)
+        e = tracker.advance(dt, f.odometry, obs, visible=lambda x, y: not out_of_view)
         ests.append(e)
         traces.append(float(np.trace(e.position_cov())))
     first_gap = next(i for i, f in enumerate(frames) if f.t >= GAP[0])

@@ -97,7 +97,7 @@ def run(tracker, frames):
     dt = frames[1].t - frames[0].t
     for f in frames:
         obs = tracker.observe(f.uv[0], f.uv[1], f.pan, f.nod) if f.uv is not None else None
-        e = tracker.step(dt, f.odometry, obs)
+        e = tracker.advance(dt, f.odometry, obs)
         truth.append(f.truth_robot)
         raw.append((obs.x, obs.y) if obs is not None else (math.nan, math.nan))
         est.append((e.x, e.y) if e is not None else (math.nan, math.nan))
