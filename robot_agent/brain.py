@@ -238,7 +238,7 @@ class AiboBrain:
     # -------------------------------------------------------------- the loop
 
     def _track(self, p: Perception, occluders: list[tuple[float, float, float]] | None = None):
-        """The tracker's one per-frame path (:meth:`BallTracker.update`), with the robots seen as occluders."""
+        """The tracker's one per-frame path (:meth:`BallTracker.step`), with the robots seen as occluders."""
         hidden = None
         if occluders:
             def hidden(x: float, y: float) -> bool:  # a ball hidden behind a seen robot is not missed
