@@ -8,7 +8,7 @@ robot-frame estimate (:class:`RobotBall`, or any object with the attributes
 :class:`~team_runtime.messages.TeamWorld` messages (:meth:`World.receive`).
 
 Provides: a :class:`WorldState` snapshot (field frame) after every
-:meth:`World.update`, and the agent's own TeamWorld message
+:meth:`World.step`, and the agent's own TeamWorld message
 (:meth:`World.to_team_world`).
 
 Own pose
@@ -64,8 +64,9 @@ from team_runtime.messages import (
     SeenRobot,
     TeamWorld,
 )
-from team_runtime.specs import RobotSpec, load_robot
+from team_runtime.specs import RobotSpec
 
+from .errors import require_spec
 from .vision import ConfigError, VisionConfig, load_vision_config, point_to_image, read_toml, robot_from_image
 from .schemas import WorldFile
 
@@ -437,22 +438,25 @@ def _clamp(v: float, lo: float, hi: float) -> float:
 class World:
     """One agent's world model (see the module docstring).
 
-    ``team``/``number`` name the agent; ``robot`` its robot model (name, path
-    or :class:`~team_runtime.specs.RobotSpec`); ``rival_team`` the other
+    ``team``/``number`` name the agent; ``robot`` its robot model's
+    :class:`~team_runtime.specs.RobotSpec`; ``rival_team`` the other
     team's name (default from ``world.toml``: blue plays red).
     """
+
+    REQUIRES: tuple[str, ...] = ("Perception", "TrackedBall")  #: and, as messages, the mates' TeamWorld (receive)
+    PROVIDES: tuple[str, ...] = ("WorldState",)
 
     def __init__(
         self,
         team: str,
         number: int,
-        robot: RobotSpec | str = "aibo-ers7",
+        robot: RobotSpec,
         cfg: WorldConfig | None = None,
         vision_cfg: VisionConfig | None = None,
         rival_team: str | None = None,
     ):
         self.team, self.number = team, int(number)
-        self.robot = robot if isinstance(robot, RobotSpec) else load_robot(robot)
+        self.robot = require_spec(robot, RobotSpec, "robot")
         self.cfg = cfg or load_world_config()
         self.vision_cfg = vision_cfg or load_vision_config()
         if rival_team is None:
@@ -482,7 +486,7 @@ class World:
         self._own_ball = None
         self._state = None
 
-    def update(self, perception: Perception, ball: Any | None = None) -> WorldState:
+    def step(self, perception: Perception, ball: Any | None = None) -> WorldState:
         """Fold in one perception and the tracker's robot-frame ball (or None); returns the snapshot."""
         if perception.team != self.team or perception.number != self.number:
             raise ValueError(
@@ -531,7 +535,7 @@ class World:
     def to_team_world(self, tick: int, behaviour: str = "") -> TeamWorld:
         """Our TeamWorld message: fused pose, own ball (if not lost), robots our camera sees."""
         if self._state is None:
-            raise RuntimeError("no world state yet: call update() with a perception first")
+            raise RuntimeError("no world state yet: call step() with a perception first")
         lim = MAX_FIELD_COORD_M
         p = self._state.pose
         pose = Pose2D(_clamp(p.x, -lim, lim), _clamp(p.y, -lim, lim), wrap_angle(p.theta))

@@ -75,8 +75,9 @@ from pathlib import Path
 
 from team_runtime.geometry import angle_distance, to_field, to_robot
 from team_runtime.messages import Command, ObjectKind, Perception, Pose2D
-from team_runtime.specs import PitchSpec, RobotSpec, load_pitch, load_robot
+from team_runtime.specs import PitchSpec, RobotSpec
 
+from ..errors import require_spec
 from ..vision import (
     ActiveVision,
     VisionConfig,
@@ -201,19 +202,22 @@ class ScriptedExpert:
     """The scripted ball-seeking demonstrator (see the module docstring).
 
     Requires: each :class:`~team_runtime.messages.Perception` of its robot, in
-    order.  Provides: :meth:`command` → :class:`~team_runtime.messages.Command`
+    order.  Provides: :meth:`step` → :class:`~team_runtime.messages.Command`
     within the robot's walk limits, head pan/nod from the head tracker.
     """
 
+    REQUIRES: tuple[str, ...] = ("Perception",)
+    PROVIDES: tuple[str, ...] = ("Command",)
+
     def __init__(
         self,
-        robot: RobotSpec | str = "aibo-ers7",
-        pitch: PitchSpec | str = "four-legged",
+        robot: RobotSpec,
+        pitch: PitchSpec,
         cfg: ExpertConfig | None = None,
         vision_cfg: VisionConfig | None = None,
     ):
-        self.robot = robot if isinstance(robot, RobotSpec) else load_robot(robot)
-        self.pitch = pitch if isinstance(pitch, PitchSpec) else load_pitch(pitch)
+        self.robot = require_spec(robot, RobotSpec, "robot")
+        self.pitch = require_spec(pitch, PitchSpec, "pitch")
         self.cfg = cfg or load_expert_config()
         self.vision_cfg = vision_cfg or load_vision_config()
         self.vision = ActiveVision(self.robot, self.vision_cfg, self.pitch.ball_radius)
@@ -485,7 +489,7 @@ class ScriptedExpert:
         strafe = _clamp(c.strafe_gain * w.strafe_max * math.sin(alpha), w.strafe_max)
         return forward, strafe, turn
 
-    def command(self, p: Perception) -> Command:
+    def step(self, p: Perception) -> Command:
         """The expert's command answering perception ``p`` (same tick, team, number)."""
         self.perceive(p)
         self._alpha = None
@@ -509,4 +513,4 @@ class ScriptedExpert:
             p.tick, p.team, p.number, float(forward), float(strafe), float(turn), float(pan), float(head.nod), None
         )
 
-    __call__ = command
+    __call__ = step

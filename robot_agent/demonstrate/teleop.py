@@ -40,8 +40,9 @@ from pathlib import Path
 from typing import IO, Iterable
 
 from team_runtime.messages import Command, Kick, ObjectKind, Perception
-from team_runtime.specs import PitchSpec, RobotSpec, WalkSpec, load_pitch, load_robot
+from team_runtime.specs import PitchSpec, RobotSpec, WalkSpec
 
+from ..errors import require_spec
 from ..vision import ActiveVision, VisionConfig, read_toml
 from ..schemas import DemonstrateFile
 
@@ -204,20 +205,23 @@ class TeleopDemonstrator:
     """Key presses plus perceptions → commands; the head follows the ball.
 
     Requires: key names (:meth:`press`, e.g. from :class:`KeyReader`) and each
-    perception.  Provides: :meth:`command` → Command with the latched speeds,
+    perception (and the tracker's ball).  Provides: :meth:`step` → Command with the latched speeds,
     a straight kick once after the space key, and head targets from active
     vision; :attr:`quit` after q.
     """
 
+    REQUIRES: tuple[str, ...] = ("Perception", "TrackedBall")
+    PROVIDES: tuple[str, ...] = ("Command",)
+
     def __init__(
         self,
-        robot: RobotSpec | str = "aibo-ers7",
-        pitch: PitchSpec | str = "four-legged",
+        robot: RobotSpec,
+        pitch: PitchSpec,
         cfg: TeleopConfig | None = None,
         vision_cfg: VisionConfig | None = None,
     ):
-        self.robot = robot if isinstance(robot, RobotSpec) else load_robot(robot)
-        self.pitch = pitch if isinstance(pitch, PitchSpec) else load_pitch(pitch)
+        self.robot = require_spec(robot, RobotSpec, "robot")
+        self.pitch = require_spec(pitch, PitchSpec, "pitch")
         self.cfg = cfg or load_teleop_config()
         self.vision = ActiveVision(self.robot, vision_cfg, self.pitch.ball_radius)
         self.state = TeleopState()
@@ -240,7 +244,7 @@ class TeleopDemonstrator:
             self.state = apply_key(self.state, k, self.robot.walk, self.cfg)
         return self.state
 
-    def command(self, p: Perception, ball_estimate: tuple[float, float] | None = None, ball_lost: bool = False) -> Command:
+    def step(self, p: Perception, ball_estimate: tuple[float, float] | None = None, ball_lost: bool = False) -> Command:
         """The command answering ``p``: latched speeds, one-shot kick, head on the ball.
 
         ``ball_estimate`` (robot frame, m) lets the head look where the tracker
@@ -255,7 +259,7 @@ class TeleopDemonstrator:
             p.tick, p.team, p.number, float(s.forward), float(s.strafe), float(s.turn), float(head.pan), float(head.nod), kick
         )
 
-    __call__ = command
+    __call__ = step
 
 
 def status_line(cases: int, state: TeleopState) -> str:

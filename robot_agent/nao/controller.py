@@ -1,6 +1,6 @@
 """The NAO controller of the agent process: tracker -> hierarchical CBR-neural adaptation -> command.
 
-Paper 2 Fig. 4 as a control loop, one call of :meth:`NaoController.act` per
+Paper 2 Fig. 4 as a control loop, one call of :meth:`NaoController.step` per
 perception:
 
 1. the EKF ball tracker (paper 2 §3.1) updates from the percept, the head
@@ -35,8 +35,9 @@ from typing import Any
 
 from team_runtime.geometry import HEAD_MIN_RANGE, head_angles, to_robot, wrap_angle
 from team_runtime.messages import BallEstimate, Command, Kick, Perception, Pose2D
-from team_runtime.specs import PitchSpec, RobotSpec, load_pitch, load_robot
+from team_runtime.specs import PitchSpec, RobotSpec
 
+from ..errors import require_spec
 from ..tracking import BallTracker, TrackedBall, load_tracker_config, to_field
 from .config import NaoConfig, NaoConfigError, load_nao_config
 from .features import Geometry, Situation, canonical, canonical_heading
@@ -101,7 +102,7 @@ def _clamp(v: float, lo: float, hi: float) -> float:
 
 
 class NaoController:
-    """One NAO's controller: ``act(perception) -> Command``, ``ball_estimate()`` for the team world.
+    """One NAO's controller: ``step(perception) -> Command``, ``ball_estimate()`` for the team world.
 
     ``memory_path`` is a file written by :func:`robot_agent.nao.store.save_memory`
     (None: the shipped one).  ``adaptation`` is ``"mlp"``, ``"rules"`` or
@@ -110,10 +111,16 @@ class NaoController:
     controller itself draws no random numbers.
     """
 
+    #: its tracker (:attr:`tracker`) runs first in each :meth:`step`; then paper 2's
+    #: Situation, the Role/Skill/Behaviors/Primitives adaptation (a query of
+    #: :class:`HierarchicalAdapter`) and the command
+    REQUIRES: tuple[str, ...] = ("Perception", "TrackedBall")
+    PROVIDES: tuple[str, ...] = ("Command",)
+
     def __init__(
         self,
-        robot: RobotSpec | str,
-        pitch: PitchSpec | str,
+        robot: RobotSpec,
+        pitch: PitchSpec,
         team: str,
         number: int,
         memory_path: str | Path | None = None,
@@ -122,8 +129,8 @@ class NaoController:
         adaptation: str | None = None,
         config: NaoConfig | None = None,
     ):
-        self.robot = load_robot(robot) if isinstance(robot, str) else robot
-        self.pitch = load_pitch(pitch) if isinstance(pitch, str) else pitch
+        self.robot = require_spec(robot, RobotSpec, "robot")
+        self.pitch = require_spec(pitch, PitchSpec, "pitch")
         if team not in ("blue", "red"):
             raise NaoConfigError(f"team must be 'blue' or 'red', got {team!r}")
         if isinstance(number, bool) or not isinstance(number, int) or number < 1:
@@ -188,7 +195,7 @@ class NaoController:
         return pan, (h.nod_max if near else math.radians(pr.search_far_nod_deg))
 
     # ------------------------------------------------------------ the loop
-    def act(self, perception: Perception) -> Command:
+    def step(self, perception: Perception) -> Command:
         """One control step: the command answering ``perception`` (same tick)."""
         p = perception
         if (p.team, p.number) != (self.team, self.number):
@@ -196,7 +203,7 @@ class NaoController:
         if self._t0 is None:
             self._t0 = p.sim_time
         t = p.sim_time - self._t0
-        est = self.tracker.update(p)
+        est = self.tracker.step(p)
         self._pose, self._ball = p.pose, est
         px, py = canonical(self.team, p.pose.x, p.pose.y)
         pose_c = Pose2D(px, py, canonical_heading(self.team, p.pose.theta))

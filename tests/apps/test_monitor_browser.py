@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 import shutil
 import threading
-import time
 from collections import OrderedDict
 
 import pytest

@@ -75,7 +75,6 @@ if __name__ == "__main__":
 
 # ---------------------------------------------------------------- the test
 
-import pytest  # noqa: E402
 
 from conftest import wait_for  # noqa: E402
 

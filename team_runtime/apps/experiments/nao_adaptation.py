@@ -185,8 +185,8 @@ class Observer:
 
         self.p = params
         self.cfg = cfg
-        self.sim = FieldSimulation(cfg.pitch, robots=[(*ATTACKER, cfg.robot), (*GOALIE, cfg.robot)], seed=seed)
         self.robot = load_robot(cfg.robot)
+        self.sim = FieldSimulation(load_pitch(cfg.pitch), robots=[(*ATTACKER, self.robot), (*GOALIE, self.robot)], seed=seed)
         self.pitch = self.sim.pitch
         self.tracker_cfg = load_tracker_config()
         self.fwd = self.robot.camera.forward
@@ -224,7 +224,7 @@ class Observer:
         goalie_seen: list[tuple[float, float]] = []  # every sighting; the goalie stands still
         for k in range(ticks):
             per = sim.perceptions()[ATTACKER]
-            est = tracker.update(per)
+            est = tracker.step(per)
             pose = per.pose
             ob = tracker.last_observation  # the raw single-frame measurement (same percept selection)
             if ob is not None:
@@ -249,7 +249,7 @@ class Observer:
             sim.step({ATTACKER: Command(sim.tick, ATTACKER[0], ATTACKER[1], fwd, 0.0, 0.0, pan, nod)})
         # the decision is taken on the last perception; the truth is the state it describes
         per = sim.perceptions()[ATTACKER]
-        est = tracker.update(per)
+        est = tracker.step(per)
         truth = sim.truth()
         rt = {(r.team, r.number): r.pose for r in truth.robots}
         t_sit = Situation(
@@ -341,8 +341,8 @@ def format_table(results: dict, cfg: NaoConfig, rules, seed: int) -> str:
 def track_run(seed: int, params: dict, cfg: NaoConfig) -> dict[str, Any]:
     """A rolling ball seen by a walking, turning NAO: true, raw and EKF ball along x and y (Fig. 4a/4b)."""
 
-    sim = FieldSimulation(cfg.pitch, robots=[(*ATTACKER, cfg.robot)], seed=seed)
     robot = load_robot(cfg.robot)
+    sim = FieldSimulation(load_pitch(cfg.pitch), robots=[(*ATTACKER, robot)], seed=seed)
     pitch = sim.pitch
     tcfg = load_tracker_config()
     fwd = robot.camera.forward
@@ -357,7 +357,7 @@ def track_run(seed: int, params: dict, cfg: NaoConfig) -> dict[str, Any]:
     for k in range(ticks):
         per = sim.perceptions()[ATTACKER]
         truth = sim.truth()
-        est = tracker.update(per)
+        est = tracker.step(per)
         # in the robot frame, as paper 2 §3.1 filters it ("relative to the robot's torso")
         tp = next(r.pose for r in truth.robots if (r.team, r.number) == ATTACKER)
         ob = tracker.last_observation
