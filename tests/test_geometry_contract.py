@@ -23,7 +23,7 @@ from robot_agent.tracking import ground_point
 from robot_agent.vision import image_to_plane
 from team_runtime import geometry
 from team_runtime.messages import ObjectKind, Pose2D
-from team_runtime.specs import load_robot
+from team_runtime.specs import load_pitch, load_robot
 
 TOL_M = 1e-6  #: m, recovered minus true ball position
 RID = ("blue", 1)
@@ -34,7 +34,7 @@ OFFSETS = [(-0.45, 0.1), (0.0, -0.3), (0.35, 0.6)]  #: (bearing offset from the 
 
 
 def _sim(pitch: str, model: str) -> FieldSimulation:
-    return FieldSimulation(pitch, robots=[(*RID, model)], config=load_config(noise=False), seed=0)
+    return FieldSimulation(load_pitch(pitch), robots=[(*RID, load_robot(model))], config=load_config(noise=False), seed=0)
 
 
 @pytest.mark.parametrize("model,pitch", MODELS)

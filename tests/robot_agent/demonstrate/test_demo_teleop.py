@@ -99,7 +99,7 @@ def test_demonstrator_commands_latched_speeds_a_single_kick_and_a_tracking_head(
 
 
 def test_reset_key_stops_the_robot_and_is_taken_once():
-    tele = TeleopDemonstrator(AIBO)
+    tele = TeleopDemonstrator(AIBO, load_pitch("four-legged"))
     assert parse_keys(b"r")[0] == ["reset"] and parse_keys(b"R")[0] == ["reset"]
     tele.press(["up", "up"])
     assert not tele.take_reset()
