@@ -150,7 +150,10 @@ class CaseStore:
                     db.execute("PRAGMA schema_version").fetchone()
                 except sqlite3.DatabaseError:
                     raise StoreError(f"{self.path}: not a casebase (not an SQLite file; corrupt or foreign)") from None
-                self._validate()
+                if create and self._blank():
+                    self._create()  # a creation killed before its commit leaves an SQLite file with nothing in it
+                else:
+                    self._validate()
             else:
                 self._create()
             mode = db.execute("PRAGMA journal_mode = WAL").fetchone()[0]
@@ -170,9 +173,19 @@ class CaseStore:
 
     # -- opening ---------------------------------------------------------------------------------
 
+    def _blank(self) -> bool:
+        """An SQLite file with no schema object and no application id: nothing anybody could lose."""
+        db = self._db
+        return (db.execute("PRAGMA application_id").fetchone()[0] == 0
+                and db.execute("SELECT count(*) FROM sqlite_master").fetchone()[0] == 0)
+
     def _create(self) -> None:
         db = self._db
         db.execute("BEGIN IMMEDIATE")
+        if not self._blank():  # another process created it while we waited for the write lock
+            db.execute("ROLLBACK")
+            self._validate()
+            return
         try:
             for stmt in filter(None, (s.strip() for s in _SCHEMA.split(";"))):
                 db.execute(stmt)
