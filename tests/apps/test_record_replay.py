@@ -40,11 +40,20 @@ def field_proc(procs, port: int, field: str, *extra: str):
     return procs.cli("field", "--field", field, "--robots", "blue/1", "red/1", "--port", str(port), "--log-level", "WARNING", *extra)
 
 
+def record_a_while(procs, port: int, field: str, out, ticks: int) -> None:
+    """A realtime field recorded for at least ``ticks`` ticks: the field ends only once the recorder is up."""
+    fld = field_proc(procs, port, field, "--mode", "realtime", "--ticks", "100000")
+    rec = procs.cli("record", "--field", field, "-o", str(out), "--port", str(port), "--log-level", "WARNING")
+    assert wait_for(lambda: rec.poll() is None and ("recorder", (str(rec.pid),)) in roles(status(port, field)), 60), rec.stderr.read()
+    t0 = status(port, field)["stats"][field]["tick"]
+    assert wait_for(lambda: status(port, field)["stats"][field]["tick"] >= t0 + ticks, 60)
+    assert procs.stop(fld, signal.SIGINT) == 0
+    assert rec.wait(30) == 0, rec.stderr.read()  # the field went away: the recorder finished its file
+
+
 def test_record_replay_record_gives_the_same_keys_and_payloads(procs, free_port, tmp_path):
     a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
-    field = field_proc(procs, free_port, "rr", "--mode", "realtime", "--ticks", "60")
-    rec = procs.cli("record", "--field", "rr", "-o", str(a), "--port", str(free_port), "--log-level", "WARNING")
-    assert field.wait(60) == 0 and rec.wait(30) == 0, rec.stderr.read()
+    record_a_while(procs, free_port, "rr", a, 60)
     first = Recording(a)
     assert len(first) > 100 and {"Clock", "Perception", "Truth"} <= set(first.types.values())
 
@@ -67,9 +76,7 @@ def test_recording_opens_with_the_mcap_reader_and_has_the_foxglove_channel(procs
     from mcap.reader import make_reader
 
     out = tmp_path / "m.mcap"
-    field = field_proc(procs, free_port, "fx", "--mode", "realtime", "--ticks", "30")
-    rec = procs.cli("record", "--field", "fx", "-o", str(out), "--port", str(free_port), "--log-level", "WARNING")
-    assert field.wait(60) == 0 and rec.wait(30) == 0
+    record_a_while(procs, free_port, "fx", out, 30)
     with open(out, "rb") as fh:
         reader = make_reader(fh)
         summary = reader.get_summary()
