@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 
 from team_runtime.bus import BusError
@@ -60,6 +61,14 @@ def build_subparser(name: str) -> tuple[argparse.ArgumentParser, object]:
     return sub, module
 
 
+EXIT_SIGTERM = 128 + signal.SIGTERM  #: exit code after SIGTERM, as a shell reports it
+
+
+def _terminate(signum: int, frame: object) -> None:
+    """SIGTERM ends the command through its normal clean-up paths (``finally``, ``with``), like Ctrl-C."""
+    raise SystemExit(EXIT_SIGTERM)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     root = _root_parser()
@@ -73,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         root.print_help()
         return 2
     name = argv[0]
+    signal.signal(signal.SIGTERM, _terminate)  # a command that starts processes cleans up as on Ctrl-C
     sub, module = build_subparser(name)
     args = sub.parse_args(argv[1:])
     from team_runtime.node import setup_logging

@@ -105,6 +105,10 @@ class Driver:
         return self
 
     def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close this process's Zenoh session (safe to call more than once)."""
         self.node.close()
 
     def _on_alive(self, key: str, alive: bool) -> None:
@@ -358,6 +362,7 @@ def main(args: argparse.Namespace) -> int:
                   f"({sim_s:5.1f}/{args.train_s:.0f} simulated s)", flush=True)
         field_stats_train = _finish(launcher, drv, "demonstration")
     except BaseException:
+        drv.close()
         launcher.stop_all()
         raise
     demo_stats = _agent_stats(out / "agents" / "demonstrate-blue-1.json")
@@ -379,6 +384,7 @@ def main(args: argparse.Namespace) -> int:
                   f"collisions {ep.collisions}", flush=True)
         field_stats_play = _finish(launcher, drv, "autonomous")
     except BaseException:
+        drv.close()
         launcher.stop_all()
         raise
     learn_stats = _agent_stats(out / "agents" / "learn-blue-1.json")
@@ -412,6 +418,7 @@ def main(args: argparse.Namespace) -> int:
         match_collisions = sum(1 for e in drv.events if e.kind == "collision")
         field_stats_match = _finish(launcher, drv, "match")
     except BaseException:
+        drv.close()
         launcher.stop_all()
         raise
     score = (t.score_blue, t.score_red) if t is not None else (0, 0)

@@ -430,7 +430,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--child-log-level", default="WARNING", help="log level of the started processes")
     p.add_argument("--out", default=None, help="output folder (recording, agents' stats, summary.json; default <match dir>/out-<field>)")
     p.add_argument("--no-record", action="store_true", help="do not record the match into <out>/<field>.mcap")
-    p.add_argument("--quiet", action="store_true", help="no progress lines while the match runs")
+    p.add_argument("--quiet", action="store_true", help="no progress lines while the match runs (the result is still printed)")
 
 
 def fresh_path(path: Path) -> Path:
@@ -445,11 +445,13 @@ def fresh_path(path: Path) -> Path:
 class Progress:
     """Prints the match's progress from the truth and referee keys (a client session of the launcher)."""
 
-    def __init__(self, field: str, port: int, out: Any = None):
+    def __init__(self, field: str, port: int, out: Any = None, *, quiet: bool = False):
+        """``quiet``: follow the match for the result (score, time, events) without printing progress lines."""
         from team_runtime.bus import BusConfig
         from team_runtime.node import Node
 
         self.out = out or sys.stdout
+        self.quiet = quiet
         self.node = Node("launch", field=field, role="launcher", ids=(str(os.getpid()),), bus_config=BusConfig.client_of(port), install_signals=False)
         self.truth: Any = None
         self._next_t = 0.0
@@ -467,6 +469,8 @@ class Progress:
         self.node.close()
 
     def _print(self, line: str) -> None:
+        if self.quiet:
+            return
         with self._lock:
             print(line, file=self.out, flush=True)
 
@@ -557,11 +561,10 @@ def main(args: argparse.Namespace) -> int:
     for name, p in launcher.procs.items():
         print(f"  started {name}: pid {p.pid}", flush=True)
     progress = None
-    if not args.quiet:
-        try:
-            progress = Progress(spec.field, launcher.port).__enter__()
-        except Exception as exc:  # no progress is no reason to stop the match
-            print(f"launch: no progress display: {exc}", file=sys.stderr)
+    try:
+        progress = Progress(spec.field, launcher.port, quiet=args.quiet).__enter__()
+    except Exception as exc:  # no progress is no reason to stop the match
+        print(f"launch: no progress display: {exc}", file=sys.stderr)
     try:
         codes = launcher.wait(args.timeout)
     finally:
