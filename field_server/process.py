@@ -68,6 +68,12 @@ from team_runtime.keys import KeyExprError, parse
 from team_runtime.latency import percentiles_ms
 from team_runtime.lockstep import Answer, LockstepCoordinator, Watchdog
 from team_runtime.node import Node
+from team_runtime.options import (
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
 from team_runtime.specs import load_pitch, load_robot
 
 from .config import load_config
@@ -90,16 +96,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robots", nargs="+", default=None, metavar="TEAM/N:MODEL",
                    help="free play roster without a scenario, e.g. blue/1:nao red/1:nao (model default aibo-ers7)")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
-    p.add_argument("--seed", type=int, default=0, help="seed of the simulation's random generator (default 0)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="seed of the simulation's random generator (default 0)")
     p.add_argument("--config", default=None, help="field-server TOML overriding field_server/field.toml")
-    p.add_argument("--ticks", type=int, default=None, help="end after this many ticks in total")
-    p.add_argument("--duration", type=float, default=None, help="end after this many simulated seconds in total")
-    p.add_argument("--deadline", type=float, default=None, help="lockstep: wall seconds to wait for commands per tick (default from config)")
-    p.add_argument("--watchdog", type=float, default=None, help="realtime: halt a robot silent for this many wall seconds (default from config)")
-    p.add_argument("--speed", type=float, default=1.0, help="realtime: simulated seconds per wall second (default 1)")
-    p.add_argument("--wait-agents", type=int, default=None,
+    p.add_argument("--ticks", type=positive_int, default=None, help="end after this many ticks in total")
+    p.add_argument("--duration", type=positive_float, default=None, help="end after this many simulated seconds in total")
+    p.add_argument("--deadline", type=positive_float, default=None, help="lockstep: wall seconds to wait for commands per tick (default from config)")
+    p.add_argument("--watchdog", type=positive_float, default=None, help="realtime: halt a robot silent for this many wall seconds (default from config)")
+    p.add_argument("--speed", type=positive_float, default=1.0, help="realtime: simulated seconds per wall second (default 1)")
+    p.add_argument("--wait-agents", type=non_negative_int, default=None,
                    help="wait for this many live agents before tick 0 (default 1 in lockstep, 0 in realtime)")
-    p.add_argument("--wait-timeout", type=float, default=0.0, help="give up waiting for agents after this many wall seconds and start (0: wait forever)")
+    p.add_argument("--wait-timeout", type=non_negative_float, default=0.0, help="give up waiting for agents after this many wall seconds and start (0: wait forever)")
     add_bus_arguments(p, default_mode="router")
 
 

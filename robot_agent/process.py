@@ -30,6 +30,12 @@ from team_runtime.keys import parse
 from team_runtime.latency import percentile, percentiles_ms
 from team_runtime.lockstep import LockstepParticipant
 from team_runtime.node import Node
+from team_runtime.options import (
+    non_negative_float,
+    non_negative_int,
+    robot_number,
+    team,
+)
 from team_runtime.specs import SpecError, load_pitch, load_robot
 
 from .brain import DEMO_BEHAVIOUR, AiboBrain
@@ -75,8 +81,8 @@ def telemetry_every(frame_rate_hz: float, telemetry_hz: float) -> int:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--field", required=True, help="field instance name (the <field> key segment)")
-    p.add_argument("--team", required=True, help="team name (blue or red)")
-    p.add_argument("--number", type=int, required=True, help="shirt number 1..11")
+    p.add_argument("--team", required=True, type=team, help="team name (blue or red)")
+    p.add_argument("--number", type=robot_number, required=True, help="shirt number 1..11")
     p.add_argument("--model", default="aibo-ers7", help="robot model: aibo-ers7 or nao (or a robot TOML path)")
     p.add_argument("--pitch", default="four-legged", help="pitch the robot plays on: four-legged or spl")
     p.add_argument("--casebase", default=None, help="casebase file (SQLite); created if missing")
@@ -87,9 +93,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--discretization", default="coarse", help="discretization preset for recorded cases (coarse or fine)")
     p.add_argument("--teleop", action="store_true", help="demonstrate mode: drive from this terminal's keyboard instead of the scripted expert")
     p.add_argument("--behaviour", default="seek_ball", help="demonstrate mode: the reactive behaviour whose casebase the demonstration trains")
-    p.add_argument("--seed", type=int, default=0, help="seed of the agent's random generator")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="seed of the agent's random generator")
     p.add_argument("--stats-out", default=None, help="write the agent's statistics (JSON) here at exit")
-    p.add_argument("--telemetry-hz", type=float, default=None,
+    p.add_argument("--telemetry-hz", type=non_negative_float, default=None,
                    help="telemetry reports for monitors per simulated second, Hz (default: robot_agent/agent.toml; 0: none)")
     p.add_argument("--monitor-url", default=None, help="teleoperation: the monitor page to watch the pitch on (printed with the key help)")
     add_bus_arguments(p)

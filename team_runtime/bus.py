@@ -21,12 +21,15 @@ thread subscribes with a queue (see :mod:`team_runtime.node`).
 from __future__ import annotations
 
 import json
+import re
 import logging
 import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Protocol
+
+from .options import port_number
 
 log = logging.getLogger("team_runtime.bus")
 
@@ -115,10 +118,13 @@ class BusConfig:
 
     @staticmethod
     def from_file(path: str | Path) -> "BusConfig":
+        """A Zenoh JSON5 config file, parsed now so that a broken one is named before anything starts."""
         p = Path(path)
         if not p.is_file():
             raise BusError(f"bus config file {p} does not exist")
-        return BusConfig(mode="peer", connect=(), file=str(p))
+        cfg = BusConfig(mode="peer", connect=(), file=str(p))
+        cfg.to_zenoh()
+        return cfg
 
     def to_zenoh(self) -> Any:
         import zenoh
@@ -127,7 +133,7 @@ class BusConfig:
             try:
                 return zenoh.Config.from_file(self.file)
             except Exception as exc:
-                raise BusError(f"bus config file {self.file}: {exc}") from None
+                raise BusError(f"bus config file {self.file}: {zenoh_reason(exc)}") from None
         conf = zenoh.Config()
         conf.insert_json5("mode", json.dumps(self.mode))
         conf.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
@@ -139,6 +145,15 @@ class BusConfig:
             # keep retrying the router for a while instead of failing at once
             conf.insert_json5("connect/timeout_ms", json.dumps(int(CONNECT_TIMEOUT_S * 1000)))
         return conf
+
+
+_RUST_WHERE = re.compile(r"\s+at\s+\S+\.rs:\d+\.?")
+
+
+def zenoh_reason(exc: BaseException) -> str:
+    """A Zenoh error as one readable line: whitespace collapsed, Rust source locations dropped."""
+    text = _RUST_WHERE.sub("", str(exc))
+    return " ".join(text.split()).rstrip(".") or type(exc).__name__
 
 
 def free_port(host: str = DEFAULT_HOST) -> int:
@@ -153,7 +168,7 @@ def free_port(host: str = DEFAULT_HOST) -> int:
 def add_bus_arguments(parser: Any, *, default_mode: str = "client") -> None:
     """The bus options every process subcommand shares."""
     g = parser.add_argument_group("bus")
-    g.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"router TCP port on 127.0.0.1 (default {DEFAULT_PORT})")
+    g.add_argument("--port", type=port_number, default=DEFAULT_PORT, help=f"router TCP port on 127.0.0.1 (default {DEFAULT_PORT})")
     g.add_argument("--host", default=DEFAULT_HOST, help="router host (default 127.0.0.1)")
     g.add_argument("--bus-config", metavar="JSON5", default=None, help="a Zenoh JSON5 config file (see deploy/); overrides --port/--host")
     g.set_defaults(bus_mode=default_mode)
@@ -207,16 +222,18 @@ class ZenohBus:
         self._handles: list[_Handle] = []
         self._lock = threading.Lock()
         self._closed = False
+        conf = config.to_zenoh()  # a broken config file is an error now, not retried
         deadline = time.monotonic() + CONNECT_TIMEOUT_S
         while True:
             try:
-                self._session = zenoh.open(config.to_zenoh())
+                self._session = zenoh.open(conf)
                 break
             except Exception as exc:
                 if time.monotonic() > deadline or config.mode == "router":
                     where = ", ".join(config.listen or config.connect) or config.file
-                    raise BusError(f"cannot open a Zenoh {config.mode} session ({where}): {exc}") from None
+                    raise BusError(f"cannot open a Zenoh {config.mode} session ({where}): {zenoh_reason(exc)}") from None
                 time.sleep(0.2)
+                conf = config.to_zenoh()  # zenoh.open consumes its config
 
     def _keep(self, entity: Any) -> _Handle:
         h = _Handle(self, entity)

@@ -19,6 +19,7 @@ from robot_agent.cbr.config import ConfigError
 from robot_agent.cbr.maintain import feature_stats, maintenance_report
 from robot_agent.cbr.retrieve import Casebase
 from robot_agent.cbr.store import CaseStore, StoreError
+from team_runtime.options import non_negative_int
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -34,8 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     common(sub.add_parser("stats", help="case counts, presence masks, provenance, per-feature statistics"))
     p = sub.add_parser("show", help="list cases")
     common(p)
-    p.add_argument("--id", type=int, action="append", dest="ids", help="show this case id (repeatable)")
-    p.add_argument("--limit", type=int, default=20, help="at most this many cases (default 20; 0 = all)")
+    p.add_argument("--id", type=non_negative_int, action="append", dest="ids", help="show this case id (repeatable)")
+    p.add_argument("--limit", type=non_negative_int, default=20, help="at most this many cases (default 20; 0 = all)")
     p = sub.add_parser("export", help="write cases as CSV or JSON")
     common(p, json_flag=False)
     p.add_argument("--format", choices=("csv", "json"), default="csv")

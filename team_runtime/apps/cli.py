@@ -14,8 +14,8 @@ import signal
 import sys
 
 from team_runtime.bus import BusError
-from team_runtime.options import OneLineParser, UsageError
 from team_runtime.config import ConfigError
+from team_runtime.options import OneLineParser, UsageError
 
 #: errors any command may raise that are the user's input, not a bug: printed as one line, exit code 2
 USER_ERRORS: tuple[type[BaseException], ...] = (UsageError, BusError, ConfigError)

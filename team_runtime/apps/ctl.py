@@ -18,6 +18,7 @@ import sys
 from team_runtime.bus import BusError, add_bus_arguments, config_from_args
 from team_runtime.keys import KeyExprError, Keys
 from team_runtime.node import Node
+from team_runtime.options import non_negative_int, positive_float
 
 COMMANDS = ("reset", "pause", "resume", "step", "stats")
 REPLY_TIMEOUT_S = 25.0  #: a reset or a lockstep step may wait for the agents
@@ -27,8 +28,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("command", choices=COMMANDS)
     p.add_argument("--field", required=True, help="the field to control")
     p.add_argument("--scenario", default=None, help="reset: scenario name or TOML path (default: the current one)")
-    p.add_argument("--seed", type=int, default=None, help="reset: seed (default: a new draw)")
-    p.add_argument("--timeout", type=float, default=REPLY_TIMEOUT_S, help=f"seconds to wait for the reply (default {REPLY_TIMEOUT_S:g})")
+    p.add_argument("--seed", type=non_negative_int, default=None, help="reset: seed (default: a new draw)")
+    p.add_argument("--timeout", type=positive_float, default=REPLY_TIMEOUT_S, help=f"seconds to wait for the reply (default {REPLY_TIMEOUT_S:g})")
     add_bus_arguments(p)
 
 

@@ -42,6 +42,7 @@ from typing import Any
 from team_runtime import messages as M
 from team_runtime.bus import BusConfig
 from team_runtime.node import Node
+from team_runtime.options import non_negative_int, positive_float, positive_int
 
 from . import outdir
 from .launcher import AgentSpec, Launcher, MatchSpec, failures
@@ -61,11 +62,11 @@ OWNED = ("casebases", "agents", "summary.json", "trajectory.png", "episodes.png"
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="reports/demo", help="report folder (default reports/demo)")
-    p.add_argument("--seed", type=int, default=1, help="seed of every process (default 1)")
-    p.add_argument("--train-s", type=float, default=120.0, help="simulated seconds of demonstration (default 120)")
-    p.add_argument("--episodes", type=int, default=10, help="autonomous episodes (default 10)")
-    p.add_argument("--match-s", type=float, default=60.0, help="simulated seconds of the 3 v 3 match (default 60)")
-    p.add_argument("--episode-s", type=float, default=EPISODE_S, help=f"episode time limit, simulated s (default {EPISODE_S})")
+    p.add_argument("--seed", type=non_negative_int, default=1, help="seed of every process (default 1)")
+    p.add_argument("--train-s", type=positive_float, default=120.0, help="simulated seconds of demonstration (default 120)")
+    p.add_argument("--episodes", type=positive_int, default=10, help="autonomous episodes (default 10)")
+    p.add_argument("--match-s", type=positive_float, default=60.0, help="simulated seconds of the 3 v 3 match (default 60)")
+    p.add_argument("--episode-s", type=positive_float, default=EPISODE_S, help=f"episode time limit, simulated s (default {EPISODE_S})")
     p.add_argument("--quick", action="store_true", help="a short run for the test suite")
     p.add_argument("--no-record", action="store_true", help="do not record the phases into <out>/recordings/*.mcap")
 
@@ -333,10 +334,6 @@ def _match_truths(rec_path: Path, seen: list[M.Truth]) -> list[M.Truth]:
 def main(args: argparse.Namespace) -> int:
     if args.quick:
         args.train_s, args.episodes, args.match_s, args.episode_s = min(args.train_s, 30.0), min(args.episodes, 3), min(args.match_s, 10.0), min(args.episode_s, 10.0)
-    for name in ("train_s", "match_s", "episode_s"):
-        if not getattr(args, name) > 0:
-            print(f"demo: --{name.replace('_', '-')} must be > 0", file=sys.stderr)
-            return 2
     out = outdir.prepare(args.out, "demo", OWNED)
     (out / "casebases").mkdir()
     (out / "agents").mkdir()

@@ -50,7 +50,7 @@ from field_server.scenario import ScenarioError, load_scenario
 from team_runtime import config as _config
 from team_runtime.bus import free_port
 from team_runtime.messages import MAX_ROBOT_NUMBER
-from team_runtime.options import TEAMS
+from team_runtime.options import TEAMS, positive_float
 from team_runtime.specs import SpecError, load_pitch, load_robot
 
 from . import outdir
@@ -426,7 +426,7 @@ def failures(codes: dict[str, int | None]) -> list[str]:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("match", help="match file (TOML), see team_runtime/launcher.py")
-    p.add_argument("--timeout", type=float, default=None, help="wall-clock limit in seconds (default: none)")
+    p.add_argument("--timeout", type=positive_float, default=None, help="wall-clock limit in seconds (default: none)")
     p.add_argument("--child-log-level", default="WARNING", help="log level of the started processes")
     p.add_argument("--out", default=None, help="output folder (recording, agents' stats, summary.json; default <match dir>/out-<field>)")
     p.add_argument("--no-record", action="store_true", help="do not record the match into <out>/<field>.mcap")

@@ -24,13 +24,14 @@ from team_runtime import messages as M
 from team_runtime.bus import BusConfig, add_bus_arguments, free_port
 from team_runtime.latency import percentile
 from team_runtime.node import Node
+from team_runtime.options import positive_float, positive_int
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--count", type=int, default=1000, help="messages to exchange (default 1000)")
+    p.add_argument("--count", type=positive_int, default=1000, help="messages to exchange (default 1000)")
     p.add_argument("--field", default="ping", help="field instance name (key prefix)")
     p.add_argument("--role", choices=["pinger", "echo"], default="pinger", help=argparse.SUPPRESS)
-    p.add_argument("--timeout", type=float, default=2.0, help="seconds to wait for one answer")
+    p.add_argument("--timeout", type=positive_float, default=2.0, help="seconds to wait for one answer")
     add_bus_arguments(p)
     p.set_defaults(port=0)
 

@@ -23,6 +23,7 @@ from pathlib import Path
 from team_runtime.bus import BusError, add_bus_arguments, config_from_args
 from team_runtime.keys import KeyExprError, parse
 from team_runtime.node import Node
+from team_runtime.options import positive_float
 from team_runtime.specs import SpecError
 
 from .recording import RecordingError, RecordingWriter, pitch_geometry
@@ -36,7 +37,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--field", required=True, help="field instance to record (the <field> segment of its keys)")
     p.add_argument("-o", "--output", required=True, help="MCAP file to write (never overwritten)")
     p.add_argument("--pitch", default=None, help="pitch of the top view when the field server does not say (default four-legged)")
-    p.add_argument("--duration", type=float, default=None, help="stop after this many wall seconds")
+    p.add_argument("--duration", type=positive_float, default=None, help="stop after this many wall seconds")
     p.add_argument("--no-stop-at-end", action="store_true", help="keep recording when the field's source goes away")
     add_bus_arguments(p)
 

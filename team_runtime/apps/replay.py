@@ -23,6 +23,7 @@ import time
 from team_runtime.bus import BusError, add_bus_arguments, config_from_args
 from team_runtime.keys import KeyExprError, is_reliable, parse, with_field
 from team_runtime.node import Node
+from team_runtime.options import positive_float
 
 from .recording import Recording, RecordingError
 
@@ -32,7 +33,7 @@ LINGER_S = 0.5  #: after the last message, before closing the session (let the l
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("recording", help="MCAP file written by team-runtime record")
-    p.add_argument("--speed", type=float, default=1.0, help="playback speed (2 = twice as fast; default 1)")
+    p.add_argument("--speed", type=positive_float, default=1.0, help="playback speed (2 = twice as fast; default 1)")
     p.add_argument("--field", default=None, help="publish under this field name instead of the recorded one")
     p.add_argument("--as-fast-as-possible", action="store_true", help="publish without waiting between messages")
     p.add_argument("--host-router", action="store_true", help="host the Zenoh router in this process (when no field server runs)")

@@ -27,6 +27,7 @@ from importlib import resources
 from team_runtime.bus import BusError, add_bus_arguments, config_from_args
 from team_runtime.keys import KeyExprError
 from team_runtime.node import Node
+from team_runtime.options import port_number, positive_float
 from team_runtime.specs import SpecError, load_pitch
 
 from .state import MonitorState
@@ -39,9 +40,9 @@ STOP_POLL_S = 0.1  #: how often the server loop looks at the stop flag, s
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--field", required=True, help="field instance name (the <field> key segment)")
-    p.add_argument("--http-port", type=int, default=DEFAULT_HTTP_PORT, help=f"port of the page on {HTTP_HOST} (default {DEFAULT_HTTP_PORT}; 0: a free one)")
+    p.add_argument("--http-port", type=port_number, default=DEFAULT_HTTP_PORT, help=f"port of the page on {HTTP_HOST} (default {DEFAULT_HTTP_PORT}; 0: a free one)")
     p.add_argument("--pitch", default="four-legged", help="pitch drawn: four-legged, spl or a pitch TOML (default four-legged)")
-    p.add_argument("--rate-hz", type=float, default=DEFAULT_RATE_HZ, help=f"frames per second sent to each page at most (default {DEFAULT_RATE_HZ:g})")
+    p.add_argument("--rate-hz", type=positive_float, default=DEFAULT_RATE_HZ, help=f"frames per second sent to each page at most (default {DEFAULT_RATE_HZ:g})")
     add_bus_arguments(p)
 
 
