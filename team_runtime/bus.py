@@ -93,6 +93,16 @@ class BusConfig:
     connect: tuple[str, ...] = (f"tcp/{DEFAULT_HOST}:{DEFAULT_PORT}",)
     multicast_scouting: bool = False
     file: str | None = None
+    #: authentication (see team_runtime.security): this session's own login ...
+    user: str | None = None
+    password: str | None = None
+    #: ... and, on a router, every user it admits (a Zenoh dictionary file) and its access_control block (JSON)
+    dictionary_file: str | None = None
+    acl: str | None = None
+    #: TLS: the certificate authority every side trusts; a router's own certificate and key
+    tls_ca: str | None = None
+    tls_cert: str | None = None
+    tls_key: str | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in ("router", "client", "peer"):
@@ -104,14 +114,19 @@ class BusConfig:
                 raise BusError(f"endpoint {ep!r} is not of the form proto/host:port")
 
     @staticmethod
-    def embedded_router(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST) -> "BusConfig":
-        """The field server's session: a router hosted in-process."""
-        return BusConfig(mode="router", listen=(f"tcp/{host}:{port}",), connect=())
+    def embedded_router(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, proto: str = "tcp") -> "BusConfig":
+        """The field server's session: a router hosted in-process (``proto`` tcp or tls)."""
+        return BusConfig(mode="router", listen=(f"{proto}/{host}:{port}",), connect=())
 
     @staticmethod
-    def client_of(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST) -> "BusConfig":
-        """A client session to the router at ``host:port``."""
-        return BusConfig(mode="client", connect=(f"tcp/{host}:{port}",))
+    def client_of(port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, proto: str = "tcp") -> "BusConfig":
+        """A client session to the router at ``host:port`` (``proto`` tcp or tls)."""
+        return BusConfig(mode="client", connect=(f"{proto}/{host}:{port}",))
+
+    @property
+    def secured(self) -> bool:
+        """Whether this session logs in or admits users."""
+        return self.user is not None or self.dictionary_file is not None
 
     @staticmethod
     def from_file(path: str | Path) -> "BusConfig":
@@ -125,7 +140,9 @@ class BusConfig:
 
         if self.file is not None:
             try:
-                return zenoh.Config.from_file(self.file)
+                return self._secure(zenoh.Config.from_file(self.file))
+            except BusError:
+                raise
             except Exception as exc:
                 raise BusError(f"bus config file {self.file}: {exc}") from None
         conf = zenoh.Config()
@@ -138,6 +155,26 @@ class BusConfig:
         if self.mode == "client":
             # keep retrying the router for a while instead of failing at once
             conf.insert_json5("connect/timeout_ms", json.dumps(int(CONNECT_TIMEOUT_S * 1000)))
+        return self._secure(conf)
+
+    def _secure(self, conf: Any) -> Any:
+        """Add the login, the user dictionary, the access control and TLS to a Zenoh config."""
+        items: list[tuple[str, Any]] = []
+        if self.user is not None:
+            items += [("transport/auth/usrpwd/user", self.user), ("transport/auth/usrpwd/password", self.password)]
+        if self.dictionary_file is not None:
+            items.append(("transport/auth/usrpwd/dictionary_file", self.dictionary_file))
+        if self.acl is not None:
+            items.append(("access_control", json.loads(self.acl)))
+        if self.tls_ca is not None:
+            items.append(("transport/link/tls/root_ca_certificate", self.tls_ca))
+        if self.tls_cert is not None:
+            items += [("transport/link/tls/listen_certificate", self.tls_cert), ("transport/link/tls/listen_private_key", self.tls_key)]
+        for key, value in items:
+            try:
+                conf.insert_json5(key, json.dumps(value))
+            except Exception as exc:
+                raise BusError(f"cannot set {key} in the Zenoh config: {exc}") from None
         return conf
 
 
@@ -156,15 +193,57 @@ def add_bus_arguments(parser: Any, *, default_mode: str = "client") -> None:
     g.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"router TCP port on 127.0.0.1 (default {DEFAULT_PORT})")
     g.add_argument("--host", default=DEFAULT_HOST, help="router host (default 127.0.0.1)")
     g.add_argument("--bus-config", metavar="JSON5", default=None, help="a Zenoh JSON5 config file (see deploy/); overrides --port/--host")
+    g.add_argument("--credentials", metavar="FILE", default=None,
+                   help="Zenoh user:password file (mode 0600): a client logs in with its line; a hosted router admits every "
+                        "user in it and enforces the team access-control list (see team_runtime/security.py)")
+    g.add_argument("--user", default=None, help="the user of --credentials to log in as, when the file names several")
+    g.add_argument("--tls", metavar="DIR", default=None,
+                   help="use TLS: DIR holds ca.pem (and, for a hosted router, router.pem and router.key); see deploy/README.md")
     g.set_defaults(bus_mode=default_mode)
 
 
 def config_from_args(args: Any, *, host_router: bool = False) -> BusConfig:
+    """The session of a process from its bus options (``host_router``: it hosts the embedded router)."""
+    tls = getattr(args, "tls", None)
+    proto = "tls" if tls else "tcp"
     if getattr(args, "bus_config", None):
-        return BusConfig.from_file(args.bus_config)
-    if host_router:
-        return BusConfig.embedded_router(args.port, args.host)
-    return BusConfig.client_of(args.port, args.host)
+        base = BusConfig.from_file(args.bus_config)
+        host_router = False  # the file decides the topology; the access control lives in its router
+    elif host_router:
+        base = BusConfig.embedded_router(args.port, args.host, proto)
+    else:
+        base = BusConfig.client_of(args.port, args.host, proto)
+    return secure_config(base, credentials=getattr(args, "credentials", None), user=getattr(args, "user", None),
+                         tls=tls, router=host_router, field=getattr(args, "field", None) or "*")
+
+
+def secure_config(base: BusConfig, *, credentials: str | None, user: str | None = None, tls: str | None = None,
+                  router: bool = False, field: str = "*", acl: bool = True) -> BusConfig:
+    """``base`` with authentication, access control (``router`` and ``acl``: for ``field``) and TLS added."""
+    from dataclasses import replace
+
+    from . import security as S
+
+    try:
+        extra: dict[str, Any] = {}
+        if tls:
+            extra.update({f"tls_{k}": v for k, v in S.tls_files(tls, router=router).items()})
+        if credentials:
+            if router:
+                users = S.read_credentials(credentials)
+                extra["dictionary_file"] = str(Path(credentials).resolve())
+                if acl:
+                    extra["acl"] = json.dumps(S.acl_config(field, S.teams_of(users)))
+                me = user or (S.ROUTER if S.ROUTER in users else None)
+                if me is not None:  # the router's own login, towards other routers
+                    extra["user"], extra["password"] = S.pick_user(credentials, me)
+            else:
+                extra["user"], extra["password"] = S.pick_user(credentials, user)
+        elif user:
+            raise S.CredentialsError("--user needs --credentials")
+    except S.CredentialsError as exc:
+        raise BusError(str(exc)) from None
+    return replace(base, **extra)
 
 
 # ---------------------------------------------------------------- zenoh
@@ -196,6 +275,35 @@ class _Handle:
                 pass
 
 
+def _reachable(endpoint: str, timeout: float = 1.0) -> bool:
+    """Whether a TCP connection to a ``tcp/`` or ``tls/`` endpoint's address is accepted."""
+    import socket
+
+    addr = endpoint.split("/", 1)[1].split("#", 1)[0]
+    host, _, port = addr.rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            return True
+    except (OSError, ValueError):
+        return False
+
+
+def _open_error(config: BusConfig, exc: Exception) -> str:
+    """One line saying why a session did not open: refused login, unreachable router, or Zenoh's reason."""
+    where = ", ".join(config.listen or config.connect) or config.file
+    first = str(exc).split(" at ", 1)[0]
+    if config.mode == "client" and config.connect:
+        up = [ep for ep in config.connect if _reachable(ep)]
+        if up and config.user is not None:
+            return f"the router at {up[0]} refused the login of user {config.user!r} (wrong user or password, or a TLS mismatch)"
+        if up and config.connect[0].startswith("tls/"):
+            return f"the router at {up[0]} refused the TLS session (wrong certificate authority or host name?): {first}"
+        if up:
+            return f"the router at {up[0]} did not admit this session (does it require --credentials?): {first}"
+        return f"no Zenoh router reachable at {where}"
+    return f"cannot open a Zenoh {config.mode} session ({where}): {first}"
+
+
 class ZenohBus:
     """A :class:`Bus` on a real Zenoh session."""
 
@@ -213,9 +321,9 @@ class ZenohBus:
                 self._session = zenoh.open(config.to_zenoh())
                 break
             except Exception as exc:
-                if time.monotonic() > deadline or config.mode == "router":
-                    where = ", ".join(config.listen or config.connect) or config.file
-                    raise BusError(f"cannot open a Zenoh {config.mode} session ({where}): {exc}") from None
+                # zenoh's own connect timeout already retried a client that logs in
+                if time.monotonic() > deadline or config.mode == "router" or config.user is not None:
+                    raise BusError(_open_error(config, exc)) from None
                 time.sleep(0.2)
 
     def _keep(self, entity: Any) -> _Handle:

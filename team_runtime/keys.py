@@ -154,3 +154,50 @@ def parse(key: str) -> KeyInfo:
 def is_reliable(kind: str) -> bool:
     """True for the kinds published with congestion control BLOCK."""
     return kind in RELIABLE_KINDS
+
+
+# ---------------------------------------------------------------- access control
+#
+# Key expressions of the router's access-control list (see team_runtime.security).
+# ``field`` may be ``*`` (any field: the static configs in deploy/), ``team`` a team name.
+
+
+def _acl_field(field: str) -> str:
+    return "*" if field == "*" else _seg("field", field)
+
+
+def acl_team_publish(field: str, team: str) -> list[str]:
+    """What a team's agents may publish: their own robots' commands and their own team-world messages."""
+    b = f"{ROOT}/{_acl_field(field)}"
+    return [f"{b}/robot/{_team(team)}/*/cmd", f"{b}/team/{team}/*/world"]
+
+
+def acl_team_receive(field: str, team: str) -> list[str]:
+    """What a team's agents may subscribe to: their own perceptions and team world, the clock and the referee."""
+    b = f"{ROOT}/{_acl_field(field)}"
+    return [f"{b}/robot/{_team(team)}/*/perception", f"{b}/team/{team}/*/world", f"{b}/clock", f"{b}/referee"]
+
+
+def acl_team_alive(field: str, team: str) -> list[str]:
+    """The liveliness tokens a team's agents may declare (``alive/agent/<team>/<n>``)."""
+    return [f"{ROOT}/{_acl_field(field)}/alive/agent/{_team(team)}/*"]
+
+
+def acl_field_server(field: str) -> list[str]:
+    """Everything of one field: the field server's (and a router's) own scope."""
+    return [f"{ROOT}/{_acl_field(field)}/**"]
+
+
+def acl_everything() -> list[str]:
+    """Every key: router-to-router links."""
+    return ["**"]
+
+
+def acl_alive(field: str) -> list[str]:
+    return [f"{ROOT}/{_acl_field(field)}/alive/**"]
+
+
+def acl_ctl(field: str, name: str | None = None) -> list[str]:
+    """The control queryables: all of them, or one (``stats`` for a read-only user)."""
+    b = f"{ROOT}/{_acl_field(field)}/ctl"
+    return [f"{b}/{_seg('ctl name', name)}" if name else f"{b}/**"]

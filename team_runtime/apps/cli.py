@@ -66,8 +66,13 @@ def main(argv: list[str] | None = None) -> int:
     from team_runtime.node import setup_logging
 
     setup_logging(args.log_level)
+    from team_runtime.bus import BusError
+
     try:
         return int(module.main(args) or 0)
+    except BusError as exc:  # wrong config, refused login, no router: one line, not a traceback
+        print(f"team-runtime {name}: {exc}", file=sys.stderr, flush=True)
+        return 2
     except KeyboardInterrupt:
         return 130
 
