@@ -172,6 +172,13 @@ def acl_team_publish(field: str, team: str) -> list[str]:
     return [f"{b}/robot/{_team(team)}/*/cmd", f"{b}/team/{team}/*/world"]
 
 
+def acl_team_listeners(field: str, team: str) -> list[str]:
+    """Subscriptions a team's agents may learn of (a Zenoh client sends only where a subscriber is):
+    the field server's subscription to every command, their own team world."""
+    b = f"{ROOT}/{_acl_field(field)}"
+    return [f"{b}/robot/*/*/cmd", f"{b}/team/{_team(team)}/*/world"]
+
+
 def acl_team_receive(field: str, team: str) -> list[str]:
     """What a team's agents may subscribe to: their own perceptions and team world, the clock and the referee."""
     b = f"{ROOT}/{_acl_field(field)}"

@@ -175,12 +175,14 @@ def acl_config(field: str = "*", teams: tuple[str, ...] = DEFAULT_TEAMS) -> dict
     for t in teams:
         rules += [
             _rule(f"{t}_publish", ["put"], ["ingress"], K.acl_team_publish(field, t)),
+            # a client sends only where it learnt of a subscriber: let the field's subscriptions reach it
+            _rule(f"{t}_listeners", ["declare_subscriber"], ["egress"], K.acl_team_listeners(field, t)),
             _rule(f"{t}_subscribe", ["declare_subscriber"], ["ingress"], K.acl_team_receive(field, t)),
             _rule(f"{t}_receive", ["put"], ["egress"], K.acl_team_receive(field, t)),
             _rule(f"{t}_alive", ["liveliness_token"], ["ingress"], K.acl_team_alive(field, t)),
         ]
         subjects.append({"id": f"team_{t}", "usernames": [t]})
-        policies.append({"id": f"team_{t}", "rules": [f"{t}_publish", f"{t}_subscribe", f"{t}_receive", f"{t}_alive"], "subjects": [f"team_{t}"]})
+        policies.append({"id": f"team_{t}", "rules": [f"{t}_publish", f"{t}_listeners", f"{t}_subscribe", f"{t}_receive", f"{t}_alive"], "subjects": [f"team_{t}"]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
 
 

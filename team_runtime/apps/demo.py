@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from team_runtime import messages as M
+from team_runtime import security as S
 from team_runtime.bus import BusConfig
 from team_runtime.node import Node
 
@@ -47,6 +48,7 @@ LEARNER = ("blue", 1)
 REACHED_M = 0.28  #: "ball reached": centre distance of learner and ball within Aibo half length 0.16 + ball radius 0.04 + kick reach 0.08, m
 EPISODE_S = 15.0  #: simulated seconds before an episode counts as failed
 FIELD_UP_S = 60.0  #: wall seconds to wait for the field server and agents
+CREDENTIALS_DIR = "credentials"  #: the report folder's generated Zenoh users (mode 0600 files)
 MATCH_SLACK_S = 5.0  #: simulated seconds the match's field server runs past the end of the match
 
 
@@ -58,6 +60,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--match-s", type=float, default=60.0, help="simulated seconds of the 3 v 3 match (default 60)")
     p.add_argument("--episode-s", type=float, default=EPISODE_S, help=f"episode time limit, simulated s (default {EPISODE_S})")
     p.add_argument("--quick", action="store_true", help="a short run for the test suite")
+    p.add_argument("--insecure", action="store_true", help="no authentication or access control on the bus")
 
 
 @dataclass
@@ -77,8 +80,8 @@ class Episode:
 class Driver:
     """This process's client node: resets episodes, watches truth and referee events."""
 
-    def __init__(self, field_name: str, port: int):
-        self.node = Node("demo", field=field_name, role="demo", bus_config=BusConfig.client_of(port), install_signals=False)
+    def __init__(self, field_name: str, port: int, bus_config: BusConfig | None = None):
+        self.node = Node("demo", field=field_name, role="demo", bus_config=bus_config or BusConfig.client_of(port), install_signals=False)
         self.truth: M.Truth | None = None
         self.collisions = 0
         self.events: list[M.RefereeEvent] = []
@@ -192,9 +195,10 @@ def run_episode(drv: Driver, phase: str, scenario: str, seed: int, limit_s: floa
 def _phase(out: Path, name: str, field_name: str, scenario: str, seed: int, duration: float, agents: list[AgentSpec], log: Any) -> tuple[Launcher, Driver]:
     spec = MatchSpec(field=field_name, pitch="four-legged", scenario=scenario, mode="lockstep", seed=seed, duration_s=duration,
                      port=0, agents=tuple(agents), field_extra={}, source=out / f"{name}.match")
-    launcher = Launcher(spec, log_level="WARNING")
+    creds = out / CREDENTIALS_DIR  # made by main unless --insecure
+    launcher = Launcher(spec, log_level="WARNING", credentials=creds if creds.is_dir() else None)
     launcher.start()
-    drv = Driver(field_name, launcher.port).__enter__()
+    drv = Driver(field_name, launcher.port, launcher.client_config(S.OPERATOR)).__enter__()
     try:
         drv.wait_ready(len(agents))
     except BaseException:
@@ -261,6 +265,8 @@ def main(args: argparse.Namespace) -> int:
         shutil.rmtree(out)
     (out / "casebases").mkdir(parents=True)
     (out / "agents").mkdir()
+    if not args.insecure:
+        S.generate_credentials(out / CREDENTIALS_DIR)
     log = sys.stdout
     t_start = time.monotonic()
     cb1 = out / "casebases" / "blue-1.sqlite"

@@ -19,6 +19,11 @@ A match file (TOML)::
     mode = "play"               # learn | demonstrate | play | expert
     # any further keys become --key value options of `team-runtime agent`
 
+    [security]                  # optional; authentication and access control are on by default
+    enabled = true
+    credentials = "creds"       # a folder made by `team-runtime credentials` (default: generated into the run folder)
+    tls = "tls"                 # optional: a folder with ca.pem, router.pem, router.key (see deploy/README.md)
+
 The launcher starts the field server first (it hosts the Zenoh router), then
 the agents, and waits for the field server to finish.  On Ctrl-C, SIGTERM or
 the end of the match it stops every process by its own pid (SIGTERM, then
@@ -40,7 +45,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from team_runtime.bus import free_port
+from team_runtime import security as S
+from team_runtime.bus import BusConfig, free_port, secure_config
 
 GRACE_S = 10.0
 AGENTS_UP_S = 60.0  #: the field server starts without the agents that are not up after this many wall seconds  #: seconds a process has to end after SIGTERM before SIGKILL
@@ -77,6 +83,40 @@ class MatchSpec:
     agents: tuple[AgentSpec, ...]
     field_extra: dict[str, Any]
     source: Path
+    security: "SecuritySpec | None" = None
+
+
+@dataclass(frozen=True)
+class SecuritySpec:
+    """The ``[security]`` table: ``enabled``, a ``credentials`` folder (else generated), a ``tls`` folder."""
+
+    enabled: bool = True
+    credentials: str | None = None
+    tls: str | None = None
+
+
+def load_security(p: Path, table: Any) -> SecuritySpec:
+    if table is None:
+        return SecuritySpec()
+    if not isinstance(table, dict):
+        raise MatchFileError(f"{p}: [security] must be a table")
+    unknown = set(table) - {"enabled", "credentials", "tls"}
+    if unknown:
+        raise MatchFileError(f"{p}: [security] has unknown key(s) {', '.join(sorted(unknown))} (known: enabled, credentials, tls)")
+    enabled = table.get("enabled", True)
+    if not isinstance(enabled, bool):
+        raise MatchFileError(f"{p}: [security].enabled must be true or false")
+    paths = {}
+    for k in ("credentials", "tls"):
+        v = table.get(k)
+        if v is not None:
+            if not isinstance(v, str):
+                raise MatchFileError(f"{p}: [security].{k} must be a folder path")
+            v = str((p.parent / v).resolve())
+            if not Path(v).is_dir():
+                raise MatchFileError(f"{p}: [security].{k} folder {v} does not exist")
+        paths[k] = v
+    return SecuritySpec(enabled, paths["credentials"], paths["tls"])
 
 
 def load_match(path: str | Path) -> MatchSpec:
@@ -138,6 +178,7 @@ def load_match(path: str | Path) -> MatchSpec:
         agents=tuple(agents),
         field_extra={k: v for k, v in m.items() if k not in known},
         source=p,
+        security=load_security(p, data.get("security")),
     )
 
 
@@ -176,8 +217,12 @@ def agent_command(spec: MatchSpec, a: AgentSpec, port: int, seed: int) -> list[s
 class Launcher:
     """Runs one match: starts, watches and stops its processes by pid."""
 
-    def __init__(self, spec: MatchSpec, *, log_level: str = "WARNING", stdout: Any = None):
+    def __init__(self, spec: MatchSpec, *, log_level: str = "WARNING", stdout: Any = None,
+                 credentials: str | Path | None = None, tls: str | Path | None = None):
+        """``credentials``: a folder of :func:`team_runtime.security.generate_credentials` (None: no security)."""
         self.spec = spec
+        self.credentials = Path(credentials) if credentials else None
+        self.tls = str(tls) if tls else None
         self.port = spec.port or free_port()
         self.log_level = log_level
         self.stdout = stdout
@@ -189,10 +234,25 @@ class Launcher:
         self.procs[name] = p
         return p
 
+    def security_args(self, user: str) -> list[str]:
+        """Bus options of a process logging in as ``user`` (``field``: the router host admits every user)."""
+        out = ["--tls", self.tls] if self.tls else []
+        if self.credentials is None:
+            return out
+        if user == S.FIELD:
+            return out + ["--credentials", str(self.credentials / S.USERS_FILE)]
+        return out + ["--credentials", str(S.user_file(self.credentials, user))]
+
+    def client_config(self, user: str) -> BusConfig:
+        """A session of this process (``user``: operator, monitor...) to the match's router."""
+        base = BusConfig.client_of(self.port, proto="tls" if self.tls else "tcp")
+        cred = str(S.user_file(self.credentials, user)) if self.credentials else None
+        return secure_config(base, credentials=cred, tls=self.tls)
+
     def start(self) -> None:
-        self._start("field server", field_command(self.spec, self.port))
+        self._start("field server", field_command(self.spec, self.port) + self.security_args(S.FIELD))
         for i, a in enumerate(self.spec.agents):
-            self._start(a.name, agent_command(self.spec, a, self.port, self.spec.seed * 1000 + i + 1))
+            self._start(a.name, agent_command(self.spec, a, self.port, self.spec.seed * 1000 + i + 1) + self.security_args(a.team))
 
     def request_stop(self, *_: Any) -> None:
         self._stop.set()
@@ -243,6 +303,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("match", help="match file (TOML), see team_runtime/launcher.py")
     p.add_argument("--timeout", type=float, default=None, help="wall-clock limit in seconds (default: none)")
     p.add_argument("--child-log-level", default="WARNING", help="log level of the started processes")
+    p.add_argument("--run-dir", default=None, help="folder for the run's generated credentials (default: a private temporary folder, removed at the end)")
+    p.add_argument("--insecure", action="store_true", help="no authentication or access control (overrides [security].enabled)")
+
+
+def prepare_security(spec: MatchSpec, run_dir: str | None, insecure: bool) -> tuple[Path | None, str | None, str | None]:
+    """``(credentials folder, tls folder, temporary folder to remove)`` of a launch."""
+    sec = spec.security or SecuritySpec()
+    if insecure or not sec.enabled:
+        return None, sec.tls, None
+    if sec.credentials:
+        return Path(sec.credentials), sec.tls, None
+    import tempfile
+
+    tmp = None if run_dir else tempfile.mkdtemp(prefix="team-runtime-")
+    folder = S.generate_credentials(Path(run_dir or tmp) / "credentials", tuple(sorted({a.team for a in spec.agents})) or S.DEFAULT_TEAMS)
+    return folder, sec.tls, tmp
 
 
 def main(args: argparse.Namespace) -> int:
@@ -251,10 +327,22 @@ def main(args: argparse.Namespace) -> int:
     except MatchFileError as exc:
         print(f"launch: {exc}", file=sys.stderr)
         return 2
-    launcher = Launcher(spec, log_level=args.child_log_level)
+    creds, tls, tmp = prepare_security(spec, args.run_dir, args.insecure)
+    try:
+        return _run(args, spec, Launcher(spec, log_level=args.child_log_level, credentials=creds, tls=tls))
+    finally:
+        if tmp:
+            import shutil
+
+            shutil.rmtree(tmp, ignore_errors=True)  # only the temporary folder this launch made
+
+
+def _run(args: argparse.Namespace, spec: MatchSpec, launcher: Launcher) -> int:
     signal.signal(signal.SIGTERM, launcher.request_stop)
     signal.signal(signal.SIGINT, launcher.request_stop)
-    print(f"launch: {spec.source}: field {spec.field!r} on {spec.pitch}, scenario {spec.scenario}, {spec.mode}, {len(spec.agents)} agents, router tcp/127.0.0.1:{launcher.port}")
+    secured = f"users from {launcher.credentials}" if launcher.credentials else "no authentication"
+    print(f"launch: {spec.source}: field {spec.field!r} on {spec.pitch}, scenario {spec.scenario}, {spec.mode}, {len(spec.agents)} agents, "
+          f"router {'tls' if launcher.tls else 'tcp'}/127.0.0.1:{launcher.port} ({secured})")
     launcher.start()
     for name, p in launcher.procs.items():
         print(f"  started {name}: pid {p.pid}")
