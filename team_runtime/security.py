@@ -145,13 +145,18 @@ _ALL = ["put", "delete", "declare_subscriber", "query", "reply", "declare_querya
 _WATCH = ["declare_liveliness_subscriber", "liveliness_query", "liveliness_token"]
 
 
-def acl_config(field: str = "*", teams: tuple[str, ...] = DEFAULT_TEAMS) -> dict[str, Any]:
+#: Zenoh ids of the routers in deploy/: a router that connected to another sees no user name on that
+#: link (the listener checks the password, not the connector), so a peer router is known by its id.
+DEPLOY_ROUTER_IDS = ("a0a0a0a0", "b0b0b0b0")
+
+
+def acl_config(field: str = "*", teams: tuple[str, ...] = DEFAULT_TEAMS, router_ids: tuple[str, ...] = ()) -> dict[str, Any]:
     """The router's ``access_control`` block for ``teams`` on ``field`` (``*``: any field).
 
     Default deny.  A team: put (ingress) only on :func:`keys.acl_team_publish`;
     subscribe (ingress) and receive (egress) only :func:`keys.acl_team_receive`;
     liveliness tokens only its own.  ``field``: its field in full; ``router``:
-    everything; ``operator``: read all and every control query; ``monitor`` /
+    everything (and so do the routers of ``router_ids``); ``operator``: read all and every control query; ``monitor`` /
     ``recorder``: read all and ``ctl/stats``.
     """
     rules = [
@@ -166,9 +171,11 @@ def acl_config(field: str = "*", teams: tuple[str, ...] = DEFAULT_TEAMS) -> dict
     ]
     subjects = [{"id": u, "usernames": [u]} for u in (FIELD, ROUTER, OPERATOR)]
     subjects.append({"id": "read_only", "usernames": list(READ_ONLY)})
+    if router_ids:
+        subjects.append({"id": "router_ids", "zids": list(router_ids)})
     policies = [
         {"id": "field", "rules": ["field_all"], "subjects": [FIELD]},
-        {"id": "router", "rules": ["router_all"], "subjects": [ROUTER]},
+        {"id": "router", "rules": ["router_all"], "subjects": [ROUTER, *(["router_ids"] if router_ids else [])]},
         {"id": "operator", "rules": ["read_all", "receive_all", "watch_alive", "ctl_all", "ctl_replies"], "subjects": [OPERATOR]},
         {"id": "read_only", "rules": ["read_all", "receive_all", "watch_alive", "ctl_stats", "ctl_replies"], "subjects": ["read_only"]},
     ]

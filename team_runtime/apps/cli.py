@@ -19,6 +19,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "agent": ("robot_agent.process", "run one robot agent (EKF, world model, CBR hierarchy)"),
     "launch": ("team_runtime.apps.launcher", "start a field server and every agent of a match file as processes"),
     "router": ("team_runtime.apps.router", "run a standalone Zenoh router (several hosts; see deploy/)"),
+    "credentials": ("team_runtime.apps.credentials", "make the Zenoh users (0600 files) of a match, or print the access-control list"),
     "ping": ("team_runtime.apps.ping", "smoke test: two nodes in two processes exchange typed messages, print round trips"),
     "casebase": ("team_runtime.apps.casebase", "inspect, export and maintain a casebase file"),
     "experiment": ("team_runtime.apps.experiments", "regenerate the papers' experiments (fig10, fig11, growth, nao-adaptation)"),

@@ -6,7 +6,8 @@ import time
 
 from team_runtime import codec
 from team_runtime import messages as M
-from team_runtime.bus import BusConfig, ZenohBus, free_port
+from team_runtime import security as S
+from team_runtime.bus import BusConfig, ZenohBus, free_port, secure_config
 
 from conftest import ROOT, wait_for
 
@@ -19,14 +20,17 @@ def _with_ports(name: str, tmp_path, a: int, b: int):
 
 
 def test_two_routers_bridge_clients(procs, tmp_path):
+    """The shipped configs with their access-control list: blue's command crosses to a monitor behind the other router."""
     a, b = free_port(), free_port()
     files = {n: _with_ports(n, tmp_path, a, b) for n in ("router-a.json5", "router-b.json5", "client-a.json5", "client-b.json5")}
-    ra = procs.cli("router", "--config", str(files["router-a.json5"]))
-    rb = procs.cli("router", "--config", str(files["router-b.json5"]))
+    creds = S.generate_credentials(tmp_path / "creds")
+    users = str(creds / S.USERS_FILE)
+    ra = procs.cli("router", "--config", str(files["router-a.json5"]), "--credentials", users)
+    rb = procs.cli("router", "--config", str(files["router-b.json5"]), "--credentials", users)
     pub_bus = sub_bus = None
     try:
-        pub_bus = ZenohBus(BusConfig.from_file(files["client-a.json5"]))
-        sub_bus = ZenohBus(BusConfig.from_file(files["client-b.json5"]))
+        pub_bus = ZenohBus(secure_config(BusConfig.from_file(files["client-a.json5"]), credentials=str(S.user_file(creds, "blue"))))
+        sub_bus = ZenohBus(secure_config(BusConfig.from_file(files["client-b.json5"]), credentials=str(S.user_file(creds, "field"))))
         got = []
         sub_bus.subscribe("rc/multi/robot/*/*/cmd", lambda k, p: got.append(codec.decode(p, M.Command)))
         pub = pub_bus.publisher("rc/multi/robot/blue/1/cmd", reliable=True)
