@@ -95,3 +95,23 @@ def _json5_block(text: str) -> str:
 def test_deploy_routers_carry_the_generated_acl(name):
     conf = json.loads(_json5_block((ROOT / "deploy" / name).read_text()))
     assert conf["access_control"] == S.acl_config("*", S.DEFAULT_TEAMS, S.DEPLOY_ROUTER_IDS), "regenerate with: team-runtime credentials --acl"
+
+
+def test_match_file_security_table(tmp_path):
+    from team_runtime.apps.launcher import MatchFileError, load_match, prepare_security
+
+    base = "[match]\nscenario='p1_ball_rival'\nduration_s=1\n[[agent]]\nteam='blue'\nnumber=1\n"
+    m = tmp_path / "m.toml"
+    m.write_text(base + "[security]\ncredentails='c'\n")
+    with pytest.raises(MatchFileError, match="unknown key.*credentails"):
+        load_match(m)
+    m.write_text(base + "[security]\ncredentials='nowhere'\n")
+    with pytest.raises(MatchFileError, match="folder .*nowhere does not exist"):
+        load_match(m)
+    S.generate_credentials(tmp_path / "c")
+    m.write_text(base + "[security]\ncredentials='c'\n")
+    assert prepare_security(load_match(m), None, False)[0] == (tmp_path / "c").resolve()
+    m.write_text(base)
+    creds, tls, tmp = prepare_security(load_match(m), str(tmp_path / "run"), False)  # on by default, into the run folder
+    assert creds == tmp_path / "run" / "credentials" and tmp is None and (creds / "blue.txt").is_file()
+    assert prepare_security(load_match(m), None, True)[0] is None  # --insecure
