@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from team_runtime import messages as M
+from team_runtime import security as S
 from team_runtime.bus import BusConfig
 from team_runtime.node import Node
 from team_runtime.options import non_negative_int, positive_float, positive_int
@@ -53,11 +54,12 @@ LEARNER = ("blue", 1)
 REACHED_M = 0.28  #: "ball reached": centre distance of learner and ball within Aibo half length 0.16 + ball radius 0.04 + kick reach 0.08, m
 EPISODE_S = 15.0  #: simulated seconds before an episode counts as failed
 FIELD_UP_S = 60.0  #: wall seconds to wait for the field server and agents
+CREDENTIALS_DIR = "credentials"  #: the report folder's generated Zenoh users (mode 0600 files)
 MATCH_SLACK_S = 5.0  #: simulated seconds the match's field server runs past the end of the match
 
 #: the top-level entries a demo run writes into its report folder (replaced by the next run, nothing else is touched)
-OWNED = ("casebases", "agents", "summary.json", "trajectory.png", "episodes.png", "match.png", "match.mcap",
-         "demonstration.match", "autonomous.match", "match.match")
+OWNED = ("casebases", "agents", "summary.json", "trajectory.png", "episodes.png", "match.png", "recordings",
+         "credentials", "demonstration.match", "autonomous.match", "match.match")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -69,6 +71,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--episode-s", type=positive_float, default=EPISODE_S, help=f"episode time limit, simulated s (default {EPISODE_S})")
     p.add_argument("--quick", action="store_true", help="a short run for the test suite")
     p.add_argument("--no-record", action="store_true", help="do not record the phases into <out>/recordings/*.mcap")
+    p.add_argument("--insecure", action="store_true", help="no authentication or access control on the bus")
 
 
 @dataclass
@@ -88,8 +91,8 @@ class Episode:
 class Driver:
     """This process's client node: resets episodes, watches truth and referee events."""
 
-    def __init__(self, field_name: str, port: int):
-        self.node = Node("demo", field=field_name, role="demo", bus_config=BusConfig.client_of(port), install_signals=False)
+    def __init__(self, field_name: str, port: int, bus_config: BusConfig | None = None):
+        self.node = Node("demo", field=field_name, role="demo", bus_config=bus_config or BusConfig.client_of(port), install_signals=False)
         self.truth: M.Truth | None = None
         self.collisions = 0
         self.events: list[M.RefereeEvent] = []
@@ -212,9 +215,10 @@ def _phase(out: Path, name: str, field_name: str, scenario: str, seed: int, dura
     if record:
         (out / "recordings").mkdir(parents=True, exist_ok=True)
         rec = out / "recordings" / f"{name}.mcap"
-    launcher = Launcher(spec, log_level="WARNING", record=rec)
+    creds = out / CREDENTIALS_DIR  # made by main unless --insecure
+    launcher = Launcher(spec, log_level="WARNING", record=rec, credentials=creds if creds.is_dir() else None)
     launcher.start()
-    drv = Driver(field_name, launcher.port).__enter__()
+    drv = Driver(field_name, launcher.port, launcher.client_config(S.OPERATOR)).__enter__()
     try:
         drv.wait_ready(len(agents))
     except BaseException:
@@ -337,6 +341,8 @@ def main(args: argparse.Namespace) -> int:
     out = outdir.prepare(args.out, "demo", OWNED)
     (out / "casebases").mkdir()
     (out / "agents").mkdir()
+    if not args.insecure:
+        S.generate_credentials(out / CREDENTIALS_DIR)
     log = sys.stdout
     t_start = time.monotonic()
     cb1 = out / "casebases" / "blue-1.sqlite"

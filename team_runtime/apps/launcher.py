@@ -19,6 +19,11 @@ A match file (TOML)::
     mode = "play"               # learn | demonstrate | play | expert
     # any further keys become --key value options of `team-runtime agent`
 
+    [security]                  # optional; authentication and access control are on by default
+    enabled = true
+    credentials = "creds"       # a folder made by `team-runtime credentials` (default: generated into the run folder)
+    tls = "tls"                 # optional: a folder with ca.pem, router.pem, router.key (see deploy/README.md)
+
 The launcher starts the field server first (it hosts the Zenoh router), then
 a recorder (``team-runtime record`` into ``<out>/<field>.mcap``; ``--no-record``
 skips it) and the agents, and waits for the field server to finish.  While
@@ -48,7 +53,8 @@ from typing import Any
 
 from field_server.scenario import ScenarioError, load_scenario
 from team_runtime import config as _config
-from team_runtime.bus import free_port
+from team_runtime import security as S
+from team_runtime.bus import BusConfig, free_port, secure_config
 from team_runtime.messages import MAX_ROBOT_NUMBER
 from team_runtime.options import TEAMS, positive_float
 from team_runtime.specs import SpecError, load_pitch, load_robot
@@ -120,7 +126,14 @@ FIELD_PASS_THROUGH = ("robots", "config", "ticks", "deadline", "watchdog", "spee
 AGENT_PASS_THROUGH = ("hierarchy", "discretization", "teleop", "behaviour", "stats_out")
 RESTART_WHEN = ("never", "on-failure", "always")
 #: what a launch writes into its output folder and replaces on the next run (recordings are never replaced)
-LAUNCH_OWNED = ("agents", "summary.json")
+LAUNCH_OWNED = ("agents", "summary.json", "credentials")
+CREDENTIALS_DIR = "credentials"  #: generated Zenoh users of a secured launch (files 0600) inside its output folder
+
+
+class SecurityTableFile(_config.Schema):
+    enabled: bool = True  #: authentication and access control (default on)
+    credentials: str | None = None  #: a folder made by `team-runtime credentials` (default: generated into the run folder)
+    tls: str | None = None  #: a folder with ca.pem, router.pem, router.key
 
 
 class MatchFile(_config.Schema):
@@ -128,6 +141,7 @@ class MatchFile(_config.Schema):
 
     match: MatchTableFile
     agent: list[AgentTableFile] = []
+    security: SecurityTableFile | None = None
 
 
 @dataclass(frozen=True)
@@ -174,6 +188,31 @@ class MatchSpec:
     agents: tuple[AgentSpec, ...]
     field_extra: dict[str, Any]
     source: Path
+    security: "SecuritySpec | None" = None
+
+
+@dataclass(frozen=True)
+class SecuritySpec:
+    """The ``[security]`` table: ``enabled``, a ``credentials`` folder (else generated), a ``tls`` folder."""
+
+    enabled: bool = True
+    credentials: str | None = None
+    tls: str | None = None
+
+
+def load_security(p: Path, table: "SecurityTableFile | None") -> SecuritySpec:
+    """The checked ``[security]`` table, its folders resolved against the match file and required to exist."""
+    if table is None:
+        return SecuritySpec()
+    paths = {}
+    for k in ("credentials", "tls"):
+        v = getattr(table, k)
+        if v is not None:
+            v = str((p.parent / v).resolve())
+            if not Path(v).is_dir():
+                raise MatchFileError(f"{p}: [security].{k} folder {v} does not exist")
+        paths[k] = v
+    return SecuritySpec(table.enabled, paths["credentials"], paths["tls"])
 
 
 def load_match(path: str | Path) -> MatchSpec:
@@ -246,6 +285,7 @@ def load_match(path: str | Path) -> MatchSpec:
         agents=tuple(agents),
         field_extra={k: getattr(m, k) for k in FIELD_PASS_THROUGH if getattr(m, k) is not None},
         source=p,
+        security=load_security(p, f.security),
     )
 
 
@@ -294,11 +334,15 @@ class Launcher:
     """Runs one match: starts, watches and stops its processes by pid."""
 
     def __init__(self, spec: MatchSpec, *, log_level: str = "WARNING", stdout: Any = None, record: Path | None = None,
-                 stats_dir: Path | None = None, log: Any = None):
-        """``record``: MCAP file the match is recorded into (None: no recorder); ``stats_dir``: agents' stats files."""
+                 stats_dir: Path | None = None, log: Any = None, credentials: str | Path | None = None,
+                 tls: str | Path | None = None):
+        """``record``: MCAP file the match is recorded into (None: no recorder); ``stats_dir``: agents' stats files;
+        ``credentials``: a folder of :func:`team_runtime.security.generate_credentials` (None: no security)."""
         self.spec = spec
         self.record = record
         self.stats_dir = stats_dir
+        self.credentials = Path(credentials) if credentials else None
+        self.tls = str(tls) if tls else None
         self.port = spec.port or free_port()
         self.log_level = log_level
         self.stdout = stdout
@@ -324,13 +368,29 @@ class Launcher:
         self.commands[name] = cmd
         return p
 
+    def security_args(self, user: str) -> list[str]:
+        """Bus options of a process logging in as ``user`` (``field``: the router host admits every user)."""
+        out = ["--tls", self.tls] if self.tls else []
+        if self.credentials is None:
+            return out
+        if user == S.FIELD:
+            return out + ["--credentials", str(self.credentials / S.USERS_FILE)]
+        return out + ["--credentials", str(S.user_file(self.credentials, user))]
+
+    def client_config(self, user: str) -> BusConfig:
+        """A session of this process (``user``: operator, monitor...) to the match's router."""
+        base = BusConfig.client_of(self.port, proto="tls" if self.tls else "tcp")
+        cred = str(S.user_file(self.credentials, user)) if self.credentials else None
+        return secure_config(base, credentials=cred, tls=self.tls)
+
     def start(self) -> None:
-        self._start("field server", field_command(self.spec, self.port))
+        self._start("field server", field_command(self.spec, self.port) + self.security_args(S.FIELD))
         if self.record is not None:
             self._start("recorder", [sys.executable, "-m", "team_runtime.apps.cli", "record", "--field", self.spec.field,
-                                     "-o", str(self.record), "--port", str(self.port), "--pitch", self.spec.pitch])
+                                     "-o", str(self.record), "--port", str(self.port), "--pitch", self.spec.pitch]
+                        + self.security_args("recorder"))
         for i, a in enumerate(self.spec.agents):
-            cmd = agent_command(self.spec, a, self.port, self.spec.seed * 1000 + i + 1)
+            cmd = agent_command(self.spec, a, self.port, self.spec.seed * 1000 + i + 1) + self.security_args(a.team)
             if self.stats_dir is not None and "stats_out" not in a.extra:
                 cmd += ["--stats-out", str(self.stats_path(a))]
             self.policies[a.name] = a.restart
@@ -431,6 +491,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=None, help="output folder (recording, agents' stats, summary.json; default <match dir>/out-<field>)")
     p.add_argument("--no-record", action="store_true", help="do not record the match into <out>/<field>.mcap")
     p.add_argument("--quiet", action="store_true", help="no progress lines while the match runs (the result is still printed)")
+    p.add_argument("--insecure", action="store_true", help="no authentication or access control (overrides [security].enabled)")
+
+
+def prepare_security(spec: MatchSpec, out: Path, insecure: bool) -> tuple[Path | None, str | None]:
+    """``(credentials folder, tls folder)`` of a launch: the match file's, or users generated into ``out``."""
+    sec = spec.security or SecuritySpec()
+    if insecure or not sec.enabled:
+        return None, sec.tls
+    if sec.credentials:
+        return Path(sec.credentials), sec.tls
+    teams = tuple(sorted({a.team for a in spec.agents})) or S.DEFAULT_TEAMS
+    return S.generate_credentials(out / CREDENTIALS_DIR, teams), sec.tls
 
 
 def fresh_path(path: Path) -> Path:
@@ -445,14 +517,14 @@ def fresh_path(path: Path) -> Path:
 class Progress:
     """Prints the match's progress from the truth and referee keys (a client session of the launcher)."""
 
-    def __init__(self, field: str, port: int, out: Any = None, *, quiet: bool = False):
-        """``quiet``: follow the match for the result (score, time, events) without printing progress lines."""
-        from team_runtime.bus import BusConfig
+    def __init__(self, field: str, bus_config: BusConfig, out: Any = None, *, quiet: bool = False):
+        """``bus_config``: a read-only session to the match's router; ``quiet``: follow the match for the result
+        (score, time, events) without printing progress lines."""
         from team_runtime.node import Node
 
         self.out = out or sys.stdout
         self.quiet = quiet
-        self.node = Node("launch", field=field, role="launcher", ids=(str(os.getpid()),), bus_config=BusConfig.client_of(port), install_signals=False)
+        self.node = Node("launch", field=field, role="launcher", ids=(str(os.getpid()),), bus_config=bus_config, install_signals=False)
         self.truth: Any = None
         self._next_t = 0.0
         self.events: list[dict[str, Any]] = []
@@ -553,16 +625,19 @@ def main(args: argparse.Namespace) -> int:
     spec = load_match(args.match)  # a bad file ends as one line 'team-runtime launch: ...' (a ConfigError)
     out = outdir.prepare(args.out if args.out else spec.source.parent / f"out-{spec.field}", "launch", LAUNCH_OWNED)
     record = None if args.no_record else fresh_path(out / f"{spec.field}.mcap")
-    launcher = Launcher(spec, log_level=args.child_log_level, record=record, stats_dir=out / "agents")
+    creds, tls = prepare_security(spec, out, args.insecure)
+    launcher = Launcher(spec, log_level=args.child_log_level, record=record, stats_dir=out / "agents", credentials=creds, tls=tls)
     signal.signal(signal.SIGTERM, launcher.request_stop)
     signal.signal(signal.SIGINT, launcher.request_stop)
-    print(f"launch: {spec.source}: field {spec.field!r} on {spec.pitch}, scenario {spec.scenario}, {spec.mode}, {len(spec.agents)} agents, router tcp/127.0.0.1:{launcher.port}", flush=True)
+    secured = f"users from {launcher.credentials}" if launcher.credentials else "no authentication"
+    print(f"launch: {spec.source}: field {spec.field!r} on {spec.pitch}, scenario {spec.scenario}, {spec.mode}, {len(spec.agents)} agents, "
+          f"router {'tls' if launcher.tls else 'tcp'}/127.0.0.1:{launcher.port} ({secured})", flush=True)
     launcher.start()
     for name, p in launcher.procs.items():
         print(f"  started {name}: pid {p.pid}", flush=True)
     progress = None
     try:
-        progress = Progress(spec.field, launcher.port, quiet=args.quiet).__enter__()
+        progress = Progress(spec.field, launcher.client_config("monitor"), quiet=args.quiet).__enter__()
     except Exception as exc:  # no progress is no reason to stop the match
         print(f"launch: no progress display: {exc}", file=sys.stderr)
     try:
