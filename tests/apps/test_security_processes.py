@@ -19,6 +19,8 @@ from team_runtime.keys import Keys
 
 from conftest import ROOT, wait_for
 
+pytestmark = [pytest.mark.multiprocess]
+
 FIELD = "sec"
 
 

@@ -19,6 +19,8 @@ from team_runtime import security as S
 
 from conftest import ROOT, wait_for
 
+pytestmark = [pytest.mark.multiprocess, pytest.mark.slow]
+
 ADDR_A, ADDR_B, PREFIX = "198.18.0.1", "198.18.0.2", 30
 
 

@@ -110,8 +110,9 @@ def test_match_file_security_table(tmp_path):
         load_match(m)
     S.generate_credentials(tmp_path / "c")
     m.write_text(base + "[security]\ncredentials='c'\n")
-    assert prepare_security(load_match(m), None, False)[0] == (tmp_path / "c").resolve()
+    assert prepare_security(load_match(m), tmp_path / "run", False)[0] == (tmp_path / "c").resolve()
     m.write_text(base)
-    creds, tls, tmp = prepare_security(load_match(m), str(tmp_path / "run"), False)  # on by default, into the run folder
-    assert creds == tmp_path / "run" / "credentials" and tmp is None and (creds / "blue.txt").is_file()
-    assert prepare_security(load_match(m), None, True)[0] is None  # --insecure
+    creds, tls = prepare_security(load_match(m), tmp_path / "run", False)  # on by default, into the run folder
+    assert creds == tmp_path / "run" / "credentials" and tls is None and (creds / "blue.txt").is_file()
+    assert oct((creds / "blue.txt").stat().st_mode & 0o777) == oct(0o600)
+    assert prepare_security(load_match(m), tmp_path / "run2", True)[0] is None  # --insecure
