@@ -36,8 +36,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.set_defaults(port=0)
 
 
+def _sessions(args: argparse.Namespace, port: int) -> tuple[BusConfig, BusConfig, list[str]]:
+    """(echo's config, pinger's config, the echo's bus options): its own router, or the network of --bus-config."""
+    if args.bus_config:  # both ends join the user's Zenoh network instead of a router of their own
+        cfg = BusConfig.from_file(args.bus_config)
+        return cfg, cfg, ["--bus-config", args.bus_config]
+    return (BusConfig.embedded_router(port, args.host), BusConfig.client_of(port, args.host),
+            ["--port", str(port), "--host", args.host])
+
+
 def _echo(args: argparse.Namespace) -> int:
-    with Node("ping-echo", field=args.field, role="echo", bus_config=BusConfig.embedded_router(args.port, args.host)) as node:
+    echo_cfg, _, _ = _sessions(args, args.port)
+    with Node("ping-echo", field=args.field, role="echo", bus_config=echo_cfg) as node:
         pub = node.bus.publisher(node.keys.ping("rep"), reliable=True)
 
         def on_req(key: str, payload: bytes) -> None:
@@ -56,18 +66,16 @@ def _echo(args: argparse.Namespace) -> int:
 def main(args: argparse.Namespace) -> int:
     if args.role == "echo":
         return _echo(args)
-    if args.count < 1:
-        print("ping: --count must be at least 1", file=sys.stderr)
-        return 2
     port = args.port or free_port(args.host)
+    _, ping_cfg, echo_bus = _sessions(args, port)  # a broken --bus-config is named before the echo starts
     child = subprocess.Popen(
-        [sys.executable, "-m", "team_runtime.apps.cli", "ping", "--role", "echo", "--port", str(port), "--host", args.host, "--field", args.field, "--log-level", "WARNING"],
+        [sys.executable, "-m", "team_runtime.apps.cli", "ping", "--role", "echo", *echo_bus, "--field", args.field, "--log-level", "WARNING"],
         stdin=subprocess.DEVNULL,
     )
     rtts: list[float] = []
     lost = 0
     try:
-        with Node("ping", field=args.field, role="pinger", bus_config=BusConfig.client_of(port, args.host)) as node:
+        with Node("ping", field=args.field, role="pinger", bus_config=ping_cfg) as node:
             got = threading.Event()
             last: list[int] = [-1]
 
@@ -84,7 +92,8 @@ def main(args: argparse.Namespace) -> int:
                 return 1
             time.sleep(0.2)  # let the echo's subscription propagate
             pub = node.bus.publisher(node.keys.ping("req"), reliable=True)
-            print(f"ping: echo node pid {child.pid} hosts the router on tcp/{args.host}:{port}; sending {args.count} Command messages")
+            where = f"over {args.bus_config}" if args.bus_config else f"hosts the router on tcp/{args.host}:{port}"
+            print(f"ping: echo node pid {child.pid} {where}; sending {args.count} Command messages")
             for i in range(args.count):
                 got.clear()
                 last[0] = i
