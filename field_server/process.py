@@ -9,19 +9,29 @@ Every tick ``k`` it publishes, in this order::
 
     rc/<field>/clock                         Clock(tick=k)                reliable
     rc/<field>/robot/<team>/<n>/perception   one per robot (tick=k)       reliable in lockstep, drop in realtime
-    rc/<field>/truth                         Truth(tick=k)                drop
+    rc/<field>/truth                         Truth(tick=k)                reliable in lockstep, drop in realtime
     rc/<field>/referee                       the referee events since k-1 reliable
 
 then takes commands on ``rc/<field>/robot/*/*/cmd``:
 
 * **lockstep** (default): every live agent (liveliness token
   ``rc/<field>/alive/agent/<team>/<n>`` of a robot on the pitch) must send its
-  Command with ``tick = k``; the server steps when all have, or at the
-  deadline (``lockstep.deadline_s``, ``--deadline``), counting a miss for each
-  silent agent.  Late, early and duplicate answers are counted, not applied.
+  Command with ``tick = k``; the server steps when all have.  It never steps
+  without one: an agent silent for the whole deadline (``lockstep.deadline_s``,
+  ``--deadline``, long by design) is a miss, logged as an error naming the
+  robot and counted, and the run ENDS with exit code :data:`EXIT_MISSED`.
+  Late, early and duplicate answers are counted, not applied.
   An agent that appears during tick ``k`` is waited for from tick ``k + 1``.
   Before tick 0 the server waits for ``--wait-agents`` agents (default 1 in
   lockstep), so that a run does not race ahead of agents still starting.
+  With ``--driver NAME`` a driver (``team-runtime demo``) is one more
+  participant: before tick 0 the server waits for its token
+  ``rc/<field>/alive/driver/NAME``, and every tick it waits for the driver's
+  JSON answer on ``rc/<field>/driver/NAME``: ``{"tick": k, "do": "step"}``,
+  ``{"tick": k, "do": "reset", "scenario": ..., "seed": ...}`` (a new episode
+  instead of stepping tick k) or ``{"tick": k, "do": "end"}`` (the run ends
+  before stepping tick k).  So episodes end at a defined tick, never at one
+  that depends on the wall clock.
 * **realtime**: ticks follow the wall clock (``--speed`` times real time); the
   newest command of each robot applies; a robot whose commands stop for longer
   than the watchdog (``realtime.watchdog_s``, ``--watchdog``) is halted.
@@ -69,6 +79,9 @@ from .sim import FieldSimulation
 
 log = logging.getLogger("team_runtime.field")
 
+EXIT_MISSED = 3  #: exit code of a lockstep run ended because a participant missed its deadline
+DRIVER_ACTIONS = ("step", "reset", "end")
+
 _ALIVE, _CTL = "__alive__", "__ctl__"
 RESET_REPLY_TIMEOUT_S = 20.0  #: how long a reset query waits for the main loop
 POLL_S = 0.05  #: inbox poll while idle, s
@@ -92,6 +105,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", type=float, default=1.0, help="realtime: simulated seconds per wall second (default 1)")
     p.add_argument("--wait-agents", type=int, default=None,
                    help="wait for this many live agents before tick 0 (default 1 in lockstep, 0 in realtime)")
+    p.add_argument("--driver", default=None, metavar="NAME",
+                   help="lockstep: wait every tick for the step/reset/end answer of driver NAME (team-runtime demo); see the module docstring")
     p.add_argument("--wait-timeout", type=float, default=0.0, help="give up waiting for agents after this many wall seconds and start (0: wait forever)")
     add_bus_arguments(p, default_mode="router")
 
@@ -153,6 +168,13 @@ class FieldProcess:
         #: per robot: (tick, wall time) of the perception last published, for the round trip
         self._sent: dict[tuple[str, int], tuple[int, float]] = {}
         self.rtt_s: deque = deque(maxlen=RTT_WINDOW)  #: perception published -> its command received, s
+        self.driver = getattr(args, "driver", None)
+        if self.driver is not None and not self.lockstep:
+            raise ValueError("--driver needs --mode lockstep")
+        self._driver_id = ("driver", self.driver) if self.driver else None
+        self._driver_live = False
+        self._driver_do: dict[str, Any] | None = None  #: the driver's answer for the current tick
+        self.failure: str | None = None  #: why a lockstep run ended early (a missed deadline, the driver gone)
 
     # ------------------------------------------------------------ bus edges
 
@@ -228,6 +250,7 @@ class FieldProcess:
             "robots": [f"{t}/{n}" for t, n in sim.ids],
             "agents": sorted(f"{t}/{n}" for t, n in self.live),
             "misses": misses,
+            "failure": self.failure,
             "late": counts.get(Answer.LATE.value, 0),
             "early": counts.get(Answer.EARLY.value, 0),
             "duplicate": counts.get(Answer.DUPLICATE.value, 0),
@@ -247,6 +270,9 @@ class FieldProcess:
             try:
                 info = parse(key)
             except KeyExprError:
+                return
+            if self._driver_id is not None and info.rest == ("driver", self.driver):
+                self._on_driver_alive(alive)
                 return
             if info.team is None or info.number is None:
                 return
@@ -271,6 +297,9 @@ class FieldProcess:
             info = parse(key)
         except KeyExprError as exc:
             self._reject(key, str(exc))
+            return
+        if info.kind == "driver" and self._driver_id is not None and info.rest == (self.driver,):
+            self._on_driver_answer(key, payload)
             return
         if info.kind != "cmd":
             return
@@ -300,6 +329,58 @@ class FieldProcess:
             self.watchdog.feed(rid)
             self.halted.discard(rid)
 
+    def _on_driver_alive(self, alive: bool) -> None:
+        if alive:
+            log.info("driver %s is live", self.driver)
+            self._driver_live = True
+            self.coord.register(self._driver_id)
+        elif self._driver_live:
+            self._driver_live = False
+            self._fail(f"driver {self.driver} left; a driven lockstep run cannot go on without it")
+
+    def _on_driver_answer(self, key: str, payload: bytes) -> None:
+        try:
+            ans = json.loads(payload.decode())
+            tick, do = ans["tick"], ans["do"]
+            if isinstance(tick, bool) or not isinstance(tick, int) or do not in DRIVER_ACTIONS:
+                raise ValueError(f"tick must be an integer and do one of {DRIVER_ACTIONS}")
+            if do == "reset":
+                seed = ans.get("seed")
+                if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+                    raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+                if ans.get("scenario") is not None and not isinstance(ans["scenario"], str):
+                    raise ValueError("scenario must be a name or a path")
+        except (ValueError, KeyError, TypeError, UnicodeDecodeError, AttributeError) as exc:
+            self._reject(key, f"driver answer is not {{'tick': int, 'do': step|reset|end, ...}}: {exc}")
+            return
+        kind = self.coord.answer(self._driver_id, tick)
+        self.counts["driver_" + kind.value] += 1
+        if kind is Answer.ON_TIME:
+            self._driver_do = ans
+
+    def _fail(self, why: str) -> None:
+        """End a lockstep run with an error (it never steps without a participant)."""
+        log.error("%s: ending the run", why)
+        if self.failure is None:
+            self.failure = why
+        self.node.stopping.set()
+
+    def _driver_reset(self, ans: dict[str, Any]) -> None:
+        """The driver asked for a new episode instead of stepping: like the reset queryable, at this tick."""
+        try:
+            self.sim.reset(scenario=ans.get("scenario"), seed=ans.get("seed"))
+        except (ScenarioError, ValueError) as exc:
+            self._fail(f"driver {self.driver} asked for a reset the field cannot do: {exc}")
+            return
+        self.episodes += 1
+        self.coord = LockstepCoordinator(self.deadline)
+        self._joining |= self.live
+        if self._driver_live:
+            self.coord.register(self._driver_id)
+        self.pending.clear()
+        self.halted.clear()
+        log.info("driver reset: %s seed %d", self.sim.scenario.name if self.sim.scenario else "free", self.sim.seed)
+
     def _drain(self) -> None:
         for item in self.node.drain():
             self._handle(item)
@@ -312,7 +393,7 @@ class FieldProcess:
         for (team, n), p in sim.perceptions().items():
             self._pub(k.perception(team, n), self.lockstep).put(codec.encode(p))
             self._sent[(team, n)] = (p.tick, time.perf_counter())
-        self._pub(k.truth(), False).put(codec.encode(sim.truth()))
+        self._pub(k.truth(), self.lockstep).put(codec.encode(sim.truth()))
         ref = self._pub(k.referee(), True)
         for e in sim.events():
             ref.put(codec.encode(e))
@@ -342,6 +423,8 @@ class FieldProcess:
                 self.episodes += 1
                 self.coord = LockstepCoordinator(self.deadline)
                 self._joining |= self.live
+                if self._driver_live:
+                    self.coord.register(self._driver_id)
                 self.pending.clear()
                 self.halted.clear()
                 sc = self.sim.scenario
@@ -364,11 +447,14 @@ class FieldProcess:
                     self._drain()
         if self._abort_wait:
             return False
+        if self.node.stopping.is_set():
+            return True  # stopped (a signal, or the driver left): not a miss
         rep = coord.finish()
         for rid in rep.missed:
             self.misses[rid] += 1
-            if self.misses[rid] <= LOG_FIRST_REJECTIONS or self.misses[rid] % 100 == 0:
-                log.warning("tick %d: no command from %s/%d within %.2f s (keeps its last command)", rep.tick, rid[0], rid[1], self.deadline)
+        if rep.missed:
+            who = ", ".join(f"{a}/{b}" for a, b in sorted(rep.missed))
+            self._fail(f"lockstep tick {rep.tick}: no answer from {who} within the {self.deadline:.1f} s deadline")
         return True
 
     def _wait_realtime(self, until: float) -> bool:
@@ -398,11 +484,12 @@ class FieldProcess:
         return self.node.stopping.is_set()
 
     def _wait_for_agents(self) -> None:
-        if self.wait_agents <= 0:
+        if self.wait_agents <= 0 and self._driver_id is None:
             return
         log.info("waiting for %d agent(s)", self.wait_agents)
         t_end = time.monotonic() + self.args.wait_timeout if self.args.wait_timeout > 0 else math.inf
-        while len(self.live & set(self.sim.index)) < self.wait_agents and not self.node.stopping.is_set():
+        while (len(self.live & set(self.sim.index)) < self.wait_agents or (self._driver_id is not None and not self._driver_live)) \
+                and not self.node.stopping.is_set():
             if time.monotonic() > t_end:
                 log.warning("only %d of %d agents after %.1f s; starting", len(self.live), self.wait_agents, self.args.wait_timeout)
                 break
@@ -418,6 +505,9 @@ class FieldProcess:
             k = self.keys
             node.subscribe_inbox(k.all_commands())
             node.bus.watch_liveliness(k.all_alive("agent"), self._on_alive)
+            if self.driver is not None:
+                node.subscribe_inbox(k.driver(self.driver))
+                node.bus.watch_liveliness(k.alive("driver", self.driver), self._on_alive)
             node.bus.queryable(k.ctl("reset"), self._q_reset)
             node.bus.queryable(k.ctl("stats"), self._q_stats)
             node.announce()
@@ -435,22 +525,31 @@ class FieldProcess:
                 if self._do_ctl():
                     begun = False  # a new episode: announce its tick 0 at once
                 if not begun:
+                    if self._done():
+                        break  # a tick that will not be stepped is not published: nobody acts on it
                     self._register_joining()
                     if self.lockstep:
                         self.coord.begin(sim.tick)
+                    self._driver_do = None
                     self._publish()
                     begun = True
                     next_wall += tick_s
                     self._rate.append(time.monotonic())
                     if len(self._rate) > RATE_WINDOW_TICKS:
                         del self._rate[0]
-                    if self._done():
-                        break
                 ok = self._wait_lockstep() if self.lockstep else self._wait_realtime(next_wall)
                 if not ok:
                     continue  # a control request arrived during the tick: serve it, then go on
                 if node.stopping.is_set():
                     break
+                do = self._driver_do["do"] if self._driver_do else "step"
+                if do == "end":
+                    log.info("driver %s ended the run at tick %d", self.driver, sim.tick)
+                    break
+                if do == "reset":
+                    self._driver_reset(self._driver_do)
+                    begun = False
+                    continue
                 cmds, self.pending = self.pending, {}
                 sim.step(cmds)
                 self.counts["applied"] += len(cmds)
@@ -461,6 +560,9 @@ class FieldProcess:
                 "field %s done: %d ticks (%.1f simulated s) in %.1f wall s, %d misses, %d rejected",
                 k.field, self.total_ticks, self.total_ticks / sim.frame_rate, st["wall_s"], sum(self.misses.values()), st["rejected_total"],
             )
+        if self.failure is not None:
+            log.error("field %s failed: %s", k.field, self.failure)
+            return EXIT_MISSED
         return 0
 
 

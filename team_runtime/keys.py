@@ -8,7 +8,8 @@ Layout (docs/design.md, "Keys")::
     rc/<field>/robot/<team>/<n>/perception        Perception     may drop in realtime
     rc/<field>/robot/<team>/<n>/cmd               Command        reliable
     rc/<field>/robot/<team>/<n>/telemetry         Telemetry      may drop
-    rc/<field>/team/<team>/<n>/world              TeamWorld      may drop
+    rc/<field>/team/<team>/<n>/world              TeamWorld      reliable
+    rc/<field>/driver/<name>                      DriverStep (JSON)  reliable
     rc/<field>/ctl/<name>                         queryables (reset, pause, step, stats)
     rc/<field>/alive/<role>/<id...>               liveliness tokens
 
@@ -16,7 +17,10 @@ Layout (docs/design.md, "Keys")::
 must never lose a clock tick or a command.  The others use DROP: a newer
 truth, perception or team-world message supersedes an old one, and a slow
 monitor must not stall the field.  (In lockstep mode the field server sends
-perceptions with BLOCK too, because the agents answer them.)
+perceptions and truth with BLOCK too, because the agents and a driver answer
+them.)  Team-world messages are BLOCK: a mate's message of tick k must reach
+the other agents before the field's perception of tick k + 1 (the agent sends
+it before its command; docs/notes/robustness.md "Determinism contract").
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ _SEGMENT = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
 _TEAM = re.compile(r"^[a-z][a-z0-9_]{0,15}$")
 
 #: Keys whose messages must not be dropped (congestion control BLOCK).
-RELIABLE_KINDS = frozenset({"clock", "cmd", "referee"})
+RELIABLE_KINDS = frozenset({"clock", "cmd", "referee", "driver", "world"})
 
 
 class KeyExprError(ValueError):
@@ -95,6 +99,10 @@ class Keys:
     def team_world(self, team: str, number: int) -> str:
         return f"{self._base}/team/{_team(team)}/{_number(number)}/world"
 
+    def driver(self, name: str) -> str:
+        """A lockstep driver's per-tick answer (step, reset or end), see ``field_server.process``."""
+        return f"{self._base}/driver/{_seg('driver name', name)}"
+
     def ctl(self, name: str) -> str:
         return f"{self._base}/ctl/{_seg('ctl name', name)}"
 
@@ -148,6 +156,8 @@ def parse(key: str) -> KeyInfo:
         if leaf not in expected:
             raise KeyExprError(f"{key!r}: unknown leaf {leaf!r} (expected {'/'.join(expected)})")
         return KeyInfo(field, leaf, team, int(num))
+    if kind == "driver" and len(rest) == 1:
+        return KeyInfo(field, "driver", rest=(_seg("driver name", rest[0]),))
     if kind == "ping" and len(rest) == 1:
         return KeyInfo(field, "ping", rest=tuple(rest))
     if kind == "ctl" and len(rest) >= 1:

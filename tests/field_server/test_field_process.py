@@ -54,6 +54,8 @@ def client_main(argv: list[str]) -> int:
             if item is None:
                 return 0  # the field went away
             p = node.decode(item[0], item[1], M.Perception)
+            if p is not None and part.last_answered is not None and p.tick < part.last_answered:
+                part = LockstepParticipant()  # a reset: ticks restart at 0 (lockstep never steps without our answer)
             if p is None or not part.on_tick(p.tick):
                 continue
             balls = [o for o in p.objects if o.kind is M.ObjectKind.BALL]

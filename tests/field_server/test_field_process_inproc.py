@@ -25,7 +25,7 @@ def start(args, net):
     return proc, th
 
 
-def test_lockstep_waits_for_the_deadline_counts_misses_and_the_robot_keeps_its_last_command():
+def test_lockstep_never_steps_without_an_agent_a_missed_deadline_ends_the_run_with_an_error_naming_it(caplog):
     net = FakeNetwork()
     keys = Keys("fk")
     agent = FakeBus(net)
@@ -33,28 +33,89 @@ def test_lockstep_waits_for_the_deadline_counts_misses_and_the_robot_keeps_its_l
 
     def on_perception(key, payload):
         p = codec.decode(payload, M.Perception)
-        if p.tick == 0:  # answer tick 0 only, then fall silent
+        if p.tick <= 2:  # answer ticks 0..2, then fall silent
             answered.append(p.tick)
-            agent.publisher(keys.command("blue", 1), reliable=True).put(codec.encode(M.Command(0, "blue", 1, 0.25, 0.0, 0.0, 0.0, 0.0)))
+            agent.publisher(keys.command("blue", 1), reliable=True).put(codec.encode(M.Command(p.tick, "blue", 1, 0.25, 0.0, 0.0, 0.0, 0.0)))
 
     agent.subscribe(keys.perception("blue", 1), on_perception)
     truths = []
     agent.subscribe(keys.truth(), lambda k, p: truths.append(codec.decode(p, M.Truth)))
-    args = make_args("--field", "fk", "--pitch", "spl", "--robots", "blue/1:nao", "--deadline", "0.03", "--ticks", "20", "--wait-agents", "1")
+    args = make_args("--field", "fk", "--pitch", "spl", "--robots", "blue/1:nao", "--deadline", "0.05", "--ticks", "20", "--wait-agents", "1")
     proc, th = start(args, net)
+    rc = []
+    th = threading.Thread(target=lambda: rc.append(proc.run()), daemon=True)
     th.start()
     token = agent.declare_token(keys.agent_alive("blue", 1))
     th.join(30)
     assert not th.is_alive()
     token.close()
     st = proc.stats()
-    assert answered == [0]
-    assert st["total_ticks"] == 20 and st["misses"] == {"blue/1": 19}
-    assert st["commands"] == 1
-    x0, x1 = truths[0].robots[0].pose.x, truths[-1].robots[0].pose.x
-    # the last command (walk at 0.25 m/s) went on for all 20 ticks: ramp at 0.5 m/s^2 then 0.25 m/s
-    assert x1 - x0 > 0.05
-    assert [t.tick for t in truths] == list(range(21))
+    assert answered == [0, 1, 2]
+    assert rc == [process.EXIT_MISSED]
+    assert st["total_ticks"] == 3 and st["misses"] == {"blue/1": 1} and st["commands"] == 3
+    assert "blue/1" in st["failure"] and "tick 3" in st["failure"]
+    assert any(r.levelname == "ERROR" and "blue/1" in r.getMessage() for r in caplog.records)
+    assert [t.tick for t in truths] == [0, 1, 2, 3]  # tick 3 was published, never stepped
+
+
+def test_a_run_of_n_ticks_publishes_exactly_the_n_ticks_it_steps():
+    net = FakeNetwork()
+    keys = Keys("fk")
+    agent = FakeBus(net)
+    pub = agent.publisher(keys.command("blue", 1), reliable=True)
+    seen = []
+
+    def on_perception(key, payload):
+        p = codec.decode(payload, M.Perception)
+        seen.append(p.tick)
+        pub.put(codec.encode(M.Command(p.tick, "blue", 1, 0.0, 0.0, 0.0, 0.0, 0.0)))
+
+    agent.subscribe(keys.perception("blue", 1), on_perception)
+    proc, th = start(make_args("--field", "fk", "--pitch", "spl", "--robots", "blue/1:nao", "--ticks", "7", "--wait-agents", "1"), net)
+    th.start()
+    token = agent.declare_token(keys.agent_alive("blue", 1))
+    th.join(30)
+    token.close()
+    assert seen == list(range(7)) and proc.stats()["total_ticks"] == 7
+
+
+def test_a_driver_answers_every_tick_and_resets_or_ends_the_run_at_the_tick_it_chose():
+    import json
+
+    net = FakeNetwork()
+    keys = Keys("fd")
+    agent, drv = FakeBus(net), FakeBus(net)
+    pub = agent.publisher(keys.command("blue", 1), reliable=True)
+    agent.subscribe(keys.perception("blue", 1),
+                    lambda k, p: pub.put(codec.encode(M.Command(codec.decode(p, M.Perception).tick, "blue", 1, 0.0, 0.0, 0.0, 0.0, 0.0))))
+    answer = drv.publisher(keys.driver("test"), reliable=True)
+    seen = []
+
+    def on_truth(key, payload):  # a driver: step to tick 4, reset there, step to tick 2 of the new episode, end
+        t = codec.decode(payload, M.Truth)
+        seen.append(t.tick)
+        if len(seen) == 5:
+            answer.put(json.dumps({"tick": t.tick, "do": "reset", "scenario": None, "seed": 9}).encode())
+        elif len(seen) == 8:
+            answer.put(json.dumps({"tick": t.tick, "do": "end"}).encode())
+        else:
+            answer.put(json.dumps({"tick": t.tick, "do": "step"}).encode())
+
+    drv.subscribe(keys.truth(), on_truth)
+    proc, _ = start(make_args("--field", "fd", "--pitch", "spl", "--robots", "blue/1:nao", "--wait-agents", "1", "--driver", "test", "--deadline", "5"), net)
+    rc = []
+    th = threading.Thread(target=lambda: rc.append(proc.run()), daemon=True)
+    th.start()
+    token = agent.declare_token(keys.agent_alive("blue", 1))
+    assert not seen  # the field waits for the driver before tick 0
+    dtoken = drv.declare_token(keys.alive("driver", "test"))
+    th.join(30)
+    token.close()
+    dtoken.close()
+    assert rc == [0]
+    assert seen == [0, 1, 2, 3, 4, 0, 1, 2]
+    st = proc.stats()
+    assert st["total_ticks"] == 6 and st["episode"] == 2 and st["seed"] == 9 and st["misses"] == {}
 
 
 def test_realtime_halts_a_robot_whose_commands_stop():
