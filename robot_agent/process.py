@@ -2,8 +2,16 @@
 
 Subscribes to its perception, the clock and its mates' team-world messages;
 runs the brain (tracker → world model → CBR hierarchy, see
-:mod:`robot_agent.brain`); publishes its command (in lockstep exactly one per
-perception tick) and, every few ticks, its own team-world message.  A
+:mod:`robot_agent.brain`); publishes, every few ticks, its own team-world
+message and then its command (in lockstep exactly one per perception tick).
+
+Delivery at a defined tick: a mate's team-world message and a referee
+collision event of tick k are buffered and handed to the brain just before it
+steps on the first perception with a tick > k, in the order (tick, team,
+number) resp. (tick, arrival).  The team world goes out before the command,
+reliably, so in lockstep it has reached every mate before the field publishes
+tick k + 1; what a mate published at tick k is seen at tick k + 1, whatever the
+scheduling.  A
 malformed message is dropped and counted; SIGTERM closes the casebase and the
 session cleanly.  Only this module (and ``team_runtime``) touch Zenoh.
 """
@@ -116,6 +124,9 @@ class AgentProcess:
         #: ticks between telemetry reports (0: none, or a brain without telemetry)
         self.telemetry_every = telemetry_every(frame_hz, hz) if hasattr(brain, "telemetry") else 0
         self._shown_cases: int | None = None
+        #: mates' team-world messages and referee collisions not handed to the brain yet (see the module docstring)
+        self._mates: list[M.TeamWorld] = []
+        self._collisions: list[M.RefereeEvent] = []
 
     def run(self) -> int:
         with self.node as node:
@@ -126,7 +137,7 @@ class AgentProcess:
             node.subscribe_inbox(k.team_worlds(self.team))
             node.subscribe_inbox(k.referee())
             self.cmd_pub = node.bus.publisher(k.command(self.team, self.number), reliable=True)
-            self.world_pub = node.bus.publisher(k.team_world(self.team, self.number), reliable=False)
+            self.world_pub = node.bus.publisher(k.team_world(self.team, self.number), reliable=True)
             self.telemetry_pub = node.bus.publisher(k.telemetry(self.team, self.number), reliable=False)
             node.announce()  # after the subscriptions: the field waits for us from now on
             node.log.info("agent %s/%d up (%s, %s)", self.team, self.number, self.args.model, self.args.mode)
@@ -159,7 +170,15 @@ class AgentProcess:
         for key, payload in items:
             if key == self._perception_key:
                 p = self._accept(self.node.decode(key, payload, M.Perception))
-                if p is not None and (newest is None or p.tick > newest.tick):
+                if p is None:
+                    continue
+                if self._last_sim_time is not None and p.sim_time < self._last_sim_time:
+                    # the field restarted its clock (a scenario reset) before its referee event reached us;
+                    # handled here, in arrival order, so that messages after it belong to the new episode
+                    self._new_episode()
+                    newest = None
+                self._last_sim_time = p.sim_time
+                if newest is None or p.tick > newest.tick:
                     if newest is not None:
                         self.stats["skipped_stale"] += 1
                     newest = p
@@ -181,15 +200,26 @@ class AgentProcess:
                 if info.kind == "world" and info.number != self.number:
                     tw = self.node.decode(key, payload, M.TeamWorld)
                     if tw is not None:
-                        self.brain.receive(tw)
+                        self._mates.append(tw)
                         self.stats["team_worlds_in"] += 1
         if newest is not None:
-            if self._last_sim_time is not None and newest.sim_time < self._last_sim_time:
-                # the field restarted its clock (a scenario reset) before its referee event reached us
-                self._new_episode()
-            self._last_sim_time = newest.sim_time
             if self.part.on_tick(newest.tick):
                 self._act(newest)
+
+    def _deliver_before(self, tick: int) -> None:
+        """Hand the brain the buffered mates' messages and collisions of ticks < ``tick``, in a defined order."""
+        if self._mates:
+            due = sorted((m for m in self._mates if m.tick < tick), key=lambda m: (m.tick, m.team, m.number))
+            if due:
+                self._mates = [m for m in self._mates if m.tick >= tick]
+                for m in due:
+                    self.brain.receive(m)
+        if self._collisions:
+            due = [e for e in self._collisions if e.tick < tick]  # stable: the field's publishing order within a tick
+            if due:
+                self._collisions = [e for e in self._collisions if e.tick >= tick]
+                for e in sorted(due, key=lambda e: e.tick):
+                    self.brain.collided(e.sim_time)
 
     def _accept(self, p: M.Perception | None) -> M.Perception | None:
         """``p`` if it is for this robot and its tick is consistent with the field's clock, else None (counted).
@@ -255,6 +285,10 @@ class AgentProcess:
         self.brain.reset()
         self.part = LockstepParticipant()
         self._last_sim_time = None
+        self._accepted_tick = 0
+        self._collisions = []
+        # the old episode's messages go; a mate's tick-0 message of the new episode may already be here
+        self._mates = [m for m in self._mates if m.tick == 0]
         self.stats["episodes"] = self.stats.get("episodes", 0) + 1
 
     def _on_referee(self, ev: M.RefereeEvent) -> None:
@@ -264,9 +298,10 @@ class AgentProcess:
             if self._last_sim_time is None or self._last_sim_time > ev.sim_time + EPISODE_GUARD_S:
                 self._new_episode()
         elif ev.kind == "collision" and me in ev.detail.split():
-            self.brain.collided(ev.sim_time)
+            self._collisions.append(ev)  # handed to the brain before the next tick's step
 
     def _act(self, p: M.Perception) -> None:
+        self._deliver_before(p.tick)
         t0 = time.perf_counter()
         try:
             cmd = self.brain.step(p, self.state)
@@ -277,13 +312,13 @@ class AgentProcess:
             cmd = M.Command(p.tick, p.team, p.number, 0.0, 0.0, 0.0, p.head_pan, p.head_nod, None)
         self.stats["step_s"].append(time.perf_counter() - t0)
         self.stats["perceptions"] += 1
-        self.cmd_pub.put(codec.encode(cmd))
-        self.stats["commands"] += 1
-        if p.tick % TEAM_WORLD_EVERY == 0:
+        if p.tick % TEAM_WORLD_EVERY == 0:  # before the command: mates must have it before tick + 1 is published
             tw = self.brain.team_world(p.tick)
             if tw is not None:
                 self.world_pub.put(codec.encode(tw))
                 self.stats["team_worlds_out"] += 1
+        self.cmd_pub.put(codec.encode(cmd))
+        self.stats["commands"] += 1
         if self.telemetry_every and p.tick % self.telemetry_every == 0:
             self._publish_telemetry(p)
 
