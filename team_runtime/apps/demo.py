@@ -1,9 +1,12 @@
 """``team-runtime demo``: the main job, on the embedded single-machine Zenoh, in lockstep.
 
 Three phases, each a set of real processes (a field server hosting the Zenoh
-router, robot agents as clients) driven by this process as one more client
-that resets episodes through ``rc/<field>/ctl/reset`` and watches
-``rc/<field>/truth`` and ``rc/<field>/referee``:
+router, robot agents as clients) driven by this process as one more client:
+the lockstep *driver* ``demo`` of the field server (``--driver demo``).  It
+watches ``rc/<field>/truth`` and ``rc/<field>/referee`` and answers every tick
+on ``rc/<field>/driver/demo`` with step, reset (the next episode) or end, so
+the field never steps past the tick at which this process decided; an episode
+ends at a defined tick, never at one that depends on the wall clock:
 
 1. **demonstration** — agent blue/1 in ``demonstrate`` mode: the scripted
    expert drives it through paper 1's training situations (Fig. 9: ball alone;
@@ -79,11 +82,18 @@ class Episode:
     others: list[tuple[str, float, float]] = field(default_factory=list)
 
 
+DRIVER_NAME = "demo"  #: this process's driver name at the field server (``--driver demo``)
+
+
 class Driver:
-    """This process's client node: resets episodes, watches truth and referee events."""
+    """This process's client node: the field's lockstep driver; watches truth and referee events.
+
+    Every truth tick must be answered with :meth:`step`, :meth:`reset` or
+    :meth:`end`: the field server waits for it (``field_server.process``).
+    """
 
     def __init__(self, field_name: str, port: int):
-        self.node = Node("demo", field=field_name, role="demo", bus_config=BusConfig.client_of(port), install_signals=False)
+        self.node = Node("demo", field=field_name, role="driver", ids=(DRIVER_NAME,), bus_config=BusConfig.client_of(port), install_signals=False)
         self.truth: M.Truth | None = None
         self.collisions = 0
         self.events: list[M.RefereeEvent] = []
@@ -97,6 +107,8 @@ class Driver:
         self.node.bus.subscribe(k.truth(), self._on_truth)
         self.node.bus.subscribe(k.referee(), self._on_referee)
         self.node.bus.watch_liveliness(k.all_alive(), self._on_alive)
+        self._answer = self.node.bus.publisher(k.driver(DRIVER_NAME), reliable=True)
+        self.node.announce()  # after the subscriptions: the field waits for our answers from now on
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -132,18 +144,31 @@ class Driver:
                 raise RuntimeError(f"field server or agents did not come up within {timeout:.0f} s (agents up: {sorted(self.agents)})")
             time.sleep(0.05)
 
-    def reset(self, scenario: str, seed: int) -> None:
-        body = json.dumps({"scenario": scenario, "seed": seed}).encode()
-        for _ in range(3):
-            replies = self.node.bus.query(self.node.keys.ctl("reset"), body, timeout=10.0)
-            if replies and replies[0][0] != "error":
-                with self._cond:
-                    self.truth = None
-                return
-            time.sleep(0.5)
-        raise RuntimeError(f"the field server did not accept reset to {scenario} (replies: {replies})")
+    def _send(self, tick: int, do: str, **extra: Any) -> None:
+        self._answer.put(json.dumps({"tick": tick, "do": do, **extra}).encode())
 
-    def next_truth(self, after_tick: int, timeout: float = 10.0) -> M.Truth | None:
+    def _current(self) -> M.Truth:
+        t = self.next_truth(-1, timeout=FIELD_UP_S)
+        if t is None:
+            raise RuntimeError("no truth from the field server: it is not waiting for this driver")
+        return t
+
+    def step(self, tick: int) -> None:
+        """Let the field step tick ``tick`` (the truth of the next tick follows)."""
+        self._send(tick, "step")
+
+    def reset(self, scenario: str, seed: int) -> None:
+        """Start ``scenario`` with ``seed`` at the current tick, instead of stepping it (tick 0 follows)."""
+        t = self._current()
+        with self._cond:
+            self.truth = None  # before the answer: the new episode's tick 0 may come at once
+        self._send(t.tick, "reset", scenario=scenario, seed=seed)
+
+    def end(self) -> None:
+        """End the field's run at the current tick (it is not stepped)."""
+        self._send(self._current().tick, "end")
+
+    def next_truth(self, after_tick: int, timeout: float = FIELD_UP_S) -> M.Truth | None:
         deadline = time.monotonic() + timeout
         with self._cond:
             while self.truth is None or self.truth.tick <= after_tick:
@@ -190,13 +215,14 @@ def run_episode(drv: Driver, phase: str, scenario: str, seed: int, limit_s: floa
             break
         if t.sim_time >= limit_s or t.state is M.GameState.FINISHED:
             break
+        drv.step(t.tick)
     ep.collisions = drv.collisions - c0
     return ep
 
 
 def _phase(out: Path, name: str, field_name: str, scenario: str, seed: int, duration: float, agents: list[AgentSpec], log: Any) -> tuple[Launcher, Driver]:
     spec = MatchSpec(field=field_name, pitch="four-legged", scenario=scenario, mode="lockstep", seed=seed, duration_s=duration,
-                     port=0, agents=tuple(agents), field_extra={}, source=out / f"{name}.match")
+                     port=0, agents=tuple(agents), field_extra={"driver": DRIVER_NAME}, source=out / f"{name}.match")
     launcher = Launcher(spec, log_level="WARNING")
     launcher.start()
     drv = Driver(field_name, launcher.port).__enter__()
@@ -211,7 +237,9 @@ def _phase(out: Path, name: str, field_name: str, scenario: str, seed: int, dura
 
 
 def _finish(launcher: Launcher, drv: Driver, name: str) -> dict[str, Any]:
-    stats = drv.stats()
+    stats = drv.stats()  # the field waits for our answer meanwhile: the statistics are of the tick we end at
+    drv.end()
+    launcher.procs["field server"].wait(FIELD_UP_S)  # it ends the run at once; the agents have answered every tick
     drv.__exit__()
     codes = launcher.stop_all()
     bad = failures(codes)
@@ -335,6 +363,7 @@ def main(args: argparse.Namespace) -> int:
                 next_report += 10.0
             if t.sim_time >= args.match_s - 1e-6 or t.state is M.GameState.FINISHED:
                 break
+            drv.step(t.tick)
         match_collisions = sum(1 for e in drv.events if e.kind == "collision")
         field_stats_match = _finish(launcher, drv, "match")
     except BaseException:
