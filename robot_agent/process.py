@@ -37,6 +37,7 @@ from team_runtime.keys import parse
 from team_runtime.latency import percentile, percentiles_ms
 from team_runtime.lockstep import LockstepParticipant
 from team_runtime.node import Node
+from team_runtime.signing import KeyFileError, add_key_argument, signed, signer_from_args
 from team_runtime.specs import SpecError, load_pitch, load_robot
 
 from .brain import DEMO_BEHAVIOUR, AiboBrain
@@ -99,6 +100,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--telemetry-hz", type=float, default=None,
                    help="telemetry reports for monitors per simulated second, Hz (default: robot_agent/agent.toml; 0: none)")
     p.add_argument("--monitor-url", default=None, help="teleoperation: the monitor page to watch the pitch on (printed with the key help)")
+    add_key_argument(p)
     add_bus_arguments(p)
 
 
@@ -111,6 +113,7 @@ class AgentProcess:
         self.team, self.number = args.team, args.number
         self.node = Node(f"agent.{self.team}.{self.number}", field=args.field, role="agent", ids=(self.team, str(self.number)), bus_config=bus_config)
         self.part = LockstepParticipant()
+        self.signer = signer_from_args(args)  #: checks the field's messages and the mates', signs ours (None: off)
         self.lockstep = True
         self.state = M.GameState.INITIAL
         self._last_sim_time: float | None = None
@@ -132,12 +135,11 @@ class AgentProcess:
         with self.node as node:
             k = node.keys
             self._perception_key = k.perception(self.team, self.number)
-            node.subscribe_inbox(self._perception_key)
-            node.subscribe_inbox(k.clock())
-            node.subscribe_inbox(k.team_worlds(self.team))
-            node.subscribe_inbox(k.referee())
-            self.cmd_pub = node.bus.publisher(k.command(self.team, self.number), reliable=True)
-            self.world_pub = node.bus.publisher(k.team_world(self.team, self.number), reliable=True)
+            for expr in (self._perception_key, k.clock(), k.team_worlds(self.team), k.referee()):
+                node.subscribe_inbox(expr, self.signer)
+            ck, wk = k.command(self.team, self.number), k.team_world(self.team, self.number)
+            self.cmd_pub = signed(node.bus.publisher(ck, reliable=True), ck, self.signer)
+            self.world_pub = signed(node.bus.publisher(wk, reliable=True), wk, self.signer)
             self.telemetry_pub = node.bus.publisher(k.telemetry(self.team, self.number), reliable=False)
             node.announce()  # after the subscriptions: the field waits for us from now on
             node.log.info("agent %s/%d up (%s, %s)", self.team, self.number, self.args.model, self.args.mode)
@@ -172,9 +174,11 @@ class AgentProcess:
                 p = self._accept(self.node.decode(key, payload, M.Perception))
                 if p is None:
                     continue
-                if self._last_sim_time is not None and p.sim_time < self._last_sim_time:
-                    # the field restarted its clock (a scenario reset) before its referee event reached us;
-                    # handled here, in arrival order, so that messages after it belong to the new episode
+                last = self.part.last_answered
+                if (last is not None and p.tick <= last) or (self._last_sim_time is not None and p.sim_time < self._last_sim_time):
+                    # the field restarted its ticks (a scenario reset; a lockstep reset may come at tick 0, so the
+                    # tick, not only the clock, tells): handled here, in arrival order, before its referee event
+                    # reaches us, so that the messages after it belong to the new episode
                     self._new_episode()
                     newest = None
                 self._last_sim_time = p.sim_time
@@ -342,6 +346,7 @@ class AgentProcess:
         out = dict(self.stats)
         out["step_ms_p50"], out["step_ms_p99"] = lat["p50"], lat["p99"]
         out["rejected"] = dict(self.node.rejected)
+        out["unsigned"] = dict(self.node.unsigned)
         out["brain"] = self.brain.stats()
         Path(self.args.stats_out).parent.mkdir(parents=True, exist_ok=True)
         Path(self.args.stats_out).write_text(json.dumps(out, indent=2, default=str))
@@ -356,8 +361,9 @@ def main(args: argparse.Namespace) -> int:
         print(f"agent: --teleop {why}", file=sys.stderr)
         return 2
     try:
+        signer_from_args(args)  # a bad key file fails here, before the brain is built
         brain = make_brain(args)
-    except BrainConfigError as exc:
+    except (BrainConfigError, KeyFileError) as exc:
         print(f"agent: {exc}", file=sys.stderr)
         return 2
     return AgentProcess(args, brain, config_from_args(args)).run()
