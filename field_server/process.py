@@ -72,6 +72,7 @@ from team_runtime.keys import KeyExprError, parse
 from team_runtime.latency import percentiles_ms
 from team_runtime.lockstep import Answer, LockstepCoordinator, Watchdog
 from team_runtime.node import Node
+from team_runtime.signing import KeyFileError, add_key_argument, signed, signer_from_args
 
 from .config import load_config
 from .scenario import ScenarioError, load_scenario
@@ -108,6 +109,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--driver", default=None, metavar="NAME",
                    help="lockstep: wait every tick for the step/reset/end answer of driver NAME (team-runtime demo); see the module docstring")
     p.add_argument("--wait-timeout", type=float, default=0.0, help="give up waiting for agents after this many wall seconds and start (0: wait forever)")
+    add_key_argument(p)
     add_bus_arguments(p, default_mode="router")
 
 
@@ -142,6 +144,7 @@ class FieldProcess:
         robots = parse_robots(args.robots) if args.robots else None
         self.sim = FieldSimulation(pitch, robots=robots, config=cfg, seed=args.seed, scenario=sc)
         self.lockstep = args.mode == "lockstep"
+        self.signer = signer_from_args(args)  #: signs what we publish, checks commands (None: no signatures)
         self.deadline = args.deadline if args.deadline is not None else cfg.lockstep_deadline_s
         self.watchdog_s = args.watchdog if args.watchdog is not None else cfg.watchdog_s
         if not self.deadline > 0 or not self.watchdog_s > 0 or not args.speed > 0:
@@ -181,7 +184,7 @@ class FieldProcess:
     def _pub(self, key: str, reliable: bool):
         p = self._pubs.get(key)
         if p is None:
-            p = self._pubs[key] = self.node.bus.publisher(key, reliable=reliable)
+            p = self._pubs[key] = signed(self.node.bus.publisher(key, reliable=reliable), key, self.signer)
         return p
 
     def _on_alive(self, key: str, alive: bool) -> None:  # Zenoh thread
@@ -257,6 +260,7 @@ class FieldProcess:
             "commands": counts.get("applied", 0),
             "rejected": rejected,
             "rejected_total": sum(rejected.values()),
+            "unsigned": dict(self.node.unsigned),
             "kicks": sim.stats["kicks"],
             "wall_s": time.monotonic() - self._t0,
             "command_rtt_ms": percentiles_ms(self.rtt_s),
@@ -503,10 +507,10 @@ class FieldProcess:
         self._abort_wait = False
         with self.node as node:
             k = self.keys
-            node.subscribe_inbox(k.all_commands())
+            node.subscribe_inbox(k.all_commands(), self.signer)
             node.bus.watch_liveliness(k.all_alive("agent"), self._on_alive)
             if self.driver is not None:
-                node.subscribe_inbox(k.driver(self.driver))
+                node.subscribe_inbox(k.driver(self.driver), self.signer)
                 node.bus.watch_liveliness(k.alive("driver", self.driver), self._on_alive)
             node.bus.queryable(k.ctl("reset"), self._q_reset)
             node.bus.queryable(k.ctl("stats"), self._q_stats)
@@ -569,7 +573,7 @@ class FieldProcess:
 def main(args: argparse.Namespace) -> int:
     try:
         proc = FieldProcess(args)
-    except (ValueError, ScenarioError, FileNotFoundError) as exc:
+    except (ValueError, ScenarioError, FileNotFoundError, KeyFileError) as exc:
         print(f"team-runtime field: {exc}", flush=True)
         return 2
     return proc.run()

@@ -48,7 +48,7 @@ class Closable(Protocol):
 
 
 class Publisher(Protocol):
-    def put(self, payload: bytes) -> None: ...
+    def put(self, payload: bytes, attachment: bytes | None = None) -> None: ...
 
 
 class Bus(Protocol):
@@ -57,8 +57,12 @@ class Bus(Protocol):
     def publisher(self, key: str, *, reliable: bool) -> Publisher:
         """A publisher for one key; ``reliable`` selects congestion control BLOCK (else DROP)."""
 
-    def subscribe(self, keyexpr: str, callback: SampleCallback) -> Closable:
-        """Call ``callback(key, payload)`` for every sample matching ``keyexpr``."""
+    def subscribe(self, keyexpr: str, callback: SampleCallback, *, with_attachment: bool = False) -> Closable:
+        """Call ``callback(key, payload)`` for every sample matching ``keyexpr``.
+
+        ``with_attachment``: ``callback(key, payload, attachment)``, the sample's
+        attachment as bytes or None (a signature, see :mod:`team_runtime.signing`).
+        """
 
     def queryable(self, keyexpr: str, handler: QueryHandler) -> Closable:
         """Answer queries on ``keyexpr``: ``handler(key, payload) -> reply bytes``."""
@@ -176,8 +180,11 @@ class _ZPublisher:
     def __init__(self, pub: Any):
         self._pub = pub
 
-    def put(self, payload: bytes) -> None:
-        self._pub.put(payload)
+    def put(self, payload: bytes, attachment: bytes | None = None) -> None:
+        if attachment is None:
+            self._pub.put(payload)
+        else:
+            self._pub.put(payload, attachment=attachment)
 
 
 class _Handle:
@@ -236,9 +243,13 @@ class ZenohBus:
         self._keep(pub)
         return _ZPublisher(pub)
 
-    def subscribe(self, keyexpr: str, callback: SampleCallback) -> Closable:
+    def subscribe(self, keyexpr: str, callback: SampleCallback, *, with_attachment: bool = False) -> Closable:
         def on_sample(sample: Any) -> None:
             try:
+                if with_attachment:
+                    att = sample.attachment
+                    callback(str(sample.key_expr), sample.payload.to_bytes(), None if att is None else att.to_bytes())
+                    return
                 callback(str(sample.key_expr), sample.payload.to_bytes())
             except Exception:  # a callback must never kill Zenoh's thread
                 log.exception("subscriber callback for %s failed", keyexpr)
@@ -325,17 +336,33 @@ class FakeNetwork:
     watchers: list[tuple[str, LivelinessCallback]] = field(default_factory=list)
     lock: threading.RLock = field(default_factory=threading.RLock)
 
-    def deliver(self, key: str, payload: bytes) -> None:
+    def deliver(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
         with self.lock:
             subs = [cb for expr, cb, _ in self.subscribers if keyexpr_matches(expr, key)]
         for cb in subs:
-            cb(key, payload)
+            _call(cb, key, payload, attachment)
 
     def _set_alive(self, key: str, alive: bool) -> None:
         with self.lock:
             watchers = [cb for expr, cb in self.watchers if keyexpr_matches(expr, key)]
         for cb in watchers:
             cb(key, alive)
+
+
+class _WithAttachment:
+    """A fake subscriber callback that wants the attachment too."""
+
+    __slots__ = ("cb",)
+
+    def __init__(self, cb: Callable[..., None]):
+        self.cb = cb
+
+
+def _call(cb: Any, key: str, payload: bytes, attachment: bytes | None) -> None:
+    if isinstance(cb, _WithAttachment):
+        cb.cb(key, payload, attachment)
+    else:
+        cb(key, payload)
 
 
 class _FakeHandle:
@@ -352,8 +379,8 @@ class _FakePublisher:
     def __init__(self, bus: "FakeBus", key: str, reliable: bool):
         self.bus, self.key, self.reliable = bus, key, reliable
 
-    def put(self, payload: bytes) -> None:
-        self.bus._publish(self.key, payload, self.reliable)
+    def put(self, payload: bytes, attachment: bytes | None = None) -> None:
+        self.bus._publish(self.key, payload, self.reliable, attachment)
 
 
 class FakeBus:
@@ -375,22 +402,22 @@ class FakeBus:
         if self.closed:
             raise BusError("bus is closed")
 
-    def _publish(self, key: str, payload: bytes, reliable: bool) -> None:
+    def _publish(self, key: str, payload: bytes, reliable: bool, attachment: bytes | None = None) -> None:
         self._check_open()
         if not isinstance(payload, (bytes, bytearray)):
             raise TypeError(f"payload for {key} must be bytes, got {type(payload).__name__}")
         self.published.append((key, bytes(payload)))
         self.reliability[key] = reliable
-        self.network.deliver(key, bytes(payload))
+        self.network.deliver(key, bytes(payload), attachment)
 
     def published_on(self, expr: str) -> list[bytes]:
         return [p for k, p in self.published if keyexpr_matches(expr, k)]
 
-    def inject(self, key: str, payload: bytes) -> None:
+    def inject(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
         with self.network.lock:
             subs = [cb for expr, cb, owner in self.network.subscribers if owner is self and keyexpr_matches(expr, key)]
         for cb in subs:
-            cb(key, payload)
+            _call(cb, key, payload, attachment)
 
     def publisher(self, key: str, *, reliable: bool) -> Publisher:
         self._check_open()
@@ -401,9 +428,9 @@ class FakeBus:
         self._handles.append(h)
         return h
 
-    def subscribe(self, keyexpr: str, callback: SampleCallback) -> Closable:
+    def subscribe(self, keyexpr: str, callback: SampleCallback, *, with_attachment: bool = False) -> Closable:
         self._check_open()
-        entry = (keyexpr, callback, self)
+        entry = (keyexpr, _WithAttachment(callback) if with_attachment else callback, self)
         with self.network.lock:
             self.network.subscribers.append(entry)
         return self._handle(lambda: self.network.subscribers.remove(entry))

@@ -63,6 +63,7 @@ class Node:
         self.log = logging.getLogger(f"team_runtime.{name}")
         self.stopping = threading.Event()
         self.rejected: Counter = Counter()  #: malformed messages per key
+        self.unsigned: Counter = Counter()  #: samples dropped for a missing or wrong signature, per key (team_runtime.signing)
         self.inbox: queue.Queue = queue.Queue(maxsize=inbox_size)
         self._bus_config = bus_config or BusConfig.client_of()
         self._bus = bus
@@ -122,14 +123,29 @@ class Node:
 
     # messages -------------------------------------------------------------
 
-    def subscribe_inbox(self, keyexpr: str) -> Closable:
-        """Queue every sample on ``keyexpr`` as ``(key, payload)`` for :meth:`next`."""
+    def subscribe_inbox(self, keyexpr: str, signer: Any = None) -> Closable:
+        """Queue every sample on ``keyexpr`` as ``(key, payload)`` for :meth:`next`.
+
+        With a :class:`~team_runtime.signing.Signer`, a sample whose attachment
+        is not its signature is dropped and counted in :attr:`unsigned` instead.
+        """
         put = self.inbox.put
+        if signer is None:
+            def cb(key: str, payload: bytes) -> None:
+                put((key, payload))
 
-        def cb(key: str, payload: bytes) -> None:
-            put((key, payload))
+            return self.bus.subscribe(keyexpr, cb)
 
-        return self.bus.subscribe(keyexpr, cb)
+        def checked(key: str, payload: bytes, attachment: bytes | None) -> None:
+            if signer.check(key, payload, attachment):
+                put((key, payload))
+                return
+            self.unsigned[key] += 1
+            n = self.unsigned[key]
+            if n <= 5 or n % 100 == 0:
+                self.log.warning("dropped a sample on %s without a valid signature (%d so far)", key, n)
+
+        return self.bus.subscribe(keyexpr, checked, with_attachment=True)
 
     def next(self, timeout: float | None = None) -> tuple[str, bytes] | None:
         """The next inbox item, or ``None`` after ``timeout`` seconds."""

@@ -41,6 +41,7 @@ from typing import Any
 from team_runtime import messages as M
 from team_runtime.bus import BusConfig
 from team_runtime.node import Node
+from team_runtime.signing import load_key_file, signed
 
 from . import outdir
 from .launcher import AgentSpec, Launcher, MatchSpec, failures
@@ -92,7 +93,8 @@ class Driver:
     :meth:`end`: the field server waits for it (``field_server.process``).
     """
 
-    def __init__(self, field_name: str, port: int):
+    def __init__(self, field_name: str, port: int, key_file: str | None = None):
+        self.signer = load_key_file(key_file) if key_file else None  #: the run's key: our answers are signed
         self.node = Node("demo", field=field_name, role="driver", ids=(DRIVER_NAME,), bus_config=BusConfig.client_of(port), install_signals=False)
         self.truth: M.Truth | None = None
         self.collisions = 0
@@ -107,7 +109,7 @@ class Driver:
         self.node.bus.subscribe(k.truth(), self._on_truth)
         self.node.bus.subscribe(k.referee(), self._on_referee)
         self.node.bus.watch_liveliness(k.all_alive(), self._on_alive)
-        self._answer = self.node.bus.publisher(k.driver(DRIVER_NAME), reliable=True)
+        self._answer = signed(self.node.bus.publisher(k.driver(DRIVER_NAME), reliable=True), k.driver(DRIVER_NAME), self.signer)
         self.node.announce()  # after the subscriptions: the field waits for our answers from now on
         return self
 
@@ -225,7 +227,7 @@ def _phase(out: Path, name: str, field_name: str, scenario: str, seed: int, dura
                      port=0, agents=tuple(agents), field_extra={"driver": DRIVER_NAME}, source=out / f"{name}.match")
     launcher = Launcher(spec, log_level="WARNING")
     launcher.start()
-    drv = Driver(field_name, launcher.port).__enter__()
+    drv = Driver(field_name, launcher.port, launcher.key_file).__enter__()
     try:
         drv.wait_ready(len(agents))
     except BaseException:

@@ -33,6 +33,8 @@ import os
 import signal
 import subprocess
 import sys
+import shutil
+import tempfile
 import threading
 import time
 import tomllib
@@ -41,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from team_runtime.bus import free_port
+from team_runtime.signing import new_key_file
 
 GRACE_S = 10.0
 AGENTS_UP_S = 60.0  #: the field server starts without the agents that are not up after this many wall seconds  #: seconds a process has to end after SIGTERM before SIGKILL
@@ -183,6 +186,7 @@ class Launcher:
         self.stdout = stdout
         self.procs: dict[str, subprocess.Popen] = {}
         self._stop = threading.Event()
+        self.key_file: str | None = None  #: the run's signing key (team_runtime.signing), while the run lasts
 
     def _start(self, name: str, cmd: list[str]) -> subprocess.Popen:
         p = subprocess.Popen(cmd + ["--log-level", self.log_level], stdin=subprocess.DEVNULL, stdout=self.stdout, start_new_session=True)
@@ -190,9 +194,24 @@ class Launcher:
         return p
 
     def start(self) -> None:
-        self._start("field server", field_command(self.spec, self.port))
+        key = self._key_args()
+        self._start("field server", field_command(self.spec, self.port) + key)
         for i, a in enumerate(self.spec.agents):
-            self._start(a.name, agent_command(self.spec, a, self.port, self.spec.seed * 1000 + i + 1))
+            self._start(a.name, agent_command(self.spec, a, self.port, self.spec.seed * 1000 + i + 1) + key)
+
+    def _key_args(self) -> list[str]:
+        """A new per-run signing key, in a 0600 file in a private (0700) folder, for ``--field-key``.
+
+        Made from ``os.urandom``, not from the seed: it is not part of the simulation.
+        """
+        folder = tempfile.mkdtemp(prefix="team-runtime-run-")
+        self.key_file = str(new_key_file(Path(folder) / "field.key"))
+        return ["--field-key", self.key_file]
+
+    def _remove_key(self) -> None:
+        if self.key_file is not None:
+            shutil.rmtree(Path(self.key_file).parent, ignore_errors=True)
+            self.key_file = None
 
     def request_stop(self, *_: Any) -> None:
         self._stop.set()
@@ -231,6 +250,7 @@ class Launcher:
             except subprocess.TimeoutExpired:
                 os.kill(p.pid, signal.SIGKILL)
                 p.wait()
+        self._remove_key()
         return {name: p.returncode for name, p in self.procs.items()}
 
 
