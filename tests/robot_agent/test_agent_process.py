@@ -228,3 +228,51 @@ def test_agent_drops_a_forged_far_ahead_tick_and_perceptions_of_another_robot(pr
         router.close()
     s = json.loads(stats.read_text())
     assert s["dropped_tick_ahead"] == 1 and s["dropped_foreign_robot"] == 1
+
+
+def test_with_a_field_key_unsigned_or_badly_signed_perceptions_are_dropped_and_counted(procs, free_port, tmp_path):
+    """A forged perception (valid encoding, no tag / a tag of another run's key) is dropped; real ones are answered."""
+    from team_runtime.signing import Signer, load_key_file, new_key_file
+
+    field = "t-signed"
+    key_file = new_key_file(tmp_path / "field.key")
+    signer = load_key_file(key_file)
+    other = Signer(bytes(range(32)))  # another session's key
+    router = ZenohBus(BusConfig.embedded_router(free_port))
+    stats = tmp_path / "a.json"
+    ag = procs.cli("agent", "--field", field, "--team", "blue", "--number", "1", "--mode", "play", "--port", str(free_port),
+                   "--log-level", "WARNING", "--stats-out", str(stats), "--field-key", str(key_file))
+    k = Keys(field)
+    got: list[M.Command] = []
+    tags: list[bool] = []
+
+    def on_cmd(key, payload, att):
+        got.append(codec.decode(payload, M.Command))
+        tags.append(signer.check(key, payload, att))
+
+    router.subscribe(k.command("blue", 1), on_cmd, with_attachment=True)
+    up = threading.Event()
+    router.watch_liveliness(k.agent_alive("blue", 1), lambda key, alive: alive and up.set())
+    try:
+        assert up.wait(60)
+        pk = k.perception("blue", 1)
+        pub = router.publisher(pk, reliable=True)
+        base = M.Perception(tick=0, sim_time=0.0, team="blue", number=1, head_pan=0.0, head_nod=0.3, odom_dx=0.0, odom_dy=0.0,
+                            odom_dtheta=0.0, pose=M.Pose2D(0.0, 0.0, 0.0), objects=(M.CameraObject(M.ObjectKind.BALL, 0.5, 0.6, 0.02),))
+        for tick in range(5):
+            body = codec.encode(M.Perception(**{**{f: getattr(base, f) for f in base.__slots__}, "tick": tick, "sim_time": tick / 30}))
+            if tick == 2:
+                ahead = codec.encode(M.Perception(**{**{f: getattr(base, f) for f in base.__slots__}, "tick": 3, "sim_time": 0.1}))
+                pub.put(ahead)  # no signature
+                pub.put(ahead, attachment=other.tag(pk, ahead))  # signed by another run
+                pub.put(ahead, attachment=signer.tag(k.perception("blue", 2), ahead))  # our key, another robot's key expression
+            pub.put(body, attachment=signer.tag(pk, body))
+            assert wait_for(lambda: len(got) > tick, timeout=20), [c.tick for c in got]
+        time.sleep(0.3)
+        assert [c.tick for c in got] == [0, 1, 2, 3, 4]  # every real tick answered once, the forged tick 3 never
+        assert all(tags)  # and the agent's commands are signed with the run's key
+    finally:
+        procs.stop(ag)
+        router.close()
+    s = json.loads(stats.read_text())
+    assert s["unsigned"] == {k.perception("blue", 1): 3}
