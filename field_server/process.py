@@ -554,7 +554,8 @@ class FieldProcess:
                     self._driver_reset(self._driver_do)
                     begun = False
                     continue
-                cmds, self.pending = self.pending, {}
+                # in robot order, not arrival order: kicks in one tick act (and draw noise) in the order given
+                cmds, self.pending = dict(sorted(self.pending.items())), {}
                 sim.step(cmds)
                 self.counts["applied"] += len(cmds)
                 self.total_ticks += 1
