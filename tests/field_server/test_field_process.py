@@ -93,7 +93,7 @@ def test_field_server_and_a_scripted_client_over_zenoh(procs, free_port):
     name = "t3field"
     field = procs.cli(
         "field", "--field", name, "--scenario", "p1_ball_alone", "--seed", "3", "--mode", "lockstep",
-        "--port", str(free_port), "--wait-agents", "1", "--deadline", "2.0", "--log-level", "INFO",
+        "--port", str(free_port), "--wait-agents", "1", "--log-level", "INFO",
     )
     obs = Node("observer", field=name, role="monitor", bus_config=BusConfig.client_of(free_port), install_signals=False)
     truths: list[M.Truth] = []
