@@ -9,19 +9,29 @@ Every tick ``k`` it publishes, in this order::
 
     rc/<field>/clock                         Clock(tick=k)                reliable
     rc/<field>/robot/<team>/<n>/perception   one per robot (tick=k)       reliable in lockstep, drop in realtime
-    rc/<field>/truth                         Truth(tick=k)                drop
+    rc/<field>/truth                         Truth(tick=k)                reliable in lockstep, drop in realtime
     rc/<field>/referee                       the referee events since k-1 reliable
 
 then takes commands on ``rc/<field>/robot/*/*/cmd``:
 
 * **lockstep** (default): every live agent (liveliness token
   ``rc/<field>/alive/agent/<team>/<n>`` of a robot on the pitch) must send its
-  Command with ``tick = k``; the server steps when all have, or at the
-  deadline (``lockstep.deadline_s``, ``--deadline``), counting a miss for each
-  silent agent.  Late, early and duplicate answers are counted, not applied.
+  Command with ``tick = k``; the server steps when all have.  It never steps
+  without one: an agent silent for the whole deadline (``lockstep.deadline_s``,
+  ``--deadline``, long by design) is a miss, logged as an error naming the
+  robot and counted, and the run ENDS with exit code :data:`EXIT_MISSED`.
+  Late, early and duplicate answers are counted, not applied.
   An agent that appears during tick ``k`` is waited for from tick ``k + 1``.
   Before tick 0 the server waits for ``--wait-agents`` agents (default 1 in
   lockstep), so that a run does not race ahead of agents still starting.
+  With ``--driver NAME`` a driver (``team-runtime demo``) is one more
+  participant: before tick 0 the server waits for its token
+  ``rc/<field>/alive/driver/NAME``, and every tick it waits for the driver's
+  JSON answer on ``rc/<field>/driver/NAME``: ``{"tick": k, "do": "step"}``,
+  ``{"tick": k, "do": "reset", "scenario": ..., "seed": ...}`` (a new episode
+  instead of stepping tick k) or ``{"tick": k, "do": "end"}`` (the run ends
+  before stepping tick k).  So episodes end at a defined tick, never at one
+  that depends on the wall clock.
 * **realtime**: ticks follow the wall clock (``--speed`` times real time); the
   newest command of each robot applies; a robot whose commands stop for longer
   than the watchdog (``realtime.watchdog_s``, ``--watchdog``) is halted.
@@ -75,12 +85,16 @@ from team_runtime.options import (
     positive_int,
 )
 from team_runtime.specs import load_pitch, load_robot
+from team_runtime.signing import KeyFileError, add_key_argument, signed, signer_from_args
 
 from .config import load_config
 from .scenario import ScenarioError, load_scenario
 from .sim import FieldSimulation
 
 log = logging.getLogger("team_runtime.field")
+
+EXIT_MISSED = 3  #: exit code of a lockstep run ended because a participant missed its deadline
+DRIVER_ACTIONS = ("step", "reset", "end")
 
 _ALIVE, _CTL = "__alive__", "__ctl__"
 RESET_REPLY_TIMEOUT_S = 20.0  #: how long a reset query waits for the main loop
@@ -105,7 +119,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", type=positive_float, default=1.0, help="realtime: simulated seconds per wall second (default 1)")
     p.add_argument("--wait-agents", type=non_negative_int, default=None,
                    help="wait for this many live agents before tick 0 (default 1 in lockstep, 0 in realtime)")
+    p.add_argument("--driver", default=None, metavar="NAME",
+                   help="lockstep: wait every tick for the step/reset/end answer of driver NAME (team-runtime demo); see the module docstring")
     p.add_argument("--wait-timeout", type=non_negative_float, default=0.0, help="give up waiting for agents after this many wall seconds and start (0: wait forever)")
+    add_key_argument(p)
     add_bus_arguments(p, default_mode="router")
 
 
@@ -145,6 +162,7 @@ class FieldProcess:
             robots = [(t, n, models[m]) for t, n, m in named]
         self.sim = FieldSimulation(load_pitch(pitch), robots=robots, config=cfg, seed=args.seed, scenario=sc)
         self.lockstep = args.mode == "lockstep"
+        self.signer = signer_from_args(args)  #: signs what we publish, checks commands (None: no signatures)
         self.deadline = args.deadline if args.deadline is not None else cfg.lockstep_deadline_s
         self.watchdog_s = args.watchdog if args.watchdog is not None else cfg.watchdog_s
         if not self.deadline > 0 or not self.watchdog_s > 0 or not args.speed > 0:
@@ -174,13 +192,20 @@ class FieldProcess:
         #: per robot: (tick, wall time) of the perception last published, for the round trip
         self._sent: dict[tuple[str, int], tuple[int, float]] = {}
         self.rtt_s: deque = deque(maxlen=RTT_WINDOW)  #: perception published -> its command received, s
+        self.driver = getattr(args, "driver", None)
+        if self.driver is not None and not self.lockstep:
+            raise ValueError("--driver needs --mode lockstep")
+        self._driver_id = ("driver", self.driver) if self.driver else None
+        self._driver_live = False
+        self._driver_do: dict[str, Any] | None = None  #: the driver's answer for the current tick
+        self.failure: str | None = None  #: why a lockstep run ended early (a missed deadline, the driver gone)
 
     # ------------------------------------------------------------ bus edges
 
     def _pub(self, key: str, reliable: bool):
         p = self._pubs.get(key)
         if p is None:
-            p = self._pubs[key] = self.node.bus.publisher(key, reliable=reliable)
+            p = self._pubs[key] = signed(self.node.bus.publisher(key, reliable=reliable), key, self.signer)
         return p
 
     def _on_alive(self, key: str, alive: bool) -> None:  # Zenoh thread
@@ -263,12 +288,14 @@ class FieldProcess:
             "robots": [f"{t}/{n}" for t, n in sim.ids],
             "agents": sorted(f"{t}/{n}" for t, n in self.live),
             "misses": misses,
+            "failure": self.failure,
             "late": counts.get(Answer.LATE.value, 0),
             "early": counts.get(Answer.EARLY.value, 0),
             "duplicate": counts.get(Answer.DUPLICATE.value, 0),
             "commands": counts.get("applied", 0),
             "rejected": rejected,
             "rejected_total": sum(rejected.values()),
+            "unsigned": dict(self.node.unsigned),
             "kicks": sim.stats["kicks"],
             "wall_s": time.monotonic() - self._t0,
             "command_rtt_ms": percentiles_ms(self.rtt_s),
@@ -282,6 +309,9 @@ class FieldProcess:
             try:
                 info = parse(key)
             except KeyExprError:
+                return
+            if self._driver_id is not None and info.rest == ("driver", self.driver):
+                self._on_driver_alive(alive)
                 return
             if info.team is None or info.number is None:
                 return
@@ -306,6 +336,9 @@ class FieldProcess:
             info = parse(key)
         except KeyExprError as exc:
             self._reject(key, str(exc))
+            return
+        if info.kind == "driver" and self._driver_id is not None and info.rest == (self.driver,):
+            self._on_driver_answer(key, payload)
             return
         if info.kind != "cmd":
             return
@@ -335,6 +368,58 @@ class FieldProcess:
             self.watchdog.feed(rid)
             self.halted.discard(rid)
 
+    def _on_driver_alive(self, alive: bool) -> None:
+        if alive:
+            log.info("driver %s is live", self.driver)
+            self._driver_live = True
+            self.coord.register(self._driver_id)
+        elif self._driver_live:
+            self._driver_live = False
+            self._fail(f"driver {self.driver} left; a driven lockstep run cannot go on without it")
+
+    def _on_driver_answer(self, key: str, payload: bytes) -> None:
+        try:
+            ans = json.loads(payload.decode())
+            tick, do = ans["tick"], ans["do"]
+            if isinstance(tick, bool) or not isinstance(tick, int) or do not in DRIVER_ACTIONS:
+                raise ValueError(f"tick must be an integer and do one of {DRIVER_ACTIONS}")
+            if do == "reset":
+                seed = ans.get("seed")
+                if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+                    raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+                if ans.get("scenario") is not None and not isinstance(ans["scenario"], str):
+                    raise ValueError("scenario must be a name or a path")
+        except (ValueError, KeyError, TypeError, UnicodeDecodeError, AttributeError) as exc:
+            self._reject(key, f"driver answer is not {{'tick': int, 'do': step|reset|end, ...}}: {exc}")
+            return
+        kind = self.coord.answer(self._driver_id, tick)
+        self.counts["driver_" + kind.value] += 1
+        if kind is Answer.ON_TIME:
+            self._driver_do = ans
+
+    def _fail(self, why: str) -> None:
+        """End a lockstep run with an error (it never steps without a participant)."""
+        log.error("%s: ending the run", why)
+        if self.failure is None:
+            self.failure = why
+        self.node.stopping.set()
+
+    def _driver_reset(self, ans: dict[str, Any]) -> None:
+        """The driver asked for a new episode instead of stepping: like the reset queryable, at this tick."""
+        try:
+            self.sim.reset(scenario=ans.get("scenario"), seed=ans.get("seed"))
+        except (ScenarioError, ValueError) as exc:
+            self._fail(f"driver {self.driver} asked for a reset the field cannot do: {exc}")
+            return
+        self.episodes += 1
+        self.coord = LockstepCoordinator(self.deadline)
+        self._joining |= self.live
+        if self._driver_live:
+            self.coord.register(self._driver_id)
+        self.pending.clear()
+        self.halted.clear()
+        log.info("driver reset: %s seed %d", self.sim.scenario.name if self.sim.scenario else "free", self.sim.seed)
+
     def _drain(self) -> None:
         for item in self.node.drain():
             self._handle(item)
@@ -347,7 +432,7 @@ class FieldProcess:
         for (team, n), p in sim.perceptions().items():
             self._pub(k.perception(team, n), self.lockstep).put(codec.encode(p))
             self._sent[(team, n)] = (p.tick, time.perf_counter())
-        self._pub(k.truth(), False).put(codec.encode(sim.truth()))
+        self._pub(k.truth(), self.lockstep).put(codec.encode(sim.truth()))
         ref = self._pub(k.referee(), True)
         for e in sim.events():
             ref.put(codec.encode(e))
@@ -380,6 +465,8 @@ class FieldProcess:
                 self.episodes += 1
                 self.coord = LockstepCoordinator(self.deadline)
                 self._joining |= self.live
+                if self._driver_live:
+                    self.coord.register(self._driver_id)
                 self.pending.clear()
                 self.halted.clear()
                 sc = self.sim.scenario
@@ -436,11 +523,14 @@ class FieldProcess:
                     self._drain()
         if self._abort_wait:
             return False
+        if self.node.stopping.is_set():
+            return True  # stopped (a signal, or the driver left): not a miss
         rep = coord.finish()
         for rid in rep.missed:
             self.misses[rid] += 1
-            if self.misses[rid] <= LOG_FIRST_REJECTIONS or self.misses[rid] % 100 == 0:
-                log.warning("tick %d: no command from %s/%d within %.2f s (keeps its last command)", rep.tick, rid[0], rid[1], self.deadline)
+        if rep.missed:
+            who = ", ".join(f"{a}/{b}" for a, b in sorted(rep.missed))
+            self._fail(f"lockstep tick {rep.tick}: no answer from {who} within the {self.deadline:.1f} s deadline")
         return True
 
     def _wait_realtime(self, until: float) -> bool:
@@ -470,11 +560,12 @@ class FieldProcess:
         return self.node.stopping.is_set()
 
     def _wait_for_agents(self) -> None:
-        if self.wait_agents <= 0:
+        if self.wait_agents <= 0 and self._driver_id is None:
             return
         log.info("waiting for %d agent(s)", self.wait_agents)
         t_end = time.monotonic() + self.args.wait_timeout if self.args.wait_timeout > 0 else math.inf
-        while len(self.live & set(self.sim.index)) < self.wait_agents and not self.node.stopping.is_set():
+        while (len(self.live & set(self.sim.index)) < self.wait_agents or (self._driver_id is not None and not self._driver_live)) \
+                and not self.node.stopping.is_set():
             if time.monotonic() > t_end:
                 log.warning("only %d of %d agents after %.1f s; starting", len(self.live), self.wait_agents, self.args.wait_timeout)
                 break
@@ -488,8 +579,11 @@ class FieldProcess:
         self._abort_wait = False
         with self.node as node:
             k = self.keys
-            node.subscribe_inbox(k.all_commands())
+            node.subscribe_inbox(k.all_commands(), self.signer)
             node.bus.watch_liveliness(k.all_alive("agent"), self._on_alive)
+            if self.driver is not None:
+                node.subscribe_inbox(k.driver(self.driver), self.signer)
+                node.bus.watch_liveliness(k.alive("driver", self.driver), self._on_alive)
             node.bus.queryable(k.ctl("reset"), self._q_reset)
             node.bus.queryable(k.ctl("stats"), self._q_stats)
             for what in ("pause", "resume", "step"):
@@ -518,23 +612,33 @@ class FieldProcess:
                     next_wall = time.monotonic()  # realtime resumes from the wall time of the resume
                     continue
                 if not begun:
+                    if self._done():
+                        break  # a tick that will not be stepped is not published: nobody acts on it
                     self._register_joining()
                     if self.lockstep:
                         self.coord.begin(sim.tick)
+                    self._driver_do = None
                     self._publish()
                     begun = True
                     next_wall += tick_s
                     self._rate.append(time.monotonic())
                     if len(self._rate) > RATE_WINDOW_TICKS:
                         del self._rate[0]
-                    if self._done():
-                        break
                 ok = self._wait_lockstep() if self.lockstep else self._wait_realtime(next_wall)
                 if not ok:
                     continue  # a control request arrived during the tick: serve it, then go on
                 if node.stopping.is_set():
                     break
-                cmds, self.pending = self.pending, {}
+                do = self._driver_do["do"] if self._driver_do else "step"
+                if do == "end":
+                    log.info("driver %s ended the run at tick %d", self.driver, sim.tick)
+                    break
+                if do == "reset":
+                    self._driver_reset(self._driver_do)
+                    begun = False
+                    continue
+                # in robot order, not arrival order: kicks in one tick act (and draw noise) in the order given
+                cmds, self.pending = dict(sorted(self.pending.items())), {}
                 sim.step(cmds)
                 self.counts["applied"] += len(cmds)
                 self.total_ticks += 1
@@ -550,13 +654,16 @@ class FieldProcess:
                 "field %s done: %d ticks (%.1f simulated s) in %.1f wall s, %d misses, %d rejected",
                 k.field, self.total_ticks, self.total_ticks / sim.frame_rate, st["wall_s"], sum(self.misses.values()), st["rejected_total"],
             )
+        if self.failure is not None:
+            log.error("field %s failed: %s", k.field, self.failure)
+            return EXIT_MISSED
         return 0
 
 
 def main(args: argparse.Namespace) -> int:
     try:
         proc = FieldProcess(args)
-    except (ValueError, ScenarioError, FileNotFoundError) as exc:
+    except (ValueError, ScenarioError, FileNotFoundError, KeyFileError) as exc:
         print(f"team-runtime field: {exc}", flush=True)
         return 2
     return proc.run()

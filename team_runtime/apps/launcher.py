@@ -45,6 +45,8 @@ import os
 import signal
 import subprocess
 import sys
+import shutil
+import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
@@ -57,6 +59,7 @@ from team_runtime import security as S
 from team_runtime.bus import BusConfig, free_port, secure_config
 from team_runtime.messages import MAX_ROBOT_NUMBER
 from team_runtime.options import TEAMS, positive_float
+from team_runtime.signing import new_key_file
 from team_runtime.specs import SpecError, load_pitch, load_robot
 
 from . import outdir
@@ -356,6 +359,7 @@ class Launcher:
         self._pgid: int | None = None
         self._stop = threading.Event()
         self.log = log or (lambda line: print(line, file=sys.stderr, flush=True))
+        self.key_file: str | None = None  #: the run's signing key (team_runtime.signing), while the run lasts
 
     def _start(self, name: str, cmd: list[str]) -> subprocess.Popen:
         """Start a process in the match's own process group (the field server's, which it leads)."""
@@ -384,13 +388,14 @@ class Launcher:
         return secure_config(base, credentials=cred, tls=self.tls)
 
     def start(self) -> None:
-        self._start("field server", field_command(self.spec, self.port) + self.security_args(S.FIELD))
+        key = self._key_args()
+        self._start("field server", field_command(self.spec, self.port) + self.security_args(S.FIELD) + key)
         if self.record is not None:
             self._start("recorder", [sys.executable, "-m", "team_runtime.apps.cli", "record", "--field", self.spec.field,
                                      "-o", str(self.record), "--port", str(self.port), "--pitch", self.spec.pitch]
                         + self.security_args("recorder"))
         for i, a in enumerate(self.spec.agents):
-            cmd = agent_command(self.spec, a, self.port, self.spec.seed * 1000 + i + 1) + self.security_args(a.team)
+            cmd = agent_command(self.spec, a, self.port, self.spec.seed * 1000 + i + 1) + self.security_args(a.team) + key
             if self.stats_dir is not None and "stats_out" not in a.extra:
                 cmd += ["--stats-out", str(self.stats_path(a))]
             self.policies[a.name] = a.restart
@@ -400,6 +405,20 @@ class Launcher:
         if "stats_out" in a.extra:
             return Path(str(a.extra["stats_out"]))
         return Path(self.stats_dir or ".") / f"{a.team}-{a.number}.json"
+
+    def _key_args(self) -> list[str]:
+        """A new per-run signing key, in a 0600 file in a private (0700) folder, for ``--field-key``.
+
+        Made from ``os.urandom``, not from the seed: it is not part of the simulation.
+        """
+        folder = tempfile.mkdtemp(prefix="team-runtime-run-")
+        self.key_file = str(new_key_file(Path(folder) / "field.key"))
+        return ["--field-key", self.key_file]
+
+    def _remove_key(self) -> None:
+        if self.key_file is not None:
+            shutil.rmtree(Path(self.key_file).parent, ignore_errors=True)
+            self.key_file = None
 
     def request_stop(self, *_: Any) -> None:
         self._stop.set()
@@ -476,6 +495,7 @@ class Launcher:
                 os.killpg(self._pgid, signal.SIGKILL)
             except (ProcessLookupError, PermissionError):
                 pass
+        self._remove_key()
         return {name: p.returncode for name, p in self.procs.items()}
 
 

@@ -54,6 +54,8 @@ def client_main(argv: list[str]) -> int:
             if item is None:
                 return 0  # the field went away
             p = node.decode(item[0], item[1], M.Perception)
+            if p is not None and part.last_answered is not None and p.tick < part.last_answered:
+                part = LockstepParticipant()  # a reset: ticks restart at 0 (lockstep never steps without our answer)
             if p is None or not part.on_tick(p.tick):
                 continue
             balls = [o for o in p.objects if o.kind is M.ObjectKind.BALL]
@@ -90,7 +92,7 @@ def test_field_server_and_a_scripted_client_over_zenoh(procs, free_port):
     name = "t3field"
     field = procs.cli(
         "field", "--field", name, "--scenario", "p1_ball_alone", "--seed", "3", "--mode", "lockstep",
-        "--port", str(free_port), "--wait-agents", "1", "--deadline", "2.0", "--log-level", "INFO",
+        "--port", str(free_port), "--wait-agents", "1", "--log-level", "INFO",
     )
     obs = Node("observer", field=name, role="monitor", bus_config=BusConfig.client_of(free_port), install_signals=False)
     truths: list[M.Truth] = []
