@@ -241,6 +241,17 @@ def acl_team_alive(field: str, team: str) -> list[str]:
     return [f"{ROOT}/{_acl_field(field)}/alive/agent/{_team(team)}/*"]
 
 
+def acl_driver(field: str) -> list[str]:
+    """A lockstep driver's answers (``team-runtime demo``, the operator's)."""
+    return [f"{ROOT}/{_acl_field(field)}/driver/*"]
+
+
+def acl_info(field: str, team: str | None = None) -> list[str]:
+    """The node-info queryables ``team-runtime status`` asks: every node's, or one team's agents'."""
+    b = f"{ROOT}/{_acl_field(field)}/info"
+    return [f"{b}/agent/{_team(team)}/*"] if team else [f"{b}/**"]
+
+
 def acl_field_server(field: str) -> list[str]:
     """Everything of one field: the field server's (and a router's) own scope."""
     return [f"{ROOT}/{_acl_field(field)}/**"]

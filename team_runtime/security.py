@@ -168,6 +168,13 @@ def acl_config(field: str = "*", teams: tuple[str, ...] = DEFAULT_TEAMS, router_
         _rule("ctl_all", ["query"], ["ingress"], K.acl_ctl(field)),
         _rule("ctl_stats", ["query"], ["ingress"], K.acl_ctl(field, "stats")),
         _rule("ctl_replies", ["reply", "declare_queryable"], ["egress"], K.acl_ctl(field)),
+        # the demo's lockstep driver answers each tick; the field's subscription to it must reach the client
+        _rule("drive", ["put"], ["ingress"], K.acl_driver(field)),
+        _rule("drive_listeners", ["declare_subscriber"], ["egress"], K.acl_driver(field)),
+        # every node answers team-runtime status on its own info key
+        _rule("info_any", ["declare_queryable", "reply"], ["ingress"], K.acl_info(field)),
+        _rule("info_ask", ["query"], ["ingress"], K.acl_info(field)),
+        _rule("info_replies", ["reply"], ["egress"], K.acl_info(field)),
     ]
     subjects = [{"id": u, "usernames": [u]} for u in (FIELD, ROUTER, OPERATOR)]
     subjects.append({"id": "read_only", "usernames": list(READ_ONLY)})
@@ -176,8 +183,10 @@ def acl_config(field: str = "*", teams: tuple[str, ...] = DEFAULT_TEAMS, router_
     policies = [
         {"id": "field", "rules": ["field_all"], "subjects": [FIELD]},
         {"id": "router", "rules": ["router_all"], "subjects": [ROUTER, *(["router_ids"] if router_ids else [])]},
-        {"id": "operator", "rules": ["read_all", "receive_all", "watch_alive", "ctl_all", "ctl_replies"], "subjects": [OPERATOR]},
-        {"id": "read_only", "rules": ["read_all", "receive_all", "watch_alive", "ctl_stats", "ctl_replies"], "subjects": ["read_only"]},
+        {"id": "operator", "rules": ["read_all", "receive_all", "watch_alive", "ctl_all", "ctl_replies", "drive", "drive_listeners",
+                                     "info_any", "info_ask", "info_replies"], "subjects": [OPERATOR]},
+        {"id": "read_only", "rules": ["read_all", "receive_all", "watch_alive", "ctl_stats", "ctl_replies", "info_any", "info_ask",
+                                      "info_replies"], "subjects": ["read_only"]},
     ]
     for t in teams:
         rules += [
@@ -187,9 +196,10 @@ def acl_config(field: str = "*", teams: tuple[str, ...] = DEFAULT_TEAMS, router_
             _rule(f"{t}_subscribe", ["declare_subscriber"], ["ingress"], K.acl_team_receive(field, t)),
             _rule(f"{t}_receive", ["put"], ["egress"], K.acl_team_receive(field, t)),
             _rule(f"{t}_alive", ["liveliness_token"], ["ingress"], K.acl_team_alive(field, t)),
+            _rule(f"{t}_info", ["declare_queryable", "reply"], ["ingress"], K.acl_info(field, t)),
         ]
         subjects.append({"id": f"team_{t}", "usernames": [t]})
-        policies.append({"id": f"team_{t}", "rules": [f"{t}_publish", f"{t}_listeners", f"{t}_subscribe", f"{t}_receive", f"{t}_alive"], "subjects": [f"team_{t}"]})
+        policies.append({"id": f"team_{t}", "rules": [f"{t}_publish", f"{t}_listeners", f"{t}_subscribe", f"{t}_receive", f"{t}_alive", f"{t}_info"], "subjects": [f"team_{t}"]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
 
 
