@@ -141,6 +141,7 @@ class LockstepFile(Schema):
 
 class RealtimeFile(Schema):
     watchdog_s: Positive
+    camera_phase_spread_frac: Fraction
 
 
 class RobotOverrideFile(Schema):
@@ -282,6 +283,9 @@ class FieldConfig:
     referee: RefereeConfig
     lockstep_deadline_s: float
     watchdog_s: float
+    #: realtime: robot slot i's camera fires at ``i / N * camera_phase_spread`` of the frame period
+    #: after the tick start (fraction of the period; 0 = all cameras at once)
+    camera_phase_spread: float
     robots: Mapping[str, RobotOverride] = field(default_factory=dict)
     source: str = ""
 
@@ -516,6 +520,7 @@ def _build(data: dict, source: str) -> FieldConfig:
         referee=referee,
         lockstep_deadline_s=r.pos("lockstep.deadline_s"),
         watchdog_s=r.pos("realtime.watchdog_s"),
+        camera_phase_spread=r.frac("realtime.camera_phase_spread_frac"),
         robots=robots,
         source=source,
     )

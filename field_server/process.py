@@ -25,6 +25,12 @@ then takes commands on ``rc/<field>/robot/*/*/cmd``:
 * **realtime**: ticks follow the wall clock (``--speed`` times real time); the
   newest command of each robot applies; a robot whose commands stop for longer
   than the watchdog (``realtime.watchdog_s``, ``--watchdog``) is halted.
+  Robots' cameras are not synchronized: the perception of the robot in roster
+  slot ``i`` of ``N`` (computed at the tick start, ``tick = k``) is published
+  ``i / N * realtime.camera_phase_spread_frac`` of a frame period after the
+  tick start (:func:`camera_phases`); slot 0 goes out with the clock, the
+  others after the truth and referee messages of the tick.  Lockstep publishes
+  all perceptions at once, in the order above.
 
 A robot whose command is missing keeps its last command (a real walk engine
 keeps walking); a kick acts only in the tick whose command names it; a robot
@@ -117,6 +123,19 @@ def parse_robots(specs: list[str]) -> list[tuple[str, int, str]]:
 RTT_WINDOW = 20_000  #: round trips kept for the statistics (the newest)
 
 
+def camera_phases(ids, spread: float) -> dict[tuple[str, int], float]:
+    """Camera phase of each robot as a fraction of the frame period: slot ``i`` of ``N`` fires at ``i / N * spread``.
+
+    ``ids`` in roster order (the slot is the position); ``spread`` in [0, 1]
+    (``realtime.camera_phase_spread_frac``), so every phase lies in ``[0, 1)``
+    of the period and the schedule is the same in every run.
+    """
+    if not 0.0 <= spread <= 1.0:
+        raise ValueError(f"camera phase spread must be a fraction of the frame period in [0, 1], got {spread!r}")
+    ids = list(ids)
+    return {rid: i / len(ids) * spread for i, rid in enumerate(ids)}
+
+
 class FieldProcess:
     """The field server's main loop; see the module docstring."""
 
@@ -135,6 +154,9 @@ class FieldProcess:
         self.lockstep = args.mode == "lockstep"
         self.deadline = args.deadline if args.deadline is not None else cfg.lockstep_deadline_s
         self.watchdog_s = args.watchdog if args.watchdog is not None else cfg.watchdog_s
+        self.phase_spread = 0.0 if self.lockstep else cfg.camera_phase_spread  #: realtime camera phases
+        #: realtime: perceptions of the announced tick still to publish, (wall time due, team, number, Perception), by time
+        self._due: list[tuple[float, str, int, M.Perception]] = []
         if not self.deadline > 0 or not self.watchdog_s > 0 or not args.speed > 0:
             raise ValueError("--deadline, --watchdog and --speed must be > 0")
         self.wait_agents = args.wait_agents if args.wait_agents is not None else (1 if self.lockstep else 0)
@@ -329,16 +351,37 @@ class FieldProcess:
 
     # ------------------------------------------------------------ ticks
 
-    def _publish(self) -> None:
+    def _publish(self, tick_start: float = 0.0, tick_s: float = 0.0) -> None:
+        """Announce the current tick; in realtime, perceptions with a later camera phase are queued in ``_due``.
+
+        ``tick_start`` is the tick's scheduled wall time (``time.monotonic``), ``tick_s`` its wall length.
+        """
         sim, k = self.sim, self.keys
         self._pub(k.clock(), True).put(codec.encode(sim.clock(lockstep=self.lockstep)))
+        phases = camera_phases(sim.ids, self.phase_spread)
+        self._due = []
         for (team, n), p in sim.perceptions().items():
-            self._pub(k.perception(team, n), self.lockstep).put(codec.encode(p))
-            self._sent[(team, n)] = (p.tick, time.perf_counter())
+            f = phases[(team, n)]
+            if f > 0.0:
+                self._due.append((tick_start + f * tick_s, team, n, p))
+            else:
+                self._put_perception(team, n, p)
+        self._due.sort(key=lambda d: d[0])
         self._pub(k.truth(), False).put(codec.encode(sim.truth()))
         ref = self._pub(k.referee(), True)
         for e in sim.events():
             ref.put(codec.encode(e))
+
+    def _put_perception(self, team: str, n: int, p: M.Perception) -> None:
+        self._pub(self.keys.perception(team, n), self.lockstep).put(codec.encode(p))
+        self._sent[(team, n)] = (p.tick, time.perf_counter())
+
+    def _publish_due(self, now: float, everything: bool = False) -> None:
+        """Publish the queued perceptions whose camera phase has come (all of them with ``everything``)."""
+        due = self._due
+        while due and (everything or due[0][0] <= now):
+            _, team, n, p = due.pop(0)
+            self._put_perception(team, n, p)
 
     def _register_joining(self) -> None:
         for rid in list(self._joining):
@@ -434,15 +477,22 @@ class FieldProcess:
     def _wait_realtime(self, until: float) -> bool:
         self._abort_wait = False
         while not self.node.stopping.is_set():
-            left = until - time.monotonic()
+            now = time.monotonic()
+            self._publish_due(now)
+            left = until - now
             if left <= 0.0:
                 break
-            item = self.node.next(min(left, POLL_S))
+            if self._due:
+                left = min(left, self._due[0][0] - now)
+            item = self.node.next(max(0.0, min(left, POLL_S)))
             if item is not None:
                 self._handle(item)
                 self._drain()
             if self._abort_wait:
                 return False
+        if self.node.stopping.is_set():
+            return True
+        self._publish_due(0.0, everything=True)  # every camera phase lies inside the period: none is left normally
         for rid in self.watchdog.expired(among=self.live & set(self.sim.index)) - self.halted:
             self.sim.stop(rid)
             self.halted.add(rid)
@@ -509,7 +559,7 @@ class FieldProcess:
                     self._register_joining()
                     if self.lockstep:
                         self.coord.begin(sim.tick)
-                    self._publish()
+                    self._publish(next_wall, tick_s)
                     begun = True
                     next_wall += tick_s
                     self._rate.append(time.monotonic())

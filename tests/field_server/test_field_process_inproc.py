@@ -107,3 +107,77 @@ def test_commands_naming_another_robot_or_a_tick_ahead_of_the_field_are_dropped_
     n = st["total_ticks"]  # the commands of each stepped tick were handled (the final tick's may not be)
     assert proc.counts["dropped_tick_ahead"] == n and proc.counts["on_time"] == n and st["early"] == 0
     assert st["rejected"] == {keys.command("blue", 1): n}
+
+
+def _perception_log(agent, keys, robots):
+    """Subscribe to the clock and the robots' perceptions; log (what, tick, monotonic time) in arrival order."""
+    import time
+
+    log = []
+    agent.subscribe(keys.clock(), lambda k, p: log.append(("clock", codec.decode(p, M.Clock).tick, time.monotonic())))
+    agent.subscribe(keys.truth(), lambda k, p: log.append(("truth", codec.decode(p, M.Truth).tick, time.monotonic())))
+    for team, n in robots:
+        agent.subscribe(keys.perception(team, n),
+                        lambda k, p, rid=(team, n): log.append((rid, codec.decode(p, M.Perception).tick, time.monotonic())))
+    return log
+
+
+def test_camera_phases_follow_the_roster_slot_within_the_period():
+    ids = [("blue", 1), ("blue", 2), ("red", 1), ("red", 2)]
+    assert process.camera_phases(ids, 1.0) == {("blue", 1): 0.0, ("blue", 2): 0.25, ("red", 1): 0.5, ("red", 2): 0.75}
+    assert set(process.camera_phases(ids, 0.0).values()) == {0.0}
+    try:
+        process.camera_phases(ids, 1.5)
+    except ValueError as exc:
+        assert "phase spread" in str(exc)
+    else:
+        raise AssertionError("a spread above one period was accepted")
+
+
+def test_realtime_publishes_each_robots_perception_at_its_camera_phase():
+    import statistics
+
+    net = FakeNetwork()
+    keys = Keys("ph")
+    agent = FakeBus(net)
+    robots = [("blue", 1), ("blue", 2), ("red", 1), ("red", 2)]
+    log = _perception_log(agent, keys, robots)
+    # speed 0.5: a frame period of 66.7 ms, phases 0, 16.7, 33.3, 50 ms (field.toml spread 1.0)
+    args = make_args("--field", "ph", "--pitch", "spl", "--robots", *(f"{t}/{n}:nao" for t, n in robots),
+                     "--mode", "realtime", "--speed", "0.5", "--ticks", "24")
+    proc, th = start(args, net)
+    th.start()
+    th.join(60)
+    assert not th.is_alive()
+    period = 1.0 / (30.0 * 0.5)
+    clock_at = {tick: t for what, tick, t in log if what == "clock"}
+    offsets = {rid: [] for rid in robots}
+    for what, tick, t in log:
+        if what in offsets and tick < 24:  # tick 24 is announced, then the run ends
+            offsets[what].append(t - clock_at[tick])
+    for slot, rid in enumerate(robots):
+        assert len(offsets[rid]) == 24, rid  # every tick's perception went out, tick k after clock k
+        phase = slot / len(robots) * period
+        med = statistics.median(offsets[rid])
+        assert phase - 0.002 <= med <= phase + 0.012, (rid, med, phase)
+    # within each tick the perceptions arrive in slot order, the later slots after the tick's truth
+    for tick in range(24):
+        order = [what for what, k, _ in log if k == tick and what != "clock"]
+        assert order == [robots[0], "truth", *robots[1:]], (tick, order)
+
+
+def test_lockstep_publishes_every_perception_of_a_tick_at_once():
+    net = FakeNetwork()
+    keys = Keys("pl")
+    agent = FakeBus(net)
+    robots = [("blue", 1), ("blue", 2), ("red", 1), ("red", 2)]
+    log = _perception_log(agent, keys, robots)
+    args = make_args("--field", "pl", "--pitch", "spl", "--robots", *(f"{t}/{n}:nao" for t, n in robots),
+                     "--deadline", "0.02", "--ticks", "6", "--wait-agents", "0")
+    proc, th = start(args, net)
+    th.start()
+    th.join(60)
+    assert not th.is_alive()
+    for tick in range(6):
+        order = [what for what, k, _ in log if k == tick]
+        assert order == ["clock", *robots, "truth"], (tick, order)
