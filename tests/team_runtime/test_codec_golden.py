@@ -1,0 +1,58 @@
+"""The wire bytes stay those of tests/data/codec_golden.json, and any msgpack client reads them."""
+
+from __future__ import annotations
+
+import json
+from enum import Enum
+
+import msgpack
+import pytest
+from codec_samples import GOLDEN, samples
+
+from team_runtime import codec
+from team_runtime import messages as M
+
+GOLD = json.loads(GOLDEN.read_text())
+BY_NAME = {row["name"]: row for row in GOLD["samples"]}
+SAMPLES = samples()
+
+
+def positional(obj):
+    """A message as the plain msgpack values it stands for: arrays of fields in order, enum values."""
+    names = getattr(type(obj), "__struct_fields__", None)
+    if names is None and hasattr(obj, "__dataclass_fields__"):
+        names = tuple(obj.__dataclass_fields__)
+    if names is not None:
+        return [positional(getattr(obj, n)) for n in names]
+    if isinstance(obj, Enum):
+        return obj.value
+    if isinstance(obj, tuple):
+        return [positional(x) for x in obj]
+    return obj
+
+
+def test_golden_file_covers_every_message_type_and_every_sample():
+    assert GOLD["schema_version"] == codec.SCHEMA_VERSION
+    assert sorted(BY_NAME) == sorted(name for name, _ in SAMPLES)
+    counts = {cls.__name__: 0 for cls in M.MESSAGE_TYPES.values()}
+    for row in GOLD["samples"]:
+        counts[row["type"]] += 1
+    assert min(counts.values()) >= 3, counts
+
+
+@pytest.mark.parametrize("name,msg", SAMPLES, ids=[n for n, _ in SAMPLES])
+def test_encode_gives_the_golden_bytes_and_decode_gives_the_message(name, msg):
+    gold = bytes.fromhex(BY_NAME[name]["hex"])
+    assert codec.encode(msg) == gold
+    back = codec.decode(gold)
+    assert type(back) is type(msg) and back == msg
+    assert codec.decode(gold, type(msg)) == msg
+
+
+@pytest.mark.parametrize("name,msg", SAMPLES, ids=[n for n, _ in SAMPLES])
+def test_plain_msgpack_decodes_every_message(name, msg):
+    gold = bytes.fromhex(BY_NAME[name]["hex"])
+    assert gold[0] == codec.SCHEMA_VERSION
+    assert M.MESSAGE_TYPES[gold[1]] is type(msg)
+    body = msgpack.unpackb(gold[2:], raw=False)
+    assert body == positional(msg)
