@@ -96,7 +96,7 @@ def samples() -> list[tuple[str, object]]:
         ("referee_goal", M.RefereeEvent(tick=450, sim_time=15.0, kind="goal", state=M.GameState.PLAYING, team="blue", detail="shot from 2.1 m", score_blue=1, score_red=0)),
         ("referee_long_detail", M.RefereeEvent(tick=M.MAX_TICK, sim_time=1e9, kind="timeout", state=M.GameState.FINISHED, team="", detail="é" * 512, score_blue=10_000, score_red=10_000)),
     ]
-    out += [(f"referee_{k}", M.RefereeEvent(tick=100 + i, sim_time=3.0 + i, kind=k, state=M.GameState.SET, team="red" if i % 2 else "", detail=k * 3)) for i, k in enumerate(sorted(M.REFEREE_KINDS))]
+    out += [(f"referee_kind_{k}", M.RefereeEvent(tick=100 + i, sim_time=3.0 + i, kind=k, state=M.GameState.SET, team="red" if i % 2 else "", detail=k * 3)) for i, k in enumerate(sorted(M.REFEREE_KINDS))]
     # Telemetry
     contrib = (M.FeatureContribution("ball.u", 0.07), M.FeatureContribution("ball.area", 0.05))
     tbase = dict(

@@ -33,7 +33,9 @@ def positional(obj):
 
 def test_golden_file_covers_every_message_type_and_every_sample():
     assert GOLD["schema_version"] == codec.SCHEMA_VERSION
-    assert sorted(BY_NAME) == sorted(name for name, _ in SAMPLES)
+    names = [name for name, _ in SAMPLES]
+    assert len(set(names)) == len(names) == len(GOLD["samples"])
+    assert sorted(BY_NAME) == sorted(names)
     counts = {cls.__name__: 0 for cls in M.MESSAGE_TYPES.values()}
     for row in GOLD["samples"]:
         counts[row["type"]] += 1
