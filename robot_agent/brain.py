@@ -26,12 +26,13 @@ the keyboard drives; cases recorded at 4 Hz, majority-voted on close),
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections import Counter, deque
 from pathlib import Path
 from typing import Any
+
+import msgspec
 
 from team_runtime.geometry import angle_distance
 from team_runtime.latency import percentiles_ms
@@ -252,7 +253,7 @@ class AiboBrain:
         hidden = self._predicted_ball(p, ball, occluders) if occluders else None
         self.hidden_ball = hidden is not None
         if hidden is not None:  # the modules see the predicted ball behind the robot that hides it
-            seen = dataclasses.replace(p, objects=p.objects + (hidden,))
+            seen = msgspec.structs.replace(p, objects=p.objects + (hidden,))
             self.counts["hidden_ball_frames"] += 1
         t0 = time.perf_counter()
         dec = self.hierarchy.step(seen, sit)

@@ -1,11 +1,19 @@
-"""Typed messages of the data flow in docs/design.md, as frozen plain-data classes.
+"""Typed messages of the data flow in docs/design.md, as frozen msgspec Structs.
 
-Every message is a frozen, slotted dataclass.  Units are SI and angles are
+Every message is a frozen ``msgspec.Struct`` with ``array_like=True``: on the
+wire (:mod:`team_runtime.codec`) it is a MessagePack array of its fields in
+declaration order, nested messages arrays too.  Units are SI and angles are
 radians; the field frame is centred on the centre spot with x towards the goal
 that the blue team attacks; the robot frame has x forward and y to the left.
-Each field's unit and valid range live in its ``metadata`` so that the codec
-(:mod:`team_runtime.codec`) validates against the same numbers that the
-docstrings state.
+Each field's unit, valid range and doc live in its type annotation
+(``Annotated[float, msgspec.Meta(ge=..., le=..., description=..., extra={"unit": ...})]``),
+so the decoder checks the same numbers that the docs state.
+
+Constructing a message does not validate it: messages built inside a process
+are trusted (issue 12: validation at the process boundary, not on internal
+objects in the loop).  :func:`team_runtime.codec.decode` validates every field
+of what arrives; :func:`team_runtime.codec.validate` checks one that a program
+built.
 
 Messages and their keys (see :mod:`team_runtime.keys`):
 
@@ -20,11 +28,12 @@ Telemetry     ``rc/<field>/robot/<team>/<n>/telemetry``
 ============  =====================================================
 """
 
-from __future__ import annotations
-
 import math
-from dataclasses import dataclass, field
 from enum import Enum
+from typing import Annotated, Any, Literal
+
+import msgspec
+from msgspec import Meta
 
 # Generous sanity bounds: anything beyond is a malformed message, not a fast
 # robot.  The field server clamps commands to each robot model's own limits.
@@ -37,15 +46,53 @@ MAX_OBJECTS = 64  #: camera objects in one perception
 MAX_ROBOTS = 32  #: robots in one truth or team-world message
 MAX_CONTRIBUTIONS = 8  #: largest per-feature distance terms in one telemetry message
 MAX_CASES = 10_000_000  #: sanity bound of a casebase size or case id
+MAX_NAME_CHARS = 64  #: longest tag, behaviour, module, model, mode or feature name
+MAX_DETAIL_CHARS = 512  #: longest referee event detail
+TEAM_PATTERN = r"^[a-z][a-z0-9_]{0,15}$"  #: a team name: lower case, digits, underscore; 1-16 characters
+TEAM_OR_EMPTY_PATTERN = r"^(?:[a-z][a-z0-9_]{0,15})?$"  #: a team name, or empty for "no team"
 
 
-def _f(unit: str, lo: float = -math.inf, hi: float = math.inf, doc: str = ""):
-    """A float field with its unit and closed valid range."""
-    return field(metadata={"unit": unit, "range": (lo, hi), "doc": doc})
+def _meta(unit: str, doc: str, **constraints: Any) -> Meta:
+    return Meta(**constraints, description=doc or None, extra={"unit": unit})
 
 
-def _i(lo: int, hi: int, doc: str = ""):
-    return field(metadata={"unit": "1", "range": (lo, hi), "doc": doc})
+def _f(unit: str, lo: float, hi: float, doc: str = "") -> Any:
+    """A finite float in the closed range ``[lo, hi]``, with its unit (NaN fails both bounds)."""
+    return Annotated[float, _meta(unit, doc, ge=lo, le=hi)]
+
+
+def _i(lo: int, hi: int, doc: str = "") -> Any:
+    """An integer in the closed range ``[lo, hi]`` (a float or a boolean is refused)."""
+    return Annotated[int, _meta("1", doc, ge=lo, le=hi)]
+
+
+def _s(doc: str = "", max_len: int = MAX_NAME_CHARS, pattern: str | None = None) -> Any:
+    """A string of at most ``max_len`` characters, optionally matching ``pattern``."""
+    if pattern is not None:
+        return Annotated[str, _meta("-", doc, max_length=max_len, pattern=pattern)]
+    return Annotated[str, _meta("-", doc, max_length=max_len)]
+
+
+def _list(item: type, max_len: int, doc: str = "") -> Any:
+    """A tuple of nested messages, an array of arrays on the wire."""
+    return Annotated[tuple[item, ...], _meta("-", doc, max_length=max_len)]
+
+
+def _doc(tp: Any, unit: str, doc: str = "") -> Any:
+    return Annotated[tp, _meta(unit, doc)]
+
+
+Team = _s("team name", 16, TEAM_PATTERN)
+
+
+class Message(msgspec.Struct, frozen=True, array_like=True, forbid_unknown_fields=True, gc=False):
+    """Base of every message: frozen, positional on the wire, extra array items refused.
+
+    ``gc=False``: the garbage collector does not track messages (msgspec's
+    option; decoding a perception is ~15 % faster).  A message holds only
+    numbers, strings, enums and tuples of messages, so it cannot be part of
+    a reference cycle.
+    """
 
 
 class GameState(str, Enum):
@@ -78,31 +125,28 @@ class Kick(str, Enum):
     FAR_RIGHT = "far_right"
 
 
-@dataclass(frozen=True, slots=True)
-class Pose2D:
+class Pose2D(Message):
     """A planar pose in the field frame."""
 
-    x: float = _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
-    y: float = _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
-    theta: float = _f("rad", -4 * math.pi, 4 * math.pi, "heading, x axis = 0, counter-clockwise")
+    x: _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
+    y: _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
+    theta: _f("rad", -4 * math.pi, 4 * math.pi, "heading, x axis = 0, counter-clockwise")
 
 
-@dataclass(frozen=True, slots=True)
-class Clock:
+class Clock(Message):
     """One simulation tick, published by the field server on ``rc/<field>/clock``.
 
     In lockstep mode the server waits for each live agent's command for
     ``tick`` before it advances.
     """
 
-    tick: int = _i(0, MAX_TICK, "control tick number (one camera frame)")
-    sim_time: float = _f("s", 0.0, 1e9, "simulated time since the start of the run")
-    state: GameState = field(metadata={"unit": "-", "doc": "referee game state"})
-    lockstep: bool = field(metadata={"unit": "-", "doc": "True when the server waits for commands"})
+    tick: _i(0, MAX_TICK, "control tick number (one camera frame)")
+    sim_time: _f("s", 0.0, 1e9, "simulated time since the start of the run")
+    state: _doc(GameState, "-", "referee game state")
+    lockstep: _doc(bool, "-", "True when the server waits for commands")
 
 
-@dataclass(frozen=True, slots=True)
-class CameraObject:
+class CameraObject(Message):
     """An object seen in one camera frame (paper 1 §3.1: centroid, area, clipping).
 
     ``u`` grows to the right of the image and ``v`` downwards, both normalized
@@ -113,16 +157,15 @@ class CameraObject:
     robots.
     """
 
-    kind: ObjectKind = field(metadata={"unit": "-"})
-    u: float = _f("1", 0.0, 1.0, "normalized horizontal centroid, 0 = left edge")
-    v: float = _f("1", 0.0, 1.0, "normalized vertical centroid, 0 = top edge")
-    area: float = _f("1", 0.0, 1.0, "fraction of the image")
-    clipped: bool = field(default=False, metadata={"unit": "-"})
-    tag: str = field(default="", metadata={"unit": "-"})
+    kind: ObjectKind
+    u: _f("1", 0.0, 1.0, "normalized horizontal centroid, 0 = left edge")
+    v: _f("1", 0.0, 1.0, "normalized vertical centroid, 0 = top edge")
+    area: _f("1", 0.0, 1.0, "fraction of the image")
+    clipped: _doc(bool, "-", "part of the object is outside the frame or hidden") = False
+    tag: _s("which goal or beacon; empty for balls and robots") = ""
 
 
-@dataclass(frozen=True, slots=True)
-class Perception:
+class Perception(Message):
     """What one robot's sensors report for one camera frame.
 
     Published by the field server on ``rc/<field>/robot/<team>/<n>/perception``.
@@ -132,21 +175,20 @@ class Perception:
     in the field frame, a stand-in for a localization module.
     """
 
-    tick: int = _i(0, MAX_TICK)
-    sim_time: float = _f("s", 0.0, 1e9)
-    team: str = field(metadata={"unit": "-"})
-    number: int = _i(1, MAX_ROBOT_NUMBER)
-    head_pan: float = _f("rad", -math.pi, math.pi, "measured head pan (yaw), left positive")
-    head_nod: float = _f("rad", -math.pi, math.pi, "measured head nod (pitch), down positive")
-    odom_dx: float = _f("m", -10.0, 10.0)
-    odom_dy: float = _f("m", -10.0, 10.0)
-    odom_dtheta: float = _f("rad", -2 * math.pi, 2 * math.pi)
-    pose: Pose2D = field(metadata={"unit": "m, rad"})
-    objects: tuple[CameraObject, ...] = field(default=(), metadata={"unit": "-", "max_len": MAX_OBJECTS})
+    tick: _i(0, MAX_TICK)
+    sim_time: _f("s", 0.0, 1e9)
+    team: Team
+    number: _i(1, MAX_ROBOT_NUMBER)
+    head_pan: _f("rad", -math.pi, math.pi, "measured head pan (yaw), left positive")
+    head_nod: _f("rad", -math.pi, math.pi, "measured head nod (pitch), down positive")
+    odom_dx: _f("m", -10.0, 10.0)
+    odom_dy: _f("m", -10.0, 10.0)
+    odom_dtheta: _f("rad", -2 * math.pi, 2 * math.pi)
+    pose: _doc(Pose2D, "m, rad", "noisy self-localization estimate")
+    objects: _list(CameraObject, MAX_OBJECTS) = ()
 
 
-@dataclass(frozen=True, slots=True)
-class Command:
+class Command(Message):
     """A robot's motion command for one tick, on ``rc/<field>/robot/<team>/<n>/cmd``.
 
     Speeds are in the robot frame.  The field server clamps them to the robot
@@ -155,112 +197,108 @@ class Command:
     speed.  ``kick`` is ``None`` for no kick.
     """
 
-    tick: int = _i(0, MAX_TICK, "the clock tick this command answers")
-    team: str = field(metadata={"unit": "-"})
-    number: int = _i(1, MAX_ROBOT_NUMBER)
-    forward: float = _f("m/s", -MAX_SPEED_M_S, MAX_SPEED_M_S)
-    strafe: float = _f("m/s", -MAX_SPEED_M_S, MAX_SPEED_M_S, "left positive")
-    turn: float = _f("rad/s", -MAX_TURN_RAD_S, MAX_TURN_RAD_S, "counter-clockwise positive")
-    head_pan: float = _f("rad", -math.pi, math.pi)
-    head_nod: float = _f("rad", -math.pi, math.pi)
-    kick: Kick | None = field(default=None, metadata={"unit": "-"})
+    tick: _i(0, MAX_TICK, "the clock tick this command answers")
+    team: Team
+    number: _i(1, MAX_ROBOT_NUMBER)
+    forward: _f("m/s", -MAX_SPEED_M_S, MAX_SPEED_M_S)
+    strafe: _f("m/s", -MAX_SPEED_M_S, MAX_SPEED_M_S, "left positive")
+    turn: _f("rad/s", -MAX_TURN_RAD_S, MAX_TURN_RAD_S, "counter-clockwise positive")
+    head_pan: _f("rad", -math.pi, math.pi)
+    head_nod: _f("rad", -math.pi, math.pi)
+    kick: _doc(Kick | None, "-", "None: no kick") = None
 
 
-@dataclass(frozen=True, slots=True)
-class BallEstimate:
+class BallEstimate(Message):
     """A ball estimate in the field frame with its position covariance."""
 
-    x: float = _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
-    y: float = _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
-    vx: float = _f("m/s", -MAX_SPEED_M_S, MAX_SPEED_M_S)
-    vy: float = _f("m/s", -MAX_SPEED_M_S, MAX_SPEED_M_S)
-    cov_xx: float = _f("m^2", 0.0, 1e6)
-    cov_xy: float = _f("m^2", -1e6, 1e6)
-    cov_yy: float = _f("m^2", 0.0, 1e6)
-    age: float = _f("s", 0.0, 1e9, "time since the ball was last seen")
+    x: _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
+    y: _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
+    vx: _f("m/s", -MAX_SPEED_M_S, MAX_SPEED_M_S)
+    vy: _f("m/s", -MAX_SPEED_M_S, MAX_SPEED_M_S)
+    cov_xx: _f("m^2", 0.0, 1e6)
+    cov_xy: _f("m^2", -1e6, 1e6)
+    cov_yy: _f("m^2", 0.0, 1e6)
+    age: _f("s", 0.0, 1e9, "time since the ball was last seen")
 
 
-@dataclass(frozen=True, slots=True)
-class SeenRobot:
+class SeenRobot(Message):
     """A robot that the sender sees, in the field frame."""
 
-    team: str = field(metadata={"unit": "-"})
-    x: float = _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
-    y: float = _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
+    team: Team
+    x: _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
+    y: _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
 
 
-@dataclass(frozen=True, slots=True)
-class TeamWorld:
+class TeamWorld(Message):
     """One robot's world model, shared with its mates on ``rc/<field>/team/<team>/<n>/world``."""
 
-    tick: int = _i(0, MAX_TICK)
-    team: str = field(metadata={"unit": "-"})
-    number: int = _i(1, MAX_ROBOT_NUMBER)
-    pose: Pose2D = field(metadata={"unit": "m, rad"})
-    ball: BallEstimate | None = field(default=None, metadata={"unit": "-"})
-    robots: tuple[SeenRobot, ...] = field(default=(), metadata={"unit": "-", "max_len": MAX_ROBOTS})
-    behaviour: str = field(default="", metadata={"unit": "-", "doc": "active behaviour id"})
+    tick: _i(0, MAX_TICK)
+    team: Team
+    number: _i(1, MAX_ROBOT_NUMBER)
+    pose: _doc(Pose2D, "m, rad")
+    ball: _doc(BallEstimate | None, "-", "None: no ball estimate") = None
+    robots: _list(SeenRobot, MAX_ROBOTS) = ()
+    behaviour: _s("active behaviour id") = ""
 
 
-@dataclass(frozen=True, slots=True)
-class RobotTruth:
+class RobotTruth(Message):
     """Ground-truth state of one robot."""
 
-    team: str = field(metadata={"unit": "-"})
-    number: int = _i(1, MAX_ROBOT_NUMBER)
-    pose: Pose2D = field(metadata={"unit": "m, rad"})
-    head_pan: float = _f("rad", -math.pi, math.pi)
-    head_nod: float = _f("rad", -math.pi, math.pi)
-    penalized: bool = field(default=False, metadata={"unit": "-"})
+    team: Team
+    number: _i(1, MAX_ROBOT_NUMBER)
+    pose: _doc(Pose2D, "m, rad")
+    head_pan: _f("rad", -math.pi, math.pi)
+    head_nod: _f("rad", -math.pi, math.pi)
+    penalized: _doc(bool, "-") = False
 
 
-@dataclass(frozen=True, slots=True)
-class Truth:
+class Truth(Message):
     """Ground truth of the whole pitch on ``rc/<field>/truth``.
 
     For recorders, monitors and experiments only: agents never read it.
     """
 
-    tick: int = _i(0, MAX_TICK)
-    sim_time: float = _f("s", 0.0, 1e9)
-    robots: tuple[RobotTruth, ...] = field(metadata={"unit": "-", "max_len": MAX_ROBOTS})
-    ball_x: float = _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
-    ball_y: float = _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
-    ball_vx: float = _f("m/s", -MAX_SPEED_M_S, MAX_SPEED_M_S)
-    ball_vy: float = _f("m/s", -MAX_SPEED_M_S, MAX_SPEED_M_S)
-    score_blue: int = _i(0, 10_000)
-    score_red: int = _i(0, 10_000)
-    state: GameState = field(metadata={"unit": "-"})
+    tick: _i(0, MAX_TICK)
+    sim_time: _f("s", 0.0, 1e9)
+    robots: _list(RobotTruth, MAX_ROBOTS)
+    ball_x: _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
+    ball_y: _f("m", -MAX_FIELD_COORD_M, MAX_FIELD_COORD_M)
+    ball_vx: _f("m/s", -MAX_SPEED_M_S, MAX_SPEED_M_S)
+    ball_vy: _f("m/s", -MAX_SPEED_M_S, MAX_SPEED_M_S)
+    score_blue: _i(0, 10_000)
+    score_red: _i(0, 10_000)
+    state: GameState
 
 
-@dataclass(frozen=True, slots=True)
-class RefereeEvent:
+RefereeKind = Literal["state", "goal", "out", "kickoff", "collision", "scenario", "timeout"]
+REFEREE_KINDS = frozenset(RefereeKind.__args__)  #: every ``RefereeEvent.kind``
+
+
+class RefereeEvent(Message):
     """A referee event on ``rc/<field>/referee``.
 
     ``kind`` is one of ``state``, ``goal``, ``out``, ``kickoff``, ``collision``,
     ``scenario``, ``timeout``; ``team`` names the team concerned (or is empty).
     """
 
-    tick: int = _i(0, MAX_TICK)
-    sim_time: float = _f("s", 0.0, 1e9)
-    kind: str = field(metadata={"unit": "-"})
-    state: GameState = field(metadata={"unit": "-"})
-    team: str = field(default="", metadata={"unit": "-"})
-    detail: str = field(default="", metadata={"unit": "-"})
-    score_blue: int = field(default=0, metadata={"unit": "1", "range": (0, 10_000)})
-    score_red: int = field(default=0, metadata={"unit": "1", "range": (0, 10_000)})
+    tick: _i(0, MAX_TICK)
+    sim_time: _f("s", 0.0, 1e9)
+    kind: _doc(RefereeKind, "-", "what happened")
+    state: GameState
+    team: _s("team concerned; empty: none", 16, TEAM_OR_EMPTY_PATTERN) = ""
+    detail: _s("free text for people", MAX_DETAIL_CHARS) = ""
+    score_blue: _i(0, 10_000) = 0
+    score_red: _i(0, 10_000) = 0
 
 
-@dataclass(frozen=True, slots=True)
-class FeatureContribution:
+class FeatureContribution(Message):
     """One feature's share ``w_i * delta_i / sum(w)`` of a retrieval distance (paper 1 §3.2)."""
 
-    name: str = field(metadata={"unit": "-", "doc": "feature name of the case layout"})
-    value: float = _f("1", 0.0, 1.0, "share of the normalized distance")
+    name: _s("feature name of the case layout")
+    value: _f("1", 0.0, 1.0, "share of the normalized distance")
 
 
-@dataclass(frozen=True, slots=True)
-class Telemetry:
+class Telemetry(Message):
     """What a robot agent reports about itself for monitors, on ``rc/<field>/robot/<team>/<n>/telemetry``.
 
     Published at most ``telemetry_hz`` times per simulated second (the agent's
@@ -275,30 +313,28 @@ class Telemetry:
     :class:`Perception`).
     """
 
-    tick: int = _i(0, MAX_TICK, "tick of the perception this report follows")
-    sim_time: float = _f("s", 0.0, 1e9)
-    team: str = field(metadata={"unit": "-"})
-    number: int = _i(1, MAX_ROBOT_NUMBER)
-    model: str = field(metadata={"unit": "-", "doc": "robot model name (team_runtime/config/robots)"})
-    mode: str = field(metadata={"unit": "-", "doc": "learn, demonstrate, play or expert"})
-    behaviour: str = field(metadata={"unit": "-", "doc": "active behaviour id"})
-    module: str = field(metadata={"unit": "-", "doc": "module of the last retrieval (empty: none)"})
-    case_id: int | None = field(metadata={"unit": "1", "range": (0, MAX_CASES), "doc": "retrieved case id"})
-    distance: float | None = _f("1", 0.0, 1e6, "retrieval distance (normalized Manhattan)")
-    contributions: tuple[FeatureContribution, ...] = field(metadata={"unit": "-", "max_len": MAX_CONTRIBUTIONS})
-    casebase_size: int = _i(0, MAX_CASES, "cases in all the robot's casebases")
-    step_ms_p50: float = _f("ms", 0.0, 1e6, "median brain step time over the recent steps")
-    pose: Pose2D = field(metadata={"unit": "m, rad", "doc": "the robot's own pose estimate"})
-    head_pan: float = _f("rad", -math.pi, math.pi, "measured head pan of the frame, left positive")
-    head_nod: float = _f("rad", -math.pi, math.pi, "measured head nod of the frame, down positive")
-    ball: BallEstimate | None = field(metadata={"unit": "-", "doc": "EKF ball estimate (None: lost)"})
-    objects: tuple[CameraObject, ...] = field(metadata={"unit": "-", "max_len": MAX_OBJECTS})
+    tick: _i(0, MAX_TICK, "tick of the perception this report follows")
+    sim_time: _f("s", 0.0, 1e9)
+    team: Team
+    number: _i(1, MAX_ROBOT_NUMBER)
+    model: _s("robot model name (team_runtime/config/robots)")
+    mode: _s("learn, demonstrate, play or expert")
+    behaviour: _s("active behaviour id")
+    module: _s("module of the last retrieval (empty: none)")
+    case_id: _i(0, MAX_CASES, "retrieved case id") | None
+    distance: _f("1", 0.0, 1e6, "retrieval distance (normalized Manhattan)") | None
+    contributions: _list(FeatureContribution, MAX_CONTRIBUTIONS, "largest terms first")
+    casebase_size: _i(0, MAX_CASES, "cases in all the robot's casebases")
+    step_ms_p50: _f("ms", 0.0, 1e6, "median brain step time over the recent steps")
+    pose: _doc(Pose2D, "m, rad", "the robot's own pose estimate")
+    head_pan: _f("rad", -math.pi, math.pi, "measured head pan of the frame, left positive")
+    head_nod: _f("rad", -math.pi, math.pi, "measured head nod of the frame, down positive")
+    ball: _doc(BallEstimate | None, "-", "EKF ball estimate (None: lost)")
+    objects: _list(CameraObject, MAX_OBJECTS)
 
-
-REFEREE_KINDS = frozenset({"state", "goal", "out", "kickoff", "collision", "scenario", "timeout"})
 
 #: Every top-level message, with its one-byte type code on the wire.
-MESSAGE_TYPES: dict[int, type] = {
+MESSAGE_TYPES: dict[int, type[Message]] = {
     1: Clock,
     2: Perception,
     3: Command,

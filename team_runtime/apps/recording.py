@@ -27,7 +27,6 @@ finds the first message at or after a time (for a timeline).
 from __future__ import annotations
 
 import bisect
-import dataclasses
 import json
 import math
 import os
@@ -176,7 +175,7 @@ def message_type(payload: bytes) -> str:
 
 def _schema_data(name: str) -> bytes:
     cls = next((c for c in M.MESSAGE_TYPES.values() if c.__name__ == name), None)
-    fields = [f.name for f in dataclasses.fields(cls)] if cls is not None else []
+    fields = list(cls.__struct_fields__) if cls is not None else []
     return json.dumps({"type": name, "wire": "codec v%d: version byte, type byte, msgpack array" % codec.SCHEMA_VERSION, "fields": fields}).encode()
 
 

@@ -19,11 +19,8 @@ SAMPLES = samples()
 
 def positional(obj):
     """A message as the plain msgpack values it stands for: arrays of fields in order, enum values."""
-    names = getattr(type(obj), "__struct_fields__", None)
-    if names is None and hasattr(obj, "__dataclass_fields__"):
-        names = tuple(obj.__dataclass_fields__)
-    if names is not None:
-        return [positional(getattr(obj, n)) for n in names]
+    if isinstance(obj, M.Message):
+        return [positional(getattr(obj, n)) for n in obj.__struct_fields__]
     if isinstance(obj, Enum):
         return obj.value
     if isinstance(obj, tuple):

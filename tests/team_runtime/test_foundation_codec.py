@@ -2,55 +2,53 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import msgpack
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from msgspec import inspect as mi
 
 from team_runtime import codec
 from team_runtime import messages as M
 
-STRUCTS = {c.__name__: c for c in (M.Pose2D, M.CameraObject, M.BallEstimate, M.SeenRobot, M.RobotTruth, M.FeatureContribution)}
-ENUMS = {"GameState": M.GameState, "ObjectKind": M.ObjectKind, "Kick": M.Kick}
 teams = st.from_regex(r"^[a-z][a-z0-9_]{0,15}$", fullmatch=True)
 
 
+def strategy_for_type(t: mi.Type, name: str) -> st.SearchStrategy:
+    """Valid values of one schema type (from ``msgspec.inspect``: ranges, lengths, patterns)."""
+    if isinstance(t, mi.Metadata):
+        return strategy_for_type(t.type, name)
+    if isinstance(t, mi.UnionType):
+        return st.one_of(*(strategy_for_type(x, name) for x in t.types))
+    if isinstance(t, mi.NoneType):
+        return st.none()
+    if isinstance(t, mi.FloatType):
+        return st.floats(min_value=t.ge, max_value=t.le, allow_nan=False, allow_infinity=False)
+    if isinstance(t, mi.IntType):
+        return st.integers(min_value=t.ge, max_value=t.le)
+    if isinstance(t, mi.BoolType):
+        return st.booleans()
+    if isinstance(t, mi.StrType):
+        if t.pattern is not None:
+            assert name == "team", name
+            return teams if t.pattern == M.TEAM_PATTERN else st.one_of(st.just(""), teams)
+        return st.text(max_size=min(20, t.max_length))
+    if isinstance(t, mi.LiteralType):
+        return st.sampled_from(sorted(t.values))
+    if isinstance(t, mi.EnumType):
+        return st.sampled_from(list(t.cls))
+    if isinstance(t, mi.StructType):
+        return st.builds(t.cls, **{f.name: strategy_for_type(f.type, f.name) for f in t.fields})
+    if isinstance(t, mi.VarTupleType):
+        return st.lists(strategy_for_type(t.item_type, name), max_size=min(6, t.max_length)).map(tuple)
+    raise AssertionError(f"no strategy for {name}: {t}")
+
+
 def strategy_for(cls: type) -> st.SearchStrategy:
-    """A hypothesis strategy drawing valid instances of a message class from its field metadata."""
-    kwargs = {}
-    for f in dataclasses.fields(cls):
-        ann = f.type if isinstance(f.type, str) else f.type.__name__
-        optional = ann.endswith(" | None")
-        base = ann.removesuffix(" | None")
-        if base == "float":
-            lo, hi = f.metadata["range"]
-            s = st.floats(min_value=lo, max_value=hi, allow_nan=False, allow_infinity=False)
-        elif base == "int":
-            lo, hi = f.metadata["range"]
-            s = st.integers(min_value=lo, max_value=hi)
-        elif base == "bool":
-            s = st.booleans()
-        elif base == "str":
-            if f.name == "team":
-                s = teams
-            elif f.name == "kind":
-                s = st.sampled_from(sorted(M.REFEREE_KINDS))
-            else:
-                s = st.text(max_size=20)
-        elif base in ENUMS:
-            s = st.sampled_from(list(ENUMS[base]))
-        elif base in STRUCTS:
-            s = strategy_for(STRUCTS[base])
-        elif base.startswith("tuple["):
-            inner = STRUCTS[base[6:-6]]
-            s = st.lists(strategy_for(inner), max_size=6).map(tuple)
-        else:
-            raise AssertionError(f"no strategy for {cls.__name__}.{f.name}: {ann}")
-        kwargs[f.name] = st.one_of(st.none(), s) if optional else s
-    return st.builds(cls, **kwargs)
+    """A hypothesis strategy drawing valid instances of a message class from its schema."""
+    return strategy_for_type(mi.type_info(cls), cls.__name__)
 
 
 ALL = list(M.MESSAGE_TYPES.values())
@@ -65,8 +63,9 @@ def test_every_message_round_trips(cls, data):
     assert wire[0] == codec.SCHEMA_VERSION
     back = codec.decode(wire)
     assert back == msg and type(back) is cls
-    # the generated decoder and the readable reference decoder agree
-    assert codec.REFERENCE_DECODERS[cls](msgpack.unpackb(wire[2:])) == msg
+    # a program-built valid message passes validate; plain msgpack reads the body as an array of the fields
+    assert codec.validate(msg) is msg and codec.encode(msg, check=True) == wire
+    assert len(msgpack.unpackb(wire[2:])) == len(cls.__struct_fields__)
 
 
 @settings(max_examples=400, deadline=None)

@@ -17,7 +17,6 @@ Samples arrive on the bus's threads; every method takes the one lock.
 
 from __future__ import annotations
 
-import dataclasses
 import threading
 from collections import deque
 from enum import Enum
@@ -33,9 +32,9 @@ DEFAULT_MODEL = "aibo-ers7"  #: the model drawn for a robot that has not reporte
 
 
 def to_json(obj: Any) -> Any:
-    """A message (nested dataclasses, enums, tuples) as plain JSON values."""
-    if dataclasses.is_dataclass(obj):
-        return {f.name: to_json(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    """A message (nested messages, enums, tuples) as plain JSON values, messages as objects by field name."""
+    if isinstance(obj, M.Message):
+        return {name: to_json(getattr(obj, name)) for name in obj.__struct_fields__}
     if isinstance(obj, Enum):
         return obj.value
     if isinstance(obj, (tuple, list)):
