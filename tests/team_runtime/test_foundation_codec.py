@@ -111,6 +111,8 @@ def _mutate(msg, path, value):
         node = node[i]
     if value is _DELETE:
         del node[path[-1]]
+    elif path[-1] == len(node):  # one past the end: an extra item
+        node.append(value)
     else:
         node[path[-1]] = value
     return codec.encode(msg)[:2] + msgpack.packb(body)
@@ -173,3 +175,88 @@ def test_ints_accepted_for_floats_and_converted():
 def test_encode_refuses_non_messages():
     with pytest.raises(TypeError):
         codec.encode(M.Pose2D(0.0, 0.0, 0.0))
+
+
+@pytest.mark.parametrize(
+    "msg,path,value,field,words",
+    [
+        (M.RefereeEvent(tick=1, sim_time=0.0, kind="goal", state=M.GameState.PLAYING), (2,), "cat", "kind", "not one of"),
+        (M.RefereeEvent(tick=1, sim_time=0.0, kind="goal", state=M.GameState.PLAYING), (5,), "x" * 513, "detail", "longer than 512"),
+        (M.RefereeEvent(tick=1, sim_time=0.0, kind="goal", state=M.GameState.PLAYING), (4,), "Red", "team", "team name"),
+        (_perception(), (11,), 0, "", "1 unexpected extra field"),
+        (_perception(), (10, 0, 6), 0, "objects[0]", "1 unexpected extra field"),
+        (_perception(), (10,), [[ "ball", 0.5, 0.5, 0.01, False, ""]] * 65, "objects", "more than 64 items"),
+        (_perception(), (10, 0, 5), "t" * 65, "objects[0].tag", "longer than 64"),
+        (_perception(), (9,), None, "pose", "expected an array, got NoneType"),
+        (_perception(), (0,), 1.0, "tick", "expected an integer, got float"),
+        (_perception(), (3,), True, "number", "expected an integer, got bool"),
+    ],
+)
+def test_more_decode_errors_name_the_field(msg, path, value, field, words):
+    with pytest.raises(codec.DecodeError) as err:
+        codec.decode(_mutate(msg, path, value))
+    assert err.value.message == type(msg).__name__
+    assert err.value.field == field
+    assert words in err.value.reason
+
+
+def test_empty_team_is_allowed_only_where_no_team_is_a_meaning():
+    ev = M.RefereeEvent(tick=1, sim_time=0.0, kind="state", state=M.GameState.READY, team="")
+    assert codec.decode(codec.encode(ev)) == ev
+    with pytest.raises(codec.DecodeError, match=r"Perception\.team: '' is not a team name"):
+        codec.decode(codec.encode(_perception(team="")))
+
+
+def test_constructing_does_not_validate_but_validate_and_check_do():
+    bad = _perception(pose=M.Pose2D(0.0, math.nan, 0.0))  # built inside a process: trusted, not checked
+    with pytest.raises(codec.DecodeError) as err:
+        codec.validate(bad)
+    assert (err.value.message, err.value.field) == ("Perception", "pose.y") and "non-finite" in err.value.reason
+    with pytest.raises(codec.DecodeError, match=r"Perception\.pose\.y: non-finite"):
+        codec.encode(bad, check=True)
+    with pytest.raises(codec.DecodeError, match=r"Perception\.pose\.y: non-finite"):
+        codec.decode(codec.encode(bad))  # the receiver refuses what the hot path sent unchecked
+    with pytest.raises(codec.DecodeError, match=r"Pose2D\.x: .*out of range"):
+        codec.validate(M.Pose2D(99.0, 0.0, 0.0))  # nested messages too
+    with pytest.raises(TypeError):
+        codec.validate((1, 2, 3))
+
+
+def test_any_msgpack_array_header_is_read():
+    # msgpack writers may use a 16-bit array header where a fixarray would do
+    msg = _perception()
+    wire = codec.encode(msg)
+    assert wire[2] == 0x90 | 11
+    assert codec.decode(wire[:2] + b"\xdc\x00\x0b" + wire[3:]) == msg
+    with pytest.raises(codec.DecodeError, match="Perception.objects: missing field"):
+        codec.decode(wire[:2] + b"\xdc\x00\x0a" + msgpack.packb(msgpack.unpackb(wire[2:])[:10])[1:])
+
+
+def test_nested_trailing_defaults_may_be_left_out_by_a_sender():
+    # msgspec's array rule for nested messages: a CameraObject of 4 items gets clipped=False, tag=""
+    body = msgpack.unpackb(codec.encode(_perception())[2:])
+    body[10][0] = body[10][0][:4]
+    back = codec.decode(codec.encode(_perception())[:2] + msgpack.packb(body))
+    assert back.objects[0] == M.CameraObject(M.ObjectKind.BALL, 0.5, 0.5, 0.01, False, "")
+    body[10][0] = body[10][0][:3]
+    with pytest.raises(codec.DecodeError, match=r"Perception\.objects\[0\]\.area: missing field"):
+        codec.decode(codec.encode(_perception())[:2] + msgpack.packb(body))
+
+
+def test_numpy_floats_encode_as_plain_floats():
+    import numpy as np
+
+    msg = _perception(head_nod=np.float64(0.25))
+    assert codec.encode(msg) == codec.encode(_perception(head_nod=0.25))
+    with pytest.raises(TypeError):
+        codec.encode(_perception(number=np.int64(2)))
+
+
+def test_messages_are_immutable_values():
+    import msgspec
+
+    p = _perception()
+    with pytest.raises(AttributeError):
+        p.tick = 4
+    q = msgspec.structs.replace(p, tick=4)
+    assert q.tick == 4 and p.tick == 3 and q != p and hash(p) == hash(_perception())
