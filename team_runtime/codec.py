@@ -76,12 +76,27 @@ def _array_header(n: int) -> bytes:
 
 _encode_body = msgspec.msgpack.Encoder(enc_hook=_enc_hook).encode
 _HEADERS = {cls: bytes((SCHEMA_VERSION, code)) for code, cls in M.MESSAGE_TYPES.items()}
-#: type code -> (class, typed decode function, the array header of its field count)
-_BY_CODE = {
-    code: (cls, msgspec.msgpack.Decoder(cls).decode, _array_header(len(cls.__struct_fields__)))
-    for code, cls in M.MESSAGE_TYPES.items()
-}
-_DECODERS: dict[type, Any] = {cls: dec for cls, dec, _ in _BY_CODE.values()}
+_DECODERS: dict[type, Any] = {cls: msgspec.msgpack.Decoder(cls).decode for cls in M.MESSAGE_TYPES.values()}
+
+
+def _fast_table() -> dict[bytes, tuple[type, Any]]:
+    """The first three bytes of a well-formed payload -> (class, typed decode).
+
+    A fixarray header fixes the field count exactly, so a top-level trailing
+    field with a default may not be left out; with a 16-bit header
+    (Telemetry's 18 fields) msgspec's own check fixes it, as long as every
+    field of such a message is required.
+    """
+    table = {}
+    for cls in M.MESSAGE_TYPES.values():
+        n = len(cls.__struct_fields__)
+        if n >= 16 and any(f.default is not msgspec.NODEFAULT for f in msgspec.structs.fields(cls)):
+            raise TypeError(f"{cls.__name__}: a message of 16 or more fields may not have defaults")
+        table[_HEADERS[cls] + _array_header(n)[:1]] = (cls, _DECODERS[cls])
+    return table
+
+
+_FAST = _fast_table()
 
 
 def encode(msg: Any, *, check: bool = False) -> bytes:
@@ -105,6 +120,18 @@ def decode(payload: bytes | bytearray | memoryview, expect: type | None = None) 
     ``expect`` restricts the accepted message class (a perception arriving on a
     command key is an error naming both).
     """
+    # fast path: version, type code and array header in one look-up, then msgspec
+    entry = _FAST.get(payload[:3]) if type(payload) is bytes else None
+    if entry is not None and (expect is None or entry[0] is expect):
+        try:
+            return entry[1](payload[2:])  # a 300-byte copy is cheaper than a memoryview slice
+        except Exception:  # msgspec.DecodeError, ValidationError: explained below
+            pass
+    return _decode_checked(payload, expect)
+
+
+def _decode_checked(payload: Any, expect: type | None) -> Any:
+    """:func:`decode` one check at a time, raising the :class:`DecodeError` that names the problem."""
     if type(payload) is not bytes:
         try:
             payload = bytes(payload)
@@ -114,17 +141,11 @@ def decode(payload: bytes | bytearray | memoryview, expect: type | None = None) 
         raise DecodeError("?", "", f"payload of {len(payload)} byte(s) is shorter than the 2-byte header")
     if payload[0] != SCHEMA_VERSION:
         raise DecodeError("?", "", f"unknown schema version {payload[0]} (this build speaks {SCHEMA_VERSION})")
-    entry = _BY_CODE.get(payload[1])
-    if entry is None:
+    cls = M.MESSAGE_TYPES.get(payload[1])
+    if cls is None:
         raise DecodeError("?", "", f"unknown message type code {payload[1]}")
-    cls, dec, head = entry
     if expect is not None and cls is not expect:
         raise DecodeError(expect.__name__, "", f"got a {cls.__name__} instead")
-    if payload.startswith(head, 2):  # the exact field count: msgspec does the rest
-        try:
-            return dec(payload[2:])  # a 300-byte copy is cheaper than a memoryview slice
-        except Exception:  # msgspec.DecodeError, ValidationError, anything: explained below
-            pass
     return _decode_slow(cls, payload[2:])
 
 
