@@ -89,7 +89,7 @@ class Message(msgspec.Struct, frozen=True, array_like=True, forbid_unknown_field
     """Base of every message: frozen, positional on the wire, extra array items refused.
 
     ``gc=False``: the garbage collector does not track messages (msgspec's
-    option; decoding a perception is ~15 % faster).  A message holds only
+    option; it makes allocating them, so decoding, cheaper).  A message holds only
     numbers, strings, enums and tuples of messages, so it cannot be part of
     a reference cycle.
     """
