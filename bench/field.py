@@ -37,12 +37,9 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # this checkout's packages, not an installed copy
+from field_server.sim import FieldSimulation  # noqa: E402
 from team_runtime.messages import Command, Kick  # noqa: E402
 from team_runtime.specs import load_pitch, load_robot  # noqa: E402
-
-from team_runtime.messages import Command, Kick  # noqa: E402
-
-from field_server.sim import FieldSimulation  # noqa: E402
 
 TARGET_X_REALTIME = 50.0  #: docs/design.md, "Targets": field server alone, 5 v 5, cameras on
 
