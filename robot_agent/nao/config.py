@@ -88,6 +88,17 @@ class ControllerFile(Schema):
     keeper_max_y_m: NonNegative
 
 
+class PerceptionFile(Schema):
+    """``[perception]``, read by perception.py: the goalie estimate (units in the names)."""
+
+    pixel_noise_px: NonNegative
+    area_noise_frac: NonNegative
+    fallback_sigma_m: Positive
+    min_range_m: Positive
+    max_range_m: Positive
+    edge_margin: NonNegative
+
+
 class NaoFile(Schema):
     """``robot_agent/nao/nao.toml``."""
 
@@ -97,6 +108,7 @@ class NaoFile(Schema):
     features: dict[str, FeatureFile]
     mlp: MlpFile
     controller: ControllerFile | None = None
+    perception: PerceptionFile | None = None
 
 
 @dataclass(frozen=True)
@@ -191,6 +203,7 @@ class NaoConfig:
     kick: KickSpec
     source: str
     controller: tuple[tuple[str, Any], ...] = ()  #: the [controller] table, read by controller.py
+    perception: tuple[tuple[str, Any], ...] = ()  #: the [perception] table, read by perception.py
 
     def level(self, name: str) -> LevelSpec:
         for lv in self.levels:
@@ -346,6 +359,7 @@ def load_nao_config(path: str | Path | None = None) -> NaoConfig:
         kick=kick,
         source=source,
         controller=tuple(r.get(data, "controller", "", dict, default={}).items()),
+        perception=tuple(r.get(data, "perception", "", dict, default={}).items()),
     )
 
 

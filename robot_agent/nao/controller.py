@@ -41,7 +41,7 @@ from ..tracking import BallTracker, TrackedBall, load_tracker_config, to_field
 from .config import NaoConfig, NaoConfigError, load_nao_config
 from .features import Geometry, Situation, canonical, canonical_heading
 from .hierarchy import Decision, HierarchicalAdapter
-from .perception import goalie_position
+from .perception import GoalieSensing, goalie_position
 from .rules import load_rules
 from .store import load_memory
 
@@ -148,6 +148,7 @@ class NaoController:
             self.robot.camera, ball_radius=self.pitch.ball_radius, config=tcfg, camera_forward=self.camera_forward
         )
         self.kick_x = self.robot.body.length / 2.0 + self.cfg.kick.reach / 2.0 + self.pitch.ball_radius
+        self.sensing = GoalieSensing.from_config(self.cfg, self.robot.camera)
         self.goalie: tuple[float, float] | None = None  # canonical frame
         self.last_decision: Decision | None = None
         self.behaviour = "search_ball"
@@ -201,11 +202,13 @@ class NaoController:
         px, py = canonical(self.team, p.pose.x, p.pose.y)
         pose_c = Pose2D(px, py, canonical_heading(self.team, p.pose.theta))
         pr = self.params
-        g = goalie_position(
-            p, pose_c, self.robot.camera, camera_forward=self.camera_forward, robot_height=self.robot.body.height,
-            goal_x=self.geo.goal_x, goalie_offset=pr.goalie_offset_m, max_lateral=self.pitch.half_width,
+        fix = goalie_position(
+            p, pose_c, self.robot.camera, camera_forward=self.camera_forward, body=self.robot.body,
+            sensing=self.sensing, goal_x=self.geo.goal_x, goalie_offset=pr.goalie_offset_m,
+            max_lateral=self.pitch.half_width,
         )
-        if g is not None:
+        if fix is not None:
+            g = (fix.x, fix.y)
             a = pr.goalie_memory if self.goalie is not None else 1.0
             self.goalie = g if self.goalie is None else (
                 (1 - a) * self.goalie[0] + a * g[0], (1 - a) * self.goalie[1] + a * g[1])

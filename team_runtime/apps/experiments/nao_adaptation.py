@@ -47,7 +47,7 @@ from robot_agent.nao.config import LEVELS, NaoConfig, load_nao_config
 from robot_agent.nao.features import Geometry, Situation
 from robot_agent.nao.hierarchy import HierarchicalAdapter
 from robot_agent.nao.memory import HierarchicalCaseMemory, NaoCase, count_solutions
-from robot_agent.nao.perception import goalie_position
+from robot_agent.nao.perception import GoalieAverager, GoalieSensing, goalie_position, heading_from_goal
 from robot_agent.nao.rules import load_rules
 from robot_agent.nao.store import save_memory
 from robot_agent.nao.truth import true_behavior, true_role
@@ -55,7 +55,7 @@ from robot_agent.tracking import BallTracker, load_tracker_config, to_field
 from team_runtime.geometry import HEAD_MIN_RANGE, head_angles, to_robot, wrap_angle
 from team_runtime.geometry import to_field as point_to_field
 from team_runtime.messages import Command, Pose2D
-from team_runtime.specs import load_pitch, load_robot
+from team_runtime.specs import BodySpec, load_pitch, load_robot
 
 from .nao_oracle import (
     ATTACKER,
@@ -191,9 +191,20 @@ class Observer:
         self.tracker_cfg = load_tracker_config()
         self.fwd = self.robot.camera.forward
         self.goal_x = self.pitch.half_length
+        self.sensing = GoalieSensing.from_config(cfg, self.robot.camera)
+        self.goalie_sightings: list[int] = []  #: frames with a goalie sighting, per observed situation
+        self.heading_fixes: list[int] = []  #: frames whose goal percept corrected the heading, per situation
+        g = self.pitch.goals
+        self.goal_body = BodySpec(g.depth, g.width + 2.0 * g.post_radius, g.height, 0.0)  #: the goal box the camera sees
 
     def head_towards(self, x: float, y: float) -> tuple[float, float]:
         return head_towards(self.robot, self.pitch.ball_radius, self.fwd, x, y)
+
+    def head_at(self, x: float, y: float, z: float) -> tuple[float, float]:
+        """Head angles that put robot-frame point ``(x, y, z)`` at the image centre, clamped to the joints."""
+        h = self.robot.head
+        pan, nod = head_angles(x, y, z, self.robot.camera, self.fwd, min_range=HEAD_MIN_RANGE)
+        return min(max(pan, h.pan_min), h.pan_max), min(max(nod, h.nod_min), h.nod_max)
 
     def sweep(self, t: float) -> tuple[float, float]:
         """Search-ball head motion (paper 2 §3.1: search until found), see ``experiment.toml`` [observation]."""
@@ -221,26 +232,38 @@ class Observer:
         fwd_speed = min(self.robot.walk.forward_max, plan.walk_in / (walk_ticks / sim.frame_rate) * 1.25)
         tracker = BallTracker(self.robot.camera, ball_radius=self.pitch.ball_radius, camera_forward=self.fwd)
         raw_field: tuple[float, float] | None = None
-        goalie_seen: list[tuple[float, float]] = []  # every sighting; the goalie stands still
+        goalie = GoalieAverager()  # every sighting, by inverse variance; the goalie stands still
+        headings: list[float] = []  # the heading from each goal sighting, less the odometry's turn so far
+        odom_turn = 0.0
+        g_off = float(self.p["goalie_default_offset_m"])
+        g0, g1 = float(self.p["glance_start_s"]), float(self.p["glance_start_s"]) + float(self.p["glance_s"])
         for k in range(ticks):
             per = sim.perceptions()[ATTACKER]
             est = tracker.update(per)
             pose = per.pose
+            goalie.move(per.odom_dx, per.odom_dy, per.odom_dtheta)
             ob = tracker.last_observation  # the raw single-frame measurement (same percept selection)
             if ob is not None:
                 raw_field = point_to_field(pose, ob.x, ob.y)
             g = goalie_position(
-                per, pose, self.robot.camera, camera_forward=self.fwd, robot_height=self.robot.body.height,
-                goal_x=self.goal_x, goalie_offset=float(self.p["goalie_default_offset_m"]),
-                max_lateral=self.pitch.half_width,
+                per, pose, self.robot.camera, camera_forward=self.fwd, body=self.robot.body, sensing=self.sensing,
+                goal_x=self.goal_x, goalie_offset=g_off, max_lateral=self.pitch.half_width,
             )
             if g is not None:
-                goalie_seen.append(g)
+                goalie.add(g)
+            odom_turn += per.odom_dtheta
+            th = heading_from_goal(
+                per, pose, self.robot.camera, camera_forward=self.fwd, goal=self.goal_body,
+                goal_centre_x=self.goal_x + self.pitch.goals.depth / 2.0, goalie=g, goalie_body=self.robot.body,
+                max_correction=math.radians(float(self.p["max_heading_correction_deg"])),
+            )
+            if th is not None:  # the heading the goal says, carried to the decision by the odometry
+                headings.append(wrap_angle(th - odom_turn - pose.theta) + pose.theta)
             t = k / sim.frame_rate
-            g0 = float(self.p["glance_start_s"])
-            if est is not None and not est.lost and g0 <= t < g0 + float(self.p["glance_s"]):
-                # glance at where the goalie should stand (robot frame of the pose estimate)
-                pan, nod = self.head_towards(*to_robot(pose, self.goal_x - float(self.p["goalie_default_offset_m"]), 0.0))
+            if est is not None and not est.lost and g0 <= t < g1:
+                # the goal glance: the head centres the goalie's body (its estimate so far, else its usual spot)
+                gx, gy = goalie.estimate(pose) or (self.goal_x - g_off, 0.0)
+                pan, nod = self.head_at(*to_robot(pose, gx, gy), self.robot.body.height / 2.0)
             elif est is not None and not est.lost:
                 pan, nod = self.head_towards(est.x, est.y)
             else:
@@ -250,14 +273,21 @@ class Observer:
         # the decision is taken on the last perception; the truth is the state it describes
         per = sim.perceptions()[ATTACKER]
         est = tracker.update(per)
+        goalie.move(per.odom_dx, per.odom_dy, per.odom_dtheta)
+        odom_turn += per.odom_dtheta
         truth = sim.truth()
         rt = {(r.team, r.number): r.pose for r in truth.robots}
         t_sit = Situation(
             rt[ATTACKER].x, rt[ATTACKER].y, rt[ATTACKER].theta, rt[GOALIE].x, rt[GOALIE].y, truth.ball_x, truth.ball_y
         )
-        gdef = (self.goal_x - float(self.p["goalie_default_offset_m"]), 0.0)
-        gx, gy = tuple(np.mean(goalie_seen, axis=0)) if goalie_seen else gdef
         pose = per.pose
+        if headings and self.p["goal_heading"]:
+            h0 = headings[0]
+            th = wrap_angle(h0 + float(np.mean([wrap_angle(h - h0) for h in headings])) + odom_turn)
+            pose = Pose2D(pose.x, pose.y, th)
+        self.heading_fixes.append(len(headings))
+        gx, gy = goalie.estimate(pose) or (self.goal_x - g_off, 0.0)
+        self.goalie_sightings.append(goalie.count)
         measured: dict[str, Situation | None] = {}
         errors: dict[str, float] = {}
         for kind, ball in (
@@ -270,6 +300,12 @@ class Observer:
             else:
                 measured[kind] = Situation(pose.x, pose.y, pose.theta, gx, gy, ball[0], ball[1])
                 errors[kind] = math.hypot(ball[0] - truth.ball_x, ball[1] - truth.ball_y)
+        # diagnostics (not the robot's view): the EKF situation with the true goalie, and the truth itself
+        ekf = measured["ekf"]
+        measured["ekf_true_goalie"] = None if ekf is None else dataclasses.replace(
+            ekf, goalie_x=t_sit.goalie_x, goalie_y=t_sit.goalie_y)
+        measured["truth"] = t_sit
+        errors["goalie"] = math.hypot(gx - t_sit.goalie_x, gy - t_sit.goalie_y)
         case, lab = label_case(t_sit, oracle, cfg, geo)
         return Observed(t_sit, measured, lab, case, errors)
 

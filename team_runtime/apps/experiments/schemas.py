@@ -132,6 +132,8 @@ class ObservationFile(Schema):
     search_far_nod_deg: float
     glance_start_s: NonNegative
     glance_s: NonNegative
+    goal_heading: bool  #: correct the heading from the goal box seen beside the goalie
+    max_heading_correction_deg: NonNegative
     goalie_default_offset_m: float
 
 
