@@ -23,6 +23,7 @@ EXPERIMENTS: dict[str, tuple[str, str]] = {
     "fig10": ("team_runtime.apps.experiments.fig10", "paper 1 Fig. 10: ball seeking trained by demonstration, trained vs untrained situation"),
     "fig11": ("team_runtime.apps.experiments.fig11", "paper 1 Fig. 11: ball behind a rival, before and after learning by own experience"),
     "growth": ("team_runtime.apps.experiments.growth", "paper 1 Fig. 12: casebase growth and 1- vs 2-stage retrieval time"),
+    "limp": ("team_runtime.apps.experiments.limp", "paper 1 §2/§3.3: a limping robot trained by demonstration on its own body"),
     "nao-adaptation": ("team_runtime.apps.experiments.nao_adaptation", "paper 2 Table 2: hybrid CBR-neural adaptation accuracy on the NAO"),
 }
 

@@ -157,6 +157,39 @@ def stats_of(values: Iterable[float]) -> dict[str, Any]:
             "median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
 
 
+#: two-sided 95 % quantiles of Student's t for 1-30 degrees of freedom (standard tables)
+_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+         2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+
+
+def t975(df: int) -> float:
+    """The 97.5 % quantile of Student's t with ``df`` degrees of freedom (table to 30, Cornish-Fisher beyond)."""
+    if df < 1:
+        raise ValueError(f"degrees of freedom must be >= 1, got {df}")
+    if df <= len(_T975):
+        return _T975[df - 1]
+    z = 1.959964
+    return z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
+
+
+def mean_ci95(values: Iterable[float]) -> dict[str, Any]:
+    """Mean with its two-sided 95 % t interval (``ci95`` is None below two values), plus :func:`stats_of`."""
+    v = [float(x) for x in values if x is not None and math.isfinite(x)]
+    out = stats_of(v)
+    out["ci95"] = None
+    if len(v) >= 2:
+        half = t975(len(v) - 1) * out["std"] / math.sqrt(len(v))
+        out["ci95"] = [out["mean"] - half, out["mean"] + half]
+    return out
+
+
+def paired(first: Sequence[float], second: Sequence[float]) -> dict[str, Any]:
+    """Paired differences ``second - first`` (same draws, same noise seeds): :func:`mean_ci95` of them."""
+    if len(first) != len(second):
+        raise ValueError(f"paired samples differ in length: {len(first)} and {len(second)}")
+    return mean_ci95(b - a for a, b in zip(first, second))
+
+
 # ------------------------------------------------------------------ simulation helpers
 
 

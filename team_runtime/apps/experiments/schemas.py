@@ -64,6 +64,24 @@ class GrowthFile(Schema):
     quick_queries: PositiveInt | None = None
 
 
+class LimpFile(Schema):
+    bias_turn_deg_per_m: float  #: the limp: heading drift per metre walked forward, counter-clockwise positive
+    bias_strafe_frac: float  #: sideways drift per unit forward speed, left positive
+    probe_forward_m_s: Positive  #: the straight-walk probe's command
+    probe_s: Positive
+    situations: Situations  #: training starts, demonstrated on both bodies
+    repeats: PositiveInt
+    test_scenarios: list[str]  #: evaluation draws, round robin
+    eval_draws: PositiveInt
+    episode_s: Positive
+    within_frac: Positive  #: target: (a) within this fraction of (c)
+    quick_situations: Situations | None = None
+    quick_repeats: PositiveInt | None = None
+    quick_test_scenarios: list[str] | None = None
+    quick_eval_draws: PositiveInt | None = None
+    quick_episode_s: Positive | None = None
+
+
 class ExperimentsFile(Schema):
     """``team_runtime/apps/experiments/experiments.toml``."""
 
@@ -71,6 +89,7 @@ class ExperimentsFile(Schema):
     fig10: Fig10File
     fig11: Fig11File
     growth: GrowthFile
+    limp: LimpFile
 
 
 Interval = tuple[float, float]  #: a uniform range [lo, hi]
