@@ -334,22 +334,21 @@ def main(args: argparse.Namespace) -> int:
     try:
         cfg = load_config(NAME, args.config)
         rng = seed_stream(args.seed)
+        q = args.quick
+        n_eval = args.eval_draws if args.eval_draws is not None else int(pick(cfg, "eval_draws", q))
+        if n_eval < 2:
+            raise ExperimentError("--eval-draws must be >= 2 (a paired interval needs two draws)")
         out = outdir.prepare(args.out, COMMAND, OWNED)
     except (ExperimentError, UsageError) as exc:
         print(f"experiment limp: {exc}")
         return 2
-    q = args.quick
     learner = parse_rid(cfg["learner"])
     reach, corridor = float(cfg["reach_m"]), float(cfg["blocking_corridor_m"])
     bias_deg = float(cfg["bias_turn_deg_per_m"] if args.bias_turn_deg_per_m is None else args.bias_turn_deg_per_m)
     bias = (float(cfg["bias_strafe_frac"]), math.radians(bias_deg))
     situations, repeats = pick(cfg, "situations", q), int(pick(cfg, "repeats", q))
-    n_eval = args.eval_draws if args.eval_draws is not None else int(pick(cfg, "eval_draws", q))
     episode_s = float(pick(cfg, "episode_s", q))
     test_scenarios = [str(s) for s in pick(cfg, "test_scenarios", q)]
-    if n_eval < 2:
-        print("experiment limp: --eval-draws must be >= 2 (a paired interval needs two draws)")
-        return 2
     (out / "casebases").mkdir()
     db = {"limping": out / "casebases" / "limping.sqlite", "sound": out / "casebases" / "sound.sqlite"}
     progress = Progress(NAME)
