@@ -39,8 +39,9 @@ What this runs (constants in ``experiments.toml`` ``[limp]``):
    compensates, 0 when it does not).  Paired differences (a - c) and
    (b - a) with their mean and 95 % t interval.
 
-Writes ``limp.json`` and ``limp.png`` (the straight-walk probe, the paths
-of the first evaluation draws, time to the ball per draw) into ``--out``.
+Writes ``limp.json`` and ``limp.png`` (the straight-walk probe; the paths
+of two evaluation draws, the one with the longest approach and the one where
+(b) lost most time against (a); time to the ball per draw) into ``--out``.
 """
 
 from __future__ import annotations
@@ -280,8 +281,12 @@ def plot(out: Path, probe: dict[str, Any], evals: list[Start], eps: dict[str, li
     ax.set_title(f"straight-walk probe: {probe['sound']['forward_m_s']:g} m/s straight ahead for "
                  f"{probe['sound']['duration_s']:g} s", fontsize=10)
     ax.legend(fontsize=7, loc="upper left")
-    for k in range(n_paths):
-        ax = axes[1 + k]
+    far = max(range(len(evals)), key=lambda i: math.dist(evals[i].ball, evals[i].poses[learner][:2]))
+    gap = [(e["time_s"] or episode_s) - (f["time_s"] or episode_s) for e, f in zip(res["b"]["per_episode"], res["a"]["per_episode"])]
+    worst = max((i for i in range(len(evals)) if i != far), key=lambda i: gap[i])
+    shown_draws = [(far, "the longest approach"), (worst, "the largest (b)-(a) time")][:n_paths]
+    for j, (k, why) in enumerate(shown_draws):
+        ax = axes[1 + j]
         pitch_axes(ax)
         st = evals[k]
         shown = []
@@ -294,7 +299,7 @@ def plot(out: Path, probe: dict[str, Any], evals: list[Start], eps: dict[str, li
             shown.append(ep.path)
         draw_scene(ax, st, learner)
         zoom(ax, shown, st)
-        ax.set_title(f"evaluation draw {k + 1} ({Path(st.scenario).stem}, truth paths)", fontsize=10)
+        ax.set_title(f"evaluation draw {k} ({Path(st.scenario).stem}, {why}; truth paths)", fontsize=10)
         ax.legend(fontsize=6.5, loc="best")
     for ax in axes[1 + n_paths:-1]:
         ax.axis("off")
