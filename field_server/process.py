@@ -80,7 +80,7 @@ from typing import Any
 from team_runtime import codec
 from team_runtime import messages as M
 from team_runtime.bus import add_bus_arguments, config_from_args
-from team_runtime.keys import KeyExprError, parse
+from team_runtime.keys import KeyExprError, every_agent_alive, parse
 from team_runtime.latency import percentiles_ms
 from team_runtime.lockstep import Answer, LockstepCoordinator, Watchdog
 from team_runtime.node import Node
@@ -232,6 +232,15 @@ class FieldProcess:
 
     def _on_alive(self, key: str, alive: bool) -> None:  # Zenoh thread
         self.node.inbox.put((_ALIVE, key, alive))
+
+    def _on_foreign_agent(self, key: str, alive: bool) -> None:  # Zenoh thread
+        try:
+            info = parse(key)
+        except ValueError:
+            return
+        if alive and info.field != self.keys.field:
+            log.warning("agent %s/%s announced itself on field %r, not on this field %r (a mistyped --field?)",
+                        info.team, info.number, info.field, self.keys.field)
 
     def _reject(self, key: str, why: str) -> None:
         self.node.rejected[key] += 1
@@ -631,6 +640,10 @@ class FieldProcess:
             k = self.keys
             node.subscribe_inbox(k.all_commands(), self.signer)
             node.bus.watch_liveliness(k.all_alive("agent"), self._on_alive)
+            try:  # agents started with another field name wait for a field that is not there: say so
+                node.bus.watch_liveliness(every_agent_alive(), self._on_foreign_agent)
+            except Exception:  # an access-control list may keep other fields from us
+                pass
             if self.driver is not None:
                 node.subscribe_inbox(k.driver(self.driver), self.signer)
                 node.bus.watch_liveliness(k.alive("driver", self.driver), self._on_alive)

@@ -125,6 +125,7 @@ class AgentProcess:
         self.state = M.GameState.INITIAL
         self._last_sim_time: float | None = None
         self._clock_tick: int | None = None  #: tick of the newest clock message (the field's own count)
+        self.field_watch = None  #: warns while the field server is not heard (team_runtime.node.FieldWatch)
         self._accepted_tick = 0  #: tick of the last accepted perception
         self.stats = {"dropped_foreign_robot": 0, "dropped_tick_ahead": 0, "perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0, "skipped_stale": 0, "telemetry_out": 0, "step_s": deque(maxlen=LATENCY_WINDOW)}
         self.config = load_agent_config()
@@ -141,7 +142,7 @@ class AgentProcess:
     def run(self) -> int:
         with self.node as node:
             k = node.keys
-            self._perception_key = k.perception(self.team, self.number)
+            self._perception_key, self._clock_key = k.perception(self.team, self.number), k.clock()
             for expr in (self._perception_key, k.clock(), k.team_worlds(self.team), k.referee()):
                 node.subscribe_inbox(expr, self.signer)
             ck, wk = k.command(self.team, self.number), k.team_world(self.team, self.number)
@@ -151,6 +152,7 @@ class AgentProcess:
             node.info.update(model=self.args.model, mode=self.args.mode, team=self.team, number=self.number, tick=None)
             node.announce()  # after the subscriptions: the field waits for us from now on
             node.log.info("agent %s/%d up (%s, %s)", self.team, self.number, self.args.model, self.args.mode)
+            self.field_watch = node.expect_field()  # says so while no field server of this name is heard
             keys = self._open_keyboard()
             try:
                 while not node.stopping.is_set():
@@ -177,6 +179,9 @@ class AgentProcess:
 
     def _handle_batch(self, items: list[tuple[str, bytes]]) -> None:
         newest: M.Perception | None = None
+        if self.field_watch is not None and any(key in (self._perception_key, self._clock_key) for key, _ in items):
+            self.field_watch.seen()  # the field server is there: its clock or our perception arrived
+            self.field_watch = None
         for key, payload in items:
             if key == self._perception_key:
                 p = self._accept(self.node.decode(key, payload, M.Perception))

@@ -36,6 +36,7 @@ log = logging.getLogger("team_runtime.bus")
 DEFAULT_PORT = 7447  #: Zenoh's default TCP port (docs/design.md "Sessions and topology")
 DEFAULT_HOST = "127.0.0.1"
 CONNECT_TIMEOUT_S = 10.0  #: how long a client keeps trying to reach its router
+CONNECT_ATTEMPT_S = 1.0  #: one attempt of zenoh's own; between attempts the process handles its signals
 
 SampleCallback = Callable[[str, bytes], None]
 QueryHandler = Callable[[str, "bytes | None"], bytes]
@@ -164,7 +165,7 @@ class BusConfig:
             conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
         if self.mode == "client":
             # keep retrying the router for a while instead of failing at once
-            conf.insert_json5("connect/timeout_ms", json.dumps(int(CONNECT_TIMEOUT_S * 1000)))
+            conf.insert_json5("connect/timeout_ms", json.dumps(int(CONNECT_ATTEMPT_S * 1000)))
         return self._secure(conf)
 
     def _secure(self, conf: Any) -> Any:
@@ -344,10 +345,11 @@ class ZenohBus:
                 self._session = zenoh.open(conf)
                 break
             except Exception as exc:
-                # zenoh's own connect timeout already retried a client that logs in
-                if time.monotonic() > deadline or config.mode == "router" or config.user is not None:
+                # a router still starting and a refused login look alike (a time-out): retry until the
+                # deadline; a router session of our own fails at once (its port is taken)
+                if time.monotonic() > deadline or config.mode == "router":
                     raise BusError(_open_error(config, exc)) from None
-                time.sleep(0.2)
+                time.sleep(0.2)  # signals (SIGTERM, Ctrl-C) are handled here, between attempts
                 conf = config.to_zenoh()  # zenoh.open consumes its config
 
     def _keep(self, entity: Any) -> _Handle:

@@ -184,6 +184,16 @@ def parse(key: str) -> KeyInfo:
     raise KeyExprError(f"{key!r} is not a known key layout")
 
 
+def every_field_server_alive() -> str:
+    """The field servers' liveliness tokens of every field (which fields does this router know?)."""
+    return f"{ROOT}/*/alive/field/**"
+
+
+def every_agent_alive() -> str:
+    """The agents' liveliness tokens of every field (agents started with another field name)."""
+    return f"{ROOT}/*/alive/agent/**"
+
+
 def any_field_alive() -> str:
     """Liveliness tokens of every field (``team-runtime status`` without ``--field``)."""
     return f"{ROOT}/*/alive/**"

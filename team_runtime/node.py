@@ -42,6 +42,8 @@ from .bus import Bus, BusConfig, Closable, ZenohBus
 from .keys import Keys
 
 LOG_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
+FIELD_WAIT_WARN_S = 3.0  #: wall seconds without a word from the field server before a node says so
+FIELD_WAIT_REPEAT_S = 10.0  #: wall seconds between two such warnings while it keeps waiting
 
 
 def setup_logging(level: str = "INFO") -> None:
@@ -88,11 +90,11 @@ class Node:
     # lifecycle ------------------------------------------------------------
 
     def open(self) -> "Node":
+        if self._bus is None:  # while connecting, a signal ends the command (team_runtime.apps.cli) at once
+            self._bus = ZenohBus(self._bus_config)
         if self._install_signals and threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 self._old_handlers[sig] = signal.signal(sig, self._on_signal)
-        if self._bus is None:
-            self._bus = ZenohBus(self._bus_config)
         self.log.debug("bus open (%s)", self._bus_config.mode if self._own_bus else "given")
         return self
 
@@ -105,6 +107,10 @@ class Node:
         if self._token is None:
             self._info_q = self.bus.queryable(self.keys.info(self.role, *self.ids), self._q_info)
             self._token = self.bus.declare_token(self.keys.alive(self.role, *self.ids))
+
+    def expect_field(self, first_s: float = FIELD_WAIT_WARN_S, every_s: float = FIELD_WAIT_REPEAT_S) -> "FieldWatch":
+        """Warn (and keep waiting) while nothing was heard from this node's field server; see :class:`FieldWatch`."""
+        return FieldWatch(self, first_s, every_s).start()
 
     def describe(self) -> dict[str, Any]:
         """This node's info as ``team-runtime status`` shows it."""
@@ -212,3 +218,66 @@ class Node:
                 return False
             time.sleep(poll)
         return True
+
+
+class FieldWatch:
+    """Says so while a node hears nothing from its field server, naming the field, the router and the fields there.
+
+    The node calls :meth:`seen` when the first message of its field arrives
+    (a clock, a perception, a truth); until then a warning is logged after
+    ``first_s`` and every ``every_s`` wall seconds, and the node keeps waiting.
+    The fields the router knows come from the field servers' liveliness
+    tokens (an access-control list may hide other fields: then none are named).
+    """
+
+    def __init__(self, node: Node, first_s: float, every_s: float):
+        self.node, self.first_s, self.every_s = node, first_s, every_s
+        self._seen = threading.Event()
+        self._fields: set[str] = set()
+        self._lock = threading.Lock()
+        self._handle: Closable | None = None
+        self.warnings = 0
+
+    def start(self) -> "FieldWatch":
+        from .keys import every_field_server_alive, parse
+
+        def on_alive(key: str, alive: bool) -> None:  # Zenoh thread
+            try:
+                field = parse(key).field
+            except ValueError:
+                return
+            with self._lock:
+                (self._fields.add if alive else self._fields.discard)(field)
+
+        try:
+            self._handle = self.node.bus.watch_liveliness(every_field_server_alive(), on_alive)
+        except Exception:  # a router that refuses the watch (access control) only costs the list of fields
+            self._handle = None
+        threading.Thread(target=self._run, name="field-watch", daemon=True).start()
+        return self
+
+    def seen(self) -> None:
+        self._seen.set()
+
+    @property
+    def fields(self) -> list[str]:
+        with self._lock:
+            return sorted(self._fields)
+
+    def _run(self) -> None:
+        wait = self.first_s
+        waited = 0.0
+        while not self._seen.wait(wait) and not self.node.stopping.is_set():
+            waited += wait
+            cfg = self.node._bus_config
+            where = ", ".join(cfg.connect or cfg.listen) or (cfg.file or "?")
+            others = [f for f in self.fields if f != self.node.keys.field]
+            self.node.log.warning("no word from field server %r after %.0f s (router %s); field servers there: %s; still waiting",
+                                  self.node.keys.field, waited, where, ", ".join(repr(f) for f in others) or "none seen")
+            self.warnings += 1
+            wait = self.every_s
+        if self._handle is not None:
+            try:
+                self._handle.close()
+            except Exception:
+                pass

@@ -127,9 +127,17 @@ def main(args: argparse.Namespace) -> int:
     try:
         with node:
             k = node.keys
-            for expr in (k.clock(), k.truth(), k.referee(), k.all_telemetry()):
-                node.bus.subscribe(expr, state.on_sample)
             node.announce()
+            watch = node.expect_field()  # says so while no field server of this name is heard
+
+            def on_field_sample(key: str, payload: bytes) -> None:  # Zenoh thread: the field's clock or truth
+                watch.seen()
+                state.on_sample(key, payload)
+
+            for expr in (k.clock(), k.truth()):
+                node.bus.subscribe(expr, on_field_sample)
+            for expr in (k.referee(), k.all_telemetry()):
+                node.bus.subscribe(expr, state.on_sample)
             asyncio.run(serve(node, state, args.http_port, args.rate_hz))
     except BusError as exc:
         print(f"monitor: {exc}", file=sys.stderr)
