@@ -72,6 +72,7 @@ import json
 import logging
 import math
 import queue
+import sys
 import threading
 import time
 from collections import Counter, deque
@@ -727,7 +728,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         proc = FieldProcess(args)
     except (ValueError, ScenarioError, FileNotFoundError, KeyFileError) as exc:
-        print(f"team-runtime field: {exc}", flush=True)
+        print(f"team-runtime field: {exc}", file=sys.stderr, flush=True)
         return 2
     return proc.run()
 

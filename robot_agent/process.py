@@ -368,17 +368,17 @@ class AgentProcess:
 
 def main(args: argparse.Namespace) -> int:
     if not 1 <= args.number <= M.MAX_ROBOT_NUMBER:
-        print(f"agent: --number must be 1..{M.MAX_ROBOT_NUMBER}, got {args.number}", file=sys.stderr)
+        print(f"team-runtime agent: --number must be 1..{M.MAX_ROBOT_NUMBER}, got {args.number}", file=sys.stderr)
         return 2
     if args.teleop and (args.mode != "demonstrate" or not sys.stdin.isatty()):
         why = "needs --mode demonstrate" if args.mode != "demonstrate" else "needs an interactive terminal (stdin is not a TTY)"
-        print(f"agent: --teleop {why}", file=sys.stderr)
+        print(f"team-runtime agent: --teleop {why}", file=sys.stderr)
         return 2
     try:
         signer_from_args(args)  # a bad key file fails here, before the brain is built
         brain = make_brain(args)
     except (BrainConfigError, KeyFileError) as exc:
-        print(f"agent: {exc}", file=sys.stderr)
+        print(f"team-runtime agent: {exc}", file=sys.stderr)
         return 2
     return AgentProcess(args, brain, config_from_args(args)).run()
 

@@ -159,7 +159,7 @@ def main(args: argparse.Namespace) -> int:
                     found = {c.id for _, c in rows}
                     missing = [i for i in args.ids if i not in found]
                     if missing:
-                        print(f"error: {store.path}: no case {missing[0]}", file=sys.stderr)
+                        print(f"team-runtime casebase: {store.path}: no case {missing[0]}", file=sys.stderr)
                         return 1
                 if args.json:
                     json.dump([c.to_dict() for _, c in rows], out, indent=1)
@@ -200,9 +200,9 @@ def main(args: argparse.Namespace) -> int:
                         print(f"  vote removed {len([i for i in r.removed if i not in r.null_motion])} cases", file=out)
                 return 0
     except (StoreError, ConfigError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"team-runtime casebase: {exc}", file=sys.stderr)
         return 2
-    print(f"error: unknown casebase command {args.casebase_command!r}", file=sys.stderr)
+    print(f"team-runtime casebase: unknown command {args.casebase_command!r}", file=sys.stderr)
     return 2
 
 

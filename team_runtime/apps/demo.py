@@ -362,7 +362,7 @@ def _match_truths(rec_path: Path, seen: list[M.Truth]) -> list[M.Truth]:
         try:
             return [t for _, t in Recording(rec_path).truths()]
         except RecordingError as exc:
-            print(f"demo: {exc}; the match picture uses the truths seen live", file=sys.stderr)
+            print(f"team-runtime demo: {exc}; the match picture uses the truths seen live", file=sys.stderr)
     return seen
 
 

@@ -659,7 +659,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         progress = Progress(spec.field, launcher.client_config("monitor"), quiet=args.quiet).__enter__()
     except Exception as exc:  # no progress is no reason to stop the match
-        print(f"launch: no progress display: {exc}", file=sys.stderr)
+        print(f"team-runtime launch: no progress display: {exc}", file=sys.stderr)
     try:
         codes = launcher.wait(args.timeout)
     finally:
@@ -673,6 +673,6 @@ def main(args: argparse.Namespace) -> int:
     print(result_table(res))
     print(f"launch: summary in {out / 'summary.json'}" + (f", recording {record}" if record else ""), flush=True)
     if bad:
-        print(f"launch: failed: {', '.join(bad)}", file=sys.stderr)
+        print(f"team-runtime launch: failed: {', '.join(bad)}", file=sys.stderr)
         return 1
     return 0

@@ -88,7 +88,7 @@ def main(args: argparse.Namespace) -> int:
             echo_up = threading.Event()
             node.bus.watch_liveliness(node.keys.alive("echo"), lambda k, alive: alive and echo_up.set())
             if not echo_up.wait(15.0):
-                print("ping: the echo node did not come up within 15 s", file=sys.stderr)
+                print("team-runtime ping: the echo node did not come up within 15 s", file=sys.stderr)
                 return 1
             time.sleep(0.2)  # let the echo's subscription propagate
             pub = node.bus.publisher(node.keys.ping("req"), reliable=True)

@@ -112,16 +112,16 @@ async def serve(node: Node, state: MonitorState, http_port: int, rate_hz: float)
 
 def main(args: argparse.Namespace) -> int:
     if not args.rate_hz > 0:
-        print(f"monitor: --rate-hz must be > 0, got {args.rate_hz}", file=sys.stderr)
+        print(f"team-runtime monitor: --rate-hz must be > 0, got {args.rate_hz}", file=sys.stderr)
         return 2
     if not 0 <= args.http_port <= 65535:
-        print(f"monitor: --http-port must be 0..65535, got {args.http_port}", file=sys.stderr)
+        print(f"team-runtime monitor: --http-port must be 0..65535, got {args.http_port}", file=sys.stderr)
         return 2
     try:
         pitch = load_pitch(args.pitch)
         node = Node("monitor", field=args.field, role="monitor", bus_config=config_from_args(args))
     except (SpecError, KeyExprError) as exc:
-        print(f"monitor: {exc}", file=sys.stderr)
+        print(f"team-runtime monitor: {exc}", file=sys.stderr)
         return 2
     state = MonitorState(args.field, pitch)
     try:
@@ -140,9 +140,9 @@ def main(args: argparse.Namespace) -> int:
                 node.bus.subscribe(expr, state.on_sample)
             asyncio.run(serve(node, state, args.http_port, args.rate_hz))
     except BusError as exc:
-        print(f"monitor: {exc}", file=sys.stderr)
+        print(f"team-runtime monitor: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # the HTTP port is taken
-        print(f"monitor: cannot serve on {HTTP_HOST}:{args.http_port}: {exc}", file=sys.stderr)
+        print(f"team-runtime monitor: cannot serve on {HTTP_HOST}:{args.http_port}: {exc}", file=sys.stderr)
         return 2
     return 0
