@@ -1,36 +1,47 @@
-"""Whole-match benchmark: 3 v 3 Aibos with real CBR agent processes over Zenoh.
+"""Whole-match benchmark: teams of Aibos with real CBR agent processes over Zenoh.
 
-docs/design.md "Targets": the whole match over Zenoh, 3 v 3, real CBR agents, in
-lockstep at >= 10 x real time on 2 cores; in realtime mode the perception →
-command round trip at the field server p50 <= 2 ms, p99 <= 10 ms.
+Issue 12 / docs/design.md "Targets", all measured in one run on this machine
+(ratios against baselines of the same run): agent brain step p50 <= 0.4 ms and
+p99 <= 1.5 ms in the 3 v 3; 3 v 3 lockstep >= 10 x real time and >= 0.4 of the
+field-server-alone baseline; 5 v 5 lockstep >= 4 x real time; realtime
+perception -> command round trip at the field server p50 <= 2 ms, p99 <= 10 ms
+(3 v 3) with 0 stale perceptions skipped.  Each target is printed as met /
+MISSED with its figure.
 
-Phases, all in one run (real processes started by :class:`team_runtime.apps.launcher.Launcher`,
-each ended by its own pid):
+Phases (real processes started by :class:`team_runtime.apps.launcher.Launcher`,
+each ended by its own pid; every message signed with the run's HMAC key):
 
 0. a seek-ball casebase trained in-process by demonstration (the scripted
    expert in a few Fig. 9 situations, :mod:`team_runtime.apps.experiments.common`),
    copied for every agent;
 1. **baseline**: the field server alone (no agents) in lockstep on the 3 v 3
-   match: simulated seconds per wall second of the field server with its
-   Zenoh publishing and nobody to wait for;
+   match: simulated seconds per wall second with its Zenoh publishing and
+   nobody to wait for;
 2. **lockstep**: the field server and six agent processes (``play`` mode:
    tracker, world model, the CBR hierarchy of three reactive modules and the
-   play module; casebase read-only); the same ratio, and its ratio to the
-   baseline;
-3. **realtime**: the same processes with the field on the wall clock; the
-   round trip from a perception to the command answering it, as the field
-   server's stats report it (``command_rtt_ms``) or, when the field server
-   does not report it, measured by a client that subscribes to every
-   perception and command (arrival of perception tick k → arrival of the
-   command for tick k, both at that client, on the same host);
-4. **profile** of one tick: in-process timings of the field simulation, the
+   play module; casebase read-only); its speed and its ratio to the baseline;
+3. **secured**: the same lockstep 3 v 3 with authentication and access
+   control on (generated users, the launcher's default); every other phase
+   runs without them (``--insecure``), as a speed measurement;
+4. **realtime**: the 3 v 3 on the wall clock (per-robot camera phases); the
+   round trip from a perception to the command answering it as the field
+   server's stats report it (``command_rtt_ms``), and as a client subscribed
+   to every perception and command sees it;
+5. **5 v 5**: ten Aibos with the same CBR agents on the SPL pitch
+   (:data:`PITCH_5V5`), in lockstep, next to the field server alone on it;
+6. **scaling**: lockstep speed and realtime round trip against the number of
+   agents (:data:`SCALING_AGENTS`, four-legged pitch; the 6-agent row is
+   phases 2 and 4), printed as a table and drawn into ``<out>/scaling.png``;
+7. **profile** of one tick: in-process timings of the field simulation, the
    codec and the ball tracker, plus the agents' own step, hierarchy and
-   retrieval times from their ``--stats-out`` files.
+   retrieval times and per-part brain costs (``brain.parts_ms``, "n/a"
+   when the agents do not report it) from their ``--stats-out`` files.
 
 Simulated time is measured from the ``rc/<field>/clock`` messages seen by a
-client (after a warm-up), not from process start-up.  Prints a table and
-one JSON line last.  Run: ``.venv/bin/python bench/match.py`` (about 3
-minutes; ``--quick`` for a short smoke run).
+client (after a warm-up), not from process start-up.  Prints tables and one
+JSON line last (also written to ``<out>/result.json``).  Run:
+``.venv/bin/python bench/match.py`` (several minutes; ``--quick`` for a short
+smoke run with a reduced scaling set).
 """
 
 from __future__ import annotations
@@ -39,7 +50,9 @@ import argparse
 import json
 import os
 import shutil
+import signal
 import statistics
+import subprocess
 import sys
 import tempfile
 import threading
@@ -47,15 +60,48 @@ import time
 from pathlib import Path
 from typing import Any
 
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))  # this checkout's packages, not an installed copy
 SEED = 20170213  #: one seed for the whole run (paper 1's online date)
-SCENARIO = Path(__file__).resolve().parent.parent / "team_runtime" / "apps" / "experiments" / "scenarios" / "match_3v3_playing.toml"
+SCENARIO = ROOT / "team_runtime" / "apps" / "experiments" / "scenarios" / "match_3v3_playing.toml"
+MODEL = "aibo-ers7"  #: every agent's robot (the CBR brain; team_runtime/config/robots/aibo-ers7.toml)
+PITCH = "four-legged"  #: the 3 v 3 and the scaling series
+PITCH_5V5 = "spl"  #: the 5 v 5 phase: SPL pitch (team size 5), Aibos with the same CBR agents as the 3 v 3
 FRAME_HZ = 30.0  #: control ticks per simulated second (Aibo camera, team_runtime/config/robots/aibo-ers7.toml)
-TARGET_X_REALTIME = 10.0  #: docs/design.md "Targets": whole match over Zenoh, 3 v 3, lockstep
-TARGET_RTT_P50_MS, TARGET_RTT_P99_MS = 2.0, 10.0  #: docs/design.md "Targets": perception -> command at the field server, realtime
+SCALING_AGENTS = (2, 4, 6, 8, 10)  #: issue 12: x real time and round trip against the number of agents
+SCALING_AGENTS_QUICK = (2, 6)  #: --quick: one extra count besides the 3 v 3 phases
+# issue 12 "Targets" (this 2-core machine; ratios in the same run)
+TARGET_STEP_P50_MS, TARGET_STEP_P99_MS = 0.4, 1.5  #: agent brain step in the 3 v 3
+TARGET_X_REALTIME = 10.0  #: 3 v 3 lockstep, x real time
+TARGET_OVER_BASELINE = 0.4  #: 3 v 3 lockstep / field server alone
+TARGET_X_REALTIME_5V5 = 4.0  #: 5 v 5 lockstep, x real time
+TARGET_RTT_P50_MS, TARGET_RTT_P99_MS = 2.0, 10.0  #: realtime perception -> command at the field server (3 v 3)
+TARGET_STALE = 0  #: realtime 3 v 3: stale perceptions skipped by the agents
+AGENT_STOP_S = 20.0  #: wall seconds the agents get to end after SIGTERM (stats file, casebase, session) on a loaded machine
 WARMUP_SIM_S = 1.0  #: simulated seconds ignored at the start of each phase (connections, caches)
 UP_TIMEOUT_S = 90.0  #: wall seconds for the processes to come up
 TRAIN_SITUATIONS = [["p1_ball_alone", 3], ["p1_ball_rival", 5], ["p1_ball_two_rivals", 2], ["p1_ball_rival_mate", 2]]
 ROBOTS = [(t, n) for t in ("blue", "red") for n in (1, 2, 3)]
+
+
+def roster(agents: int) -> list[tuple[str, int]]:
+    """``agents`` robots, half blue and half red, numbered from 1."""
+    if agents < 2 or agents % 2:
+        raise ValueError(f"agent count must be even and >= 2, got {agents}")
+    return [(t, n) for t in ("blue", "red") for n in range(1, agents // 2 + 1)]
+
+
+def scenario_file(folder: Path, per_team: int, pitch: str) -> Path:
+    """A match scenario like :data:`SCENARIO` (already playing) with ``per_team`` Aibos a side on ``pitch``."""
+    name = f"bench_{per_team}v{per_team}_{pitch.replace('-', '_')}_playing"
+    path = folder / f"{name}.toml"
+    path.write_text(
+        f'name = "{name}"\n'
+        f'description = "{per_team} v {per_team} Aibo ERS-7 match on the {pitch} pitch from kick-off, already playing (benchmark)"\n'
+        'source = "bench/match.py"\n'
+        f'pitch = "{pitch}"\nmode = "match"\nstart_state = "playing"\nkickoff_team = "blue"\n\n'
+        f'[teams]\nblue = {{ count = {per_team}, model = "{MODEL}" }}\nred = {{ count = {per_team}, model = "{MODEL}" }}\n')
+    return path
 
 
 def pct(values: list[float], q: float) -> float | None:
@@ -68,11 +114,10 @@ def pct(values: list[float], q: float) -> float | None:
 class Probe:
     """A client node: clock arrivals (lockstep speed), optional perception/command arrivals (round trip), stats."""
 
-    def __init__(self, field: str, port: int, round_trip: bool = False):
-        from team_runtime.bus import BusConfig
+    def __init__(self, field: str, bus_config: Any, round_trip: bool = False):
         from team_runtime.node import Node
 
-        self.node = Node("bench", field=field, role="bench", bus_config=BusConfig.client_of(port), install_signals=False)
+        self.node = Node("bench", field=field, role="bench", bus_config=bus_config, install_signals=False)
         self.round_trip = round_trip
         self.clock: list[tuple[float, float, int]] = []  #: (monotonic s, sim_time s, tick)
         self.perc: dict[tuple[str, int, int], float] = {}
@@ -84,8 +129,18 @@ class Probe:
     def __enter__(self) -> "Probe":
         from team_runtime import messages as M
 
+        from team_runtime.bus import BusError
+
         self.M = M
-        self.node.open()
+        deadline = time.monotonic() + UP_TIMEOUT_S
+        while True:  # the field server hosts the router: it may still be starting
+            try:
+                self.node.open()
+                break
+            except BusError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.5)
         k = self.node.keys
         self.node.bus.subscribe(k.clock(), self._on_clock)
         self.node.bus.watch_liveliness(k.all_alive(), self._on_alive)
@@ -161,21 +216,39 @@ class Probe:
         return {}
 
 
+def stop_agents(launcher: Any, grace_s: float = AGENT_STOP_S) -> None:
+    """SIGTERM every agent (by its pid) and give them ``grace_s`` to write their stats and end, before ``stop_all``."""
+    agents = [p for name, p in launcher.procs.items() if name.startswith("agent ") and p.poll() is None]
+    for p in agents:
+        try:
+            os.kill(p.pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+    deadline = time.monotonic() + grace_s
+    for p in agents:
+        try:
+            p.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            pass  # stop_all kills it
+
+
 def run_phase(name: str, mode: str, agents, sim_s: float | None, wall_s: float | None, seed: int, round_trip: bool = False,
-              log=print) -> dict[str, Any]:
+              log=print, scenario: Path = SCENARIO, pitch: str = PITCH, credentials: Path | None = None) -> dict[str, Any]:
+    """One match: start the processes, measure from a client, stop them by pid.  ``credentials``: authentication + ACL."""
     from team_runtime.apps.launcher import Launcher, MatchSpec, failures
 
     field = f"bench-{name}"
     extra: dict[str, Any] = {} if agents else {"wait_agents": 0}
-    spec = MatchSpec(field=field, pitch="four-legged", scenario=str(SCENARIO), mode=mode, seed=seed, duration_s=1e6, port=0,
+    spec = MatchSpec(field=field, pitch=pitch, scenario=str(scenario), mode=mode, seed=seed, duration_s=1e6, port=0,
                      agents=tuple(agents), field_extra=extra, source=Path(tempfile.gettempdir()) / f"{field}.match")
-    launcher = Launcher(spec, log_level="WARNING")
+    launcher = Launcher(spec, log_level="WARNING", credentials=credentials)
     launcher.start()
     try:
-        with Probe(field, launcher.port, round_trip) as probe:
+        with Probe(field, launcher.client_config("monitor"), round_trip) as probe:
             probe.wait_up(len(agents))
             t_up = time.monotonic()
-            log(f"[{name}] {mode}: field server + {len(agents)} agent process(es) up")
+            log(f"[{name}] {mode}: field server + {len(agents)} agent process(es) up"
+                + (" (authentication + ACL)" if credentials else ""), flush=True)
             next_log = t_up + 10.0
             while True:
                 now = time.monotonic()
@@ -189,18 +262,19 @@ def run_phase(name: str, mode: str, agents, sim_s: float | None, wall_s: float |
                     if p.poll() is not None:
                         raise RuntimeError(f"{name}: {pname} ended early (exit {p.returncode})")
                 if now >= next_log:
-                    log(f"[{name}] {probe.sim_time():6.1f} simulated s after {now - t_up:5.1f} wall s")
+                    log(f"[{name}] {probe.sim_time():6.1f} simulated s after {now - t_up:5.1f} wall s", flush=True)
                     next_log += 10.0
                 time.sleep(0.05)
             field_stats = probe.stats()
             speed = probe.speed()
             rtt = list(probe.rtt_ms)
     finally:
+        stop_agents(launcher)
         codes = launcher.stop_all()
     bad = failures(codes)
     if bad:
         raise RuntimeError(f"{name}: process(es) failed: {', '.join(bad)}")
-    out = {"speed": speed, "field_stats": field_stats}
+    out = {"speed": speed, "field_stats": field_stats, "secured": credentials is not None}
     if round_trip:
         out["probe_rtt_ms"] = {"p50": pct(rtt, 50), "p99": pct(rtt, 99), "count": len(rtt)}
     return out
@@ -269,9 +343,10 @@ def profile_in_process(ticks: int) -> dict[str, float]:
     return {"field_sim_ms": 1e3 * t_sim / n, "codec_field_and_agents_ms": 1e3 * (t_enc + t_dec) / n, "tracker_6_robots_ms": 1e3 * t_trk / n}
 
 
-def agent_stats(folder: Path, phase: str) -> dict[str, Any]:
+def agent_stats(folder: Path, phase: str, robots=ROBOTS) -> dict[str, Any]:
+    """Each agent's ``--stats-out`` file of ``phase`` (``{}`` when missing or unreadable)."""
     out = {}
-    for t, n in ROBOTS:
+    for t, n in robots:
         p = folder / f"{phase}-{t}-{n}.json"
         try:
             out[f"{t}/{n}"] = json.loads(p.read_text())
@@ -291,53 +366,189 @@ def mean_of(stats: dict[str, Any], *path: str) -> float | None:
     return statistics.mean(vals) if vals else None
 
 
+def max_of(stats: dict[str, Any], key: str) -> float | None:
+    vals = [float(s[key]) for s in stats.values() if isinstance(s.get(key), (int, float))]
+    return max(vals) if vals else None
+
+
+def parts_table(stats: dict[str, Any]) -> dict[str, dict[str, float | int]] | None:
+    """Per-part brain costs from the agents' ``brain.parts_ms`` ({part: {"p50", "p99"}}): mean over the agents
+    reporting the part, with the worst agent's p99; None when no agent reports them."""
+    parts: dict[str, list[dict[str, Any]]] = {}
+    for s in stats.values():
+        pm = (s.get("brain") or {}).get("parts_ms")
+        if not isinstance(pm, dict):
+            continue
+        for part, v in pm.items():
+            if isinstance(v, dict) and isinstance(v.get("p50"), (int, float)) and isinstance(v.get("p99"), (int, float)):
+                parts.setdefault(str(part), []).append(v)
+    if not parts:
+        return None
+    return {part: {"p50": statistics.mean(float(v["p50"]) for v in vs), "p99": statistics.mean(float(v["p99"]) for v in vs),
+                   "p99_max": max(float(v["p99"]) for v in vs), "agents": len(vs)} for part, vs in parts.items()}
+
+
+def print_parts(title: str, parts: dict[str, dict[str, float | int]] | None, step: tuple[float | None, float | None]) -> None:
+    print(f"per-part brain cost, {title} (agents' own stats, mean over agents):")
+    print(f"  {'part':<32} {'p50 ms':>8} {'p99 ms':>8} {'worst p99':>10} {'agents':>7}")
+    if parts is None:
+        print(f"  {'n/a (the agents report no brain.parts_ms)':<32}")
+    else:
+        for part, v in sorted(parts.items(), key=lambda kv: -kv[1]["p50"]):
+            print(f"  {part:<32} {v['p50']:8.3f} {v['p99']:8.3f} {v['p99_max']:10.3f} {v['agents']:7d}")
+    print(f"  {'whole brain step':<32} {fmt(step[0], 3):>8} {fmt(step[1], 3):>8}")
+
+
+def fmt(v: Any, digits: int = 2) -> str:
+    return "n/a" if v is None else (f"{v:.{digits}f}" if isinstance(v, float) else str(v))
+
+
+def rtt_of(phase: dict[str, Any]) -> tuple[dict[str, Any], str]:
+    """The round trip at the field server (its stats), else the client probe's."""
+    field_rtt = phase["field_stats"].get("command_rtt_ms")
+    if isinstance(field_rtt, dict) and field_rtt.get("count"):
+        return field_rtt, "field server stats (command_rtt_ms)"
+    return phase["probe_rtt_ms"], "client probe on the same host (the field server reports no command_rtt_ms)"
+
+
+def stale_of(stats: dict[str, Any]) -> int:
+    return int(sum(s.get("skipped_stale", 0) for s in stats.values()))
+
+
+def scaling_row(agents: int, lock: dict[str, Any], real: dict[str, Any], st_lock: dict[str, Any], st_real: dict[str, Any]) -> dict[str, Any]:
+    rtt, _ = rtt_of(real)
+    return {"agents": agents, "x_realtime": lock["speed"]["x_realtime"], "tick_ms": lock["speed"]["tick_ms"],
+            "step_ms_p50": mean_of(st_lock, "step_ms_p50"), "rtt_ms_p50": rtt.get("p50"), "rtt_ms_p99": rtt.get("p99"),
+            "rtt_count": rtt.get("count"), "skipped_stale": stale_of(st_real),
+            "realtime_field_x_realtime": real["field_stats"].get("x_realtime")}
+
+
+def plot_scaling(rows: list[dict[str, Any]], path: Path) -> str | None:
+    """x real time (lockstep) and round trip p50/p99 (realtime) against the number of agents, as a PNG."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("matplotlib not installed: no plot")
+        return None
+    xs = [r["agents"] for r in rows]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    a1.plot(xs, [r["x_realtime"] for r in rows], marker="o", label="lockstep, CBR agents")
+    a1.axhline(TARGET_X_REALTIME, color="g", ls="--", lw=0.8, label=f"target 3 v 3: {TARGET_X_REALTIME:.0f} x")
+    a1.axhline(TARGET_X_REALTIME_5V5, color="orange", ls="--", lw=0.8, label=f"target 5 v 5: {TARGET_X_REALTIME_5V5:.0f} x")
+    a1.set_xlabel("agents (processes)")
+    a1.set_ylabel("x real time")
+    a1.set_title(f"lockstep speed ({PITCH} pitch, Aibos)")
+    a1.set_xticks(xs)
+    a1.grid(alpha=0.3)
+    a1.legend(fontsize=8)
+    a2.plot(xs, [r["rtt_ms_p50"] for r in rows], marker="o", label="p50")
+    a2.plot(xs, [r["rtt_ms_p99"] for r in rows], marker="s", label="p99")
+    a2.axhline(TARGET_RTT_P50_MS, color="g", ls="--", lw=0.8, label=f"target p50 {TARGET_RTT_P50_MS:.0f} ms")
+    a2.axhline(TARGET_RTT_P99_MS, color="r", ls="--", lw=0.8, label=f"target p99 {TARGET_RTT_P99_MS:.0f} ms")
+    a2.set_xlabel("agents (processes)")
+    a2.set_ylabel("perception -> command (ms)")
+    a2.set_title("realtime round trip at the field server")
+    a2.set_xticks(xs)
+    a2.grid(alpha=0.3)
+    a2.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def target(value: float | int | None, limit: float, at_least: bool, what: str) -> dict[str, Any]:
+    met = value is not None and (value >= limit if at_least else value <= limit)
+    return {"value": value, "limit": limit, "sense": ">=" if at_least else "<=", "what": what, "met": bool(met)}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lockstep-s", type=float, default=60.0, help="simulated seconds of the lockstep 3 v 3 match (default 60)")
-    ap.add_argument("--baseline-s", type=float, default=180.0, help="simulated seconds of the field server alone (default 180)")
+    ap.add_argument("--baseline-s", type=float, default=120.0, help="simulated seconds of the field server alone (default 120)")
+    ap.add_argument("--secured-s", type=float, default=30.0, help="simulated seconds of the secured lockstep 3 v 3 (default 30)")
     ap.add_argument("--realtime-s", type=float, default=15.0, help="wall seconds of the realtime 3 v 3 match (default 15)")
+    ap.add_argument("--five-s", type=float, default=30.0, help="simulated seconds of the lockstep 5 v 5 match (default 30)")
+    ap.add_argument("--scaling-lockstep-s", type=float, default=20.0, help="simulated seconds of each scaling lockstep run (default 20)")
+    ap.add_argument("--scaling-realtime-s", type=float, default=8.0, help="wall seconds of each scaling realtime run (default 8)")
     ap.add_argument("--profile-ticks", type=int, default=600, help="ticks of the in-process profile (default 600)")
-    ap.add_argument("--quick", action="store_true", help="a short smoke run")
+    ap.add_argument("--quick", action="store_true", help=f"a short smoke run (scaling with {', '.join(map(str, SCALING_AGENTS_QUICK))} agents)")
+    ap.add_argument("--out", default=str(ROOT / "results" / "bench-match"), help="results folder: scaling.png, result.json "
+                    "(default results/bench-match)")
     ap.add_argument("--keep", default=None, help="keep the casebases and agent statistics in this folder")
     args = ap.parse_args(argv)
+    counts = SCALING_AGENTS
     if args.quick:
-        args.lockstep_s, args.baseline_s, args.realtime_s, args.profile_ticks = 5.0, 5.0, 4.0, 60
+        args.lockstep_s, args.baseline_s, args.secured_s, args.realtime_s, args.five_s = 5.0, 5.0, 3.0, 4.0, 3.0
+        args.scaling_lockstep_s, args.scaling_realtime_s, args.profile_ticks = 3.0, 3.0, 60
+        counts = SCALING_AGENTS_QUICK
     t_start = time.monotonic()
     load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     folder = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bench-match-"))
     folder.mkdir(parents=True, exist_ok=True)
-    print(f"# 3 v 3 match benchmark over Zenoh; seed {SEED}; {os.cpu_count()} CPUs, load average {load0:.2f} at start; files in {folder}")
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    print(f"# match benchmark over Zenoh; seed {SEED}; {os.cpu_count()} CPUs, load average {load0:.2f} at start; "
+          f"files in {folder}, results in {out_dir}", flush=True)
+    from team_runtime import security as S
     from team_runtime.apps.launcher import AgentSpec
 
     seed_db = train(folder, SEED, print)
 
-    def agents(phase: str) -> list:
+    def agents(phase: str, robots=ROBOTS) -> list:
         out = []
-        for t, n in ROBOTS:
+        for t, n in robots:
             cb = folder / f"{phase}-{t}-{n}.sqlite"
             shutil.copyfile(seed_db, cb)
-            out.append(AgentSpec(t, n, "aibo-ers7", str(cb), "play", {"stats_out": str(folder / f"{phase}-{t}-{n}.json")}))
+            out.append(AgentSpec(t, n, MODEL, str(cb), "play", {"stats_out": str(folder / f"{phase}-{t}-{n}.json")}))
         return out
 
     base = run_phase("baseline", "lockstep", [], args.baseline_s, None, SEED)
-    print(f"[baseline] field server alone: {base['speed']['x_realtime']:.1f} x real time", flush=True)
+    print(f"[baseline] field server alone, 3 v 3: {fmt(base['speed']['x_realtime'], 1)} x real time", flush=True)
     lock = run_phase("lockstep", "lockstep", agents("lockstep"), args.lockstep_s, None, SEED)
-    print(f"[lockstep] 3 v 3 with six agents: {lock['speed']['x_realtime']:.1f} x real time", flush=True)
+    print(f"[lockstep] 3 v 3 with six agents: {fmt(lock['speed']['x_realtime'], 1)} x real time", flush=True)
+    creds = S.generate_credentials(folder / "credentials", ("blue", "red"))
+    sec = run_phase("secured", "lockstep", agents("secured"), args.secured_s, None, SEED, credentials=creds)
+    print(f"[secured] 3 v 3 with six agents, authentication + ACL: {fmt(sec['speed']['x_realtime'], 1)} x real time", flush=True)
     real = run_phase("realtime", "realtime", agents("realtime"), None, args.realtime_s, SEED, round_trip=True)
-    prof = profile_in_process(args.profile_ticks)
+    sc5 = scenario_file(folder, 5, PITCH_5V5)
+    r5 = roster(10)
+    base5 = run_phase("baseline-5v5", "lockstep", [], args.baseline_s, None, SEED, scenario=sc5, pitch=PITCH_5V5)
+    print(f"[baseline-5v5] field server alone, 5 v 5 {PITCH_5V5}: {fmt(base5['speed']['x_realtime'], 1)} x real time", flush=True)
+    five = run_phase("lockstep-5v5", "lockstep", agents("lockstep-5v5", r5), args.five_s, None, SEED, scenario=sc5, pitch=PITCH_5V5)
+    print(f"[lockstep-5v5] 5 v 5 with ten agents on the {PITCH_5V5} pitch: {fmt(five['speed']['x_realtime'], 1)} x real time", flush=True)
+
     st_lock = agent_stats(folder, "lockstep")
     st_real = agent_stats(folder, "realtime")
+    st_five = agent_stats(folder, "lockstep-5v5", r5)
+    rows = []
+    for n in counts:
+        if n == len(ROBOTS):
+            rows.append(scaling_row(n, lock, real, st_lock, st_real))
+            continue
+        ro = roster(n)
+        scn = scenario_file(folder, n // 2, PITCH)
+        lk = run_phase(f"scale{n}-lockstep", "lockstep", agents(f"scale{n}-lockstep", ro), args.scaling_lockstep_s, None, SEED, scenario=scn)
+        rt = run_phase(f"scale{n}-realtime", "realtime", agents(f"scale{n}-realtime", ro), None, args.scaling_realtime_s, SEED,
+                       round_trip=True, scenario=scn)
+        rows.append(scaling_row(n, lk, rt, agent_stats(folder, f"scale{n}-lockstep", ro), agent_stats(folder, f"scale{n}-realtime", ro)))
+        print(f"[scale{n}] {n} agents: {fmt(rows[-1]['x_realtime'], 1)} x real time, round trip p50 {fmt(rows[-1]['rtt_ms_p50'])} ms", flush=True)
+    prof = profile_in_process(args.profile_ticks)
 
-    field_rtt = real["field_stats"].get("command_rtt_ms")
-    if isinstance(field_rtt, dict) and field_rtt.get("count"):
-        rtt, rtt_source = field_rtt, "field server stats (command_rtt_ms)"
-    else:
-        rtt, rtt_source = real["probe_rtt_ms"], "client probe on the same host (the field server reports no command_rtt_ms)"
-    x_base, x_lock = base["speed"]["x_realtime"], lock["speed"]["x_realtime"]
+    rtt, rtt_source = rtt_of(real)
+    x_base, x_lock, x_sec = base["speed"]["x_realtime"], lock["speed"]["x_realtime"], sec["speed"]["x_realtime"]
+    x_base5, x_five = base5["speed"]["x_realtime"], five["speed"]["x_realtime"]
+    over = (x_lock / x_base) if x_base and x_lock else None
     tick_ms = lock["speed"]["tick_ms"]
     step = mean_of(st_lock, "step_ms_p50")
+    step99 = mean_of(st_lock, "step_ms_p99")
     hier = mean_of(st_lock, "brain", "hierarchy_ms_p50")
     retr = mean_of(st_lock, "brain", "retrieval_ms_p50")
+    stale = stale_of(st_real)
     cores = os.cpu_count() or 1
     agents_ms = 6 * step if step is not None else None
     field_ms = prof["field_sim_ms"]
@@ -353,55 +564,109 @@ def main(argv=None) -> int:
         (f"Zenoh transport, scheduling, waiting (remainder: tick - field - codec - agents / {min(cores, 6)} cores)",
          (tick_ms - attributed) if tick_ms is not None else None, "estimate"),
     ]
+    parts3, parts5 = parts_table(st_lock), parts_table(st_five)
     print()
-    print(f"{'lockstep tick (wall), 3 v 3 with six agents':<100} {tick_ms:8.2f} ms" if tick_ms else "lockstep tick: n/a")
+    print(f"{'lockstep tick (wall), 3 v 3 with six agents':<100} {fmt(tick_ms)} ms")
     for name, ms, src in profile:
         print(f"  {name:<98} {ms:8.3f} ms  ({src})" if ms is not None else f"  {name:<98}      n/a")
+    print()
+    print_parts("3 v 3 lockstep", parts3, (step, step99))
+    print_parts(f"5 v 5 lockstep ({PITCH_5V5})", parts5, (mean_of(st_five, "step_ms_p50"), mean_of(st_five, "step_ms_p99")))
+    print()
+    print(f"scaling ({PITCH} pitch, Aibos, CBR agents; the {len(ROBOTS)}-agent row is the 3 v 3 phases):")
+    print(f"  {'agents':>6} {'lockstep x rt':>13} {'tick ms':>8} {'step p50 ms':>11} {'rtt p50 ms':>10} {'rtt p99 ms':>10} "
+          f"{'commands':>8} {'stale':>6} {'realtime x rt':>13}")
+    for r in rows:
+        print(f"  {r['agents']:>6} {fmt(r['x_realtime'], 1):>13} {fmt(r['tick_ms']):>8} {fmt(r['step_ms_p50'], 3):>11} "
+              f"{fmt(r['rtt_ms_p50']):>10} {fmt(r['rtt_ms_p99']):>10} {fmt(r['rtt_count']):>8} {r['skipped_stale']:>6} "
+              f"{fmt(r['realtime_field_x_realtime']):>13}")
+    plot = plot_scaling(rows, out_dir / "scaling.png")
+    if plot:
+        print(f"plot written to {plot}")
+
     targets = {
-        "lockstep_x_realtime_ge_10": bool(x_lock is not None and x_lock >= TARGET_X_REALTIME),
-        "rtt_p50_le_2ms": bool(rtt.get("p50") is not None and rtt["p50"] <= TARGET_RTT_P50_MS),
-        "rtt_p99_le_10ms": bool(rtt.get("p99") is not None and rtt["p99"] <= TARGET_RTT_P99_MS),
+        "brain_step_p50_le_0.4ms": target(step, TARGET_STEP_P50_MS, False, "3 v 3 lockstep: agent brain step p50, ms (mean over the six agents)"),
+        "brain_step_p99_le_1.5ms": target(step99, TARGET_STEP_P99_MS, False, "3 v 3 lockstep: agent brain step p99, ms (mean over the six agents)"),
+        "lockstep_3v3_x_realtime_ge_10": target(x_lock, TARGET_X_REALTIME, True, "3 v 3 lockstep, x real time"),
+        "lockstep_3v3_over_baseline_ge_0.4": target(over, TARGET_OVER_BASELINE, True, "3 v 3 lockstep / field server alone, same run"),
+        "lockstep_5v5_x_realtime_ge_4": target(x_five, TARGET_X_REALTIME_5V5, True, f"5 v 5 lockstep ({PITCH_5V5} pitch, Aibos), x real time"),
+        "rtt_p50_le_2ms": target(rtt.get("p50"), TARGET_RTT_P50_MS, False, "realtime 3 v 3: perception -> command p50 at the field server, ms"),
+        "rtt_p99_le_10ms": target(rtt.get("p99"), TARGET_RTT_P99_MS, False, "realtime 3 v 3: perception -> command p99 at the field server, ms"),
+        "stale_skipped_eq_0": target(stale, TARGET_STALE, False, "realtime 3 v 3: stale perceptions skipped by the agents"),
     }
     misses = sum((lock["field_stats"].get("misses") or {}).values())
     print()
-    print(f"field server alone, lockstep         : {x_base:8.1f} x real time (baseline)")
-    print(f"3 v 3, six CBR agents, lockstep      : {x_lock:8.1f} x real time = {x_lock / x_base:.2f} of the baseline "
-          f"(target >= {TARGET_X_REALTIME:.0f} x: {'met' if targets['lockstep_x_realtime_ge_10'] else 'MISSED'}); {misses} deadline misses")
-    print(f"realtime, perception -> command      : p50 {rtt.get('p50') or float('nan'):.2f} ms, p99 {rtt.get('p99') or float('nan'):.2f} ms "
-          f"over {rtt.get('count')} commands ({rtt_source}); targets p50 <= 2 ms: "
-          f"{'met' if targets['rtt_p50_le_2ms'] else 'MISSED'}, p99 <= 10 ms: {'met' if targets['rtt_p99_le_10ms'] else 'MISSED'}")
-    print(f"realtime field: {real['field_stats'].get('x_realtime', float('nan')):.2f} x real time, "
-          f"agents skipped {sum(s.get('skipped_stale', 0) for s in st_real.values())} stale perceptions")
+    print(f"field server alone, lockstep 3 v 3   : {fmt(x_base, 1):>8} x real time (baseline)")
+    print(f"3 v 3, six CBR agents, lockstep      : {fmt(x_lock, 1):>8} x real time = {fmt(over)} of the baseline; {misses} deadline misses")
+    print(f"  same, authentication + ACL (secured): {fmt(x_sec, 1):>8} x real time = "
+          f"{fmt(x_sec / x_lock if x_sec and x_lock else None)} of the unsecured run (all other phases: no authentication/ACL; "
+          f"every phase signs its messages)")
+    print(f"field server alone, lockstep 5 v 5   : {fmt(x_base5, 1):>8} x real time ({PITCH_5V5} pitch)")
+    print(f"5 v 5, ten CBR agents, lockstep      : {fmt(x_five, 1):>8} x real time = "
+          f"{fmt(x_five / x_base5 if x_five and x_base5 else None)} of its baseline")
+    print(f"realtime 3 v 3, perception -> command: p50 {fmt(rtt.get('p50'))} ms, p99 {fmt(rtt.get('p99'))} ms over {rtt.get('count')} "
+          f"commands ({rtt_source}); client probe p50 {fmt(real['probe_rtt_ms']['p50'])} ms, p99 {fmt(real['probe_rtt_ms']['p99'])} ms")
+    print(f"realtime field: {fmt(real['field_stats'].get('x_realtime'))} x real time, agents skipped {stale} stale perceptions")
+    print()
+    print("issue 12 targets:")
+    for key, t in targets.items():
+        print(f"  {'met   ' if t['met'] else 'MISSED'} {t['what']}: {fmt(t['value'], 3) if isinstance(t['value'], float) else t['value']} "
+              f"(target {t['sense']} {t['limit']:g})")
     total = time.monotonic() - t_start
-    print(f"total {total:.0f} s")
+    load1 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"total {total:.0f} s; load average {load1:.2f} at the end")
+
+    def speeds(ph: dict[str, Any]) -> dict[str, Any]:
+        return {**ph["speed"], "secured": ph["secured"]}
+
     result = {
         "bench": "match",
         "seed": SEED,
         "scenario": str(SCENARIO),
+        "model": MODEL,
+        "pitch_3v3": PITCH,
+        "pitch_5v5": PITCH_5V5,
         "cpus": os.cpu_count(),
         "load_average_start": load0,
+        "load_average_end": load1,
         "baseline_field_alone_x_realtime": x_base,
         "lockstep_3v3_x_realtime": x_lock,
-        "lockstep_over_baseline": (x_lock / x_base) if x_base and x_lock else None,
+        "lockstep_over_baseline": over,
         "lockstep_tick_ms": tick_ms,
         "lockstep_deadline_misses": misses,
+        "secured_3v3_x_realtime": x_sec,
+        "secured_over_unsecured": (x_sec / x_lock) if x_sec and x_lock else None,
+        "security": {"secured_phases": ["secured"], "signed_phases": "all",
+                     "note": "authentication + ACL only in the secured phase; HMAC signing in every phase"},
+        "baseline_5v5_field_alone_x_realtime": x_base5,
+        "lockstep_5v5_x_realtime": x_five,
+        "lockstep_5v5_over_baseline": (x_five / x_base5) if x_five and x_base5 else None,
         "realtime_rtt_ms": rtt,
         "realtime_rtt_source": rtt_source,
         "realtime_probe_rtt_ms": real["probe_rtt_ms"],
+        "realtime_skipped_stale": stale,
         "agent_step_ms_p50": step,
-        "agent_step_ms_p99": mean_of(st_lock, "step_ms_p99"),
+        "agent_step_ms_p99": step99,
+        "agent_step_ms_p99_worst": max_of(st_lock, "step_ms_p99"),
         "hierarchy_ms_p50": hier,
         "retrieval_ms_p50": retr,
+        "parts_ms_3v3": parts3,
+        "parts_ms_5v5": parts5,
+        "scaling": rows,
+        "plot": plot,
         "profile_ms_per_tick": {name: ms for name, ms, _ in profile},
         "in_process": prof,
         "targets": targets,
-        "phases": {"baseline": base["speed"], "lockstep": lock["speed"], "realtime": real["speed"]},
+        "phases": {"baseline": speeds(base), "lockstep": speeds(lock), "secured": speeds(sec), "realtime": speeds(real),
+                   "baseline_5v5": speeds(base5), "lockstep_5v5": speeds(five)},
         "total_s": round(total, 1),
         "files": str(folder),
     }
     if not args.keep:
         shutil.rmtree(folder, ignore_errors=True)
-    print(json.dumps(result, default=str))
+    line = json.dumps(result, default=str)
+    (out_dir / "result.json").write_text(line + "\n")
+    print(line)
     return 0
 
 
