@@ -35,7 +35,8 @@ each ended by its own pid; every message signed with the run's HMAC key):
 7. **profile** of one tick: in-process timings of the field simulation, the
    codec and the ball tracker, plus the agents' own step, hierarchy and
    retrieval times and per-part brain costs (``brain.parts_ms``, "n/a"
-   when the agents do not report it) from their ``--stats-out`` files.
+   when the agents do not report it) from their ``--stats-out`` files, and a
+   cProfile of the brain step in-process (:func:`brain_profile`).
 
 Simulated time is measured from the ``rc/<field>/clock`` messages seen by a
 client (after a warm-up), not from process start-up.  Prints tables and one
@@ -343,6 +344,67 @@ def profile_in_process(ticks: int) -> dict[str, float]:
     return {"field_sim_ms": 1e3 * t_sim / n, "codec_field_and_agents_ms": 1e3 * (t_enc + t_dec) / n, "tracker_6_robots_ms": 1e3 * t_trk / n}
 
 
+def brain_profile(seed_db: Path, folder: Path, ticks: int, top: int = 12) -> dict[str, Any]:
+    """cProfile of ``AiboBrain.step`` in-process: six brains (play mode, the bench's casebase) on the 3 v 3 for ``ticks``.
+
+    Only the brains' steps are profiled (the field simulation runs outside it).
+    Returns the step's direct callees (cumulative ms per step) and the ``top``
+    functions by own time (ms per step), so a missed step target names what
+    is left.  No mates' team-world messages (one process): a little less work
+    than in the match.
+    """
+    import cProfile
+    import pstats
+
+    from field_server.sim import FieldSimulation
+    from robot_agent.brain import AiboBrain
+    from team_runtime.messages import GameState
+    from team_runtime.specs import load_pitch, load_robot
+
+    sim = FieldSimulation(scenario=str(SCENARIO), seed=SEED)
+    robot, pitch = load_robot(MODEL), load_pitch(PITCH)
+    brains = {}
+    for t, n in sim.ids:
+        cb = folder / f"profile-{t}-{n}.sqlite"
+        shutil.copyfile(seed_db, cb)
+        brains[(t, n)] = AiboBrain(robot, pitch, t, n, mode="play", casebase=str(cb))
+    prof = cProfile.Profile()
+    steps = 0
+    t_steps = 0.0
+    try:
+        for _ in range(ticks):
+            cmds = {}
+            for rid, p in sim.perceptions().items():
+                a = time.perf_counter()
+                prof.enable()
+                cmds[rid] = brains[rid].step(p, GameState.PLAYING)
+                prof.disable()
+                t_steps += time.perf_counter() - a
+                steps += 1
+            sim.step(cmds)
+    finally:
+        for b in brains.values():
+            b.close()
+    st = pstats.Stats(prof)
+
+    def label(fn: tuple) -> str:
+        path, line, name = fn
+        return f"{Path(path).parent.name}/{Path(path).name}:{line}({name})" if line else name
+
+    children, own = [], []
+    for fn, (cc, nc, tt, ct, callers) in st.stats.items():  # type: ignore[attr-defined]
+        own.append((label(fn), 1e3 * tt / steps, nc / steps))
+        if any(c[2] == "step" and c[0].endswith("robot_agent/brain.py") for c in callers):
+            ct_from_step = sum(v[3] for c, v in callers.items() if c[2] == "step" and c[0].endswith("robot_agent/brain.py"))
+            children.append((label(fn), 1e3 * ct_from_step / steps))
+    children.sort(key=lambda x: -x[1])
+    own.sort(key=lambda x: -x[1])
+    return {"steps": steps, "step_ms_mean_profiled": 1e3 * t_steps / steps,
+            "callees_of_step_ms": {k: round(v, 4) for k, v in children},
+            "top_own_time_ms": {k: round(v, 4) for k, v, _ in own[:top]},
+            "top_own_calls_per_step": {k: round(c, 2) for k, _, c in own[:top]}}
+
+
 def agent_stats(folder: Path, phase: str, robots=ROBOTS) -> dict[str, Any]:
     """Each agent's ``--stats-out`` file of ``phase`` (``{}`` when missing or unreadable)."""
     out = {}
@@ -476,6 +538,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scaling-lockstep-s", type=float, default=20.0, help="simulated seconds of each scaling lockstep run (default 20)")
     ap.add_argument("--scaling-realtime-s", type=float, default=8.0, help="wall seconds of each scaling realtime run (default 8)")
     ap.add_argument("--profile-ticks", type=int, default=600, help="ticks of the in-process profile (default 600)")
+    ap.add_argument("--brain-profile-ticks", type=int, default=200, help="ticks of the in-process cProfile of six brains (default 200)")
     ap.add_argument("--quick", action="store_true", help=f"a short smoke run (scaling with {', '.join(map(str, SCALING_AGENTS_QUICK))} agents)")
     ap.add_argument("--out", default=str(ROOT / "results" / "bench-match"), help="results folder: scaling.png, result.json "
                     "(default results/bench-match)")
@@ -484,7 +547,7 @@ def main(argv=None) -> int:
     counts = SCALING_AGENTS
     if args.quick:
         args.lockstep_s, args.baseline_s, args.secured_s, args.realtime_s, args.five_s = 5.0, 5.0, 3.0, 4.0, 3.0
-        args.scaling_lockstep_s, args.scaling_realtime_s, args.profile_ticks = 3.0, 3.0, 60
+        args.scaling_lockstep_s, args.scaling_realtime_s, args.profile_ticks, args.brain_profile_ticks = 3.0, 3.0, 60, 30
         counts = SCALING_AGENTS_QUICK
     t_start = time.monotonic()
     load0 = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
@@ -538,6 +601,7 @@ def main(argv=None) -> int:
         rows.append(scaling_row(n, lk, rt, agent_stats(folder, f"scale{n}-lockstep", ro), agent_stats(folder, f"scale{n}-realtime", ro)))
         print(f"[scale{n}] {n} agents: {fmt(rows[-1]['x_realtime'], 1)} x real time, round trip p50 {fmt(rows[-1]['rtt_ms_p50'])} ms", flush=True)
     prof = profile_in_process(args.profile_ticks)
+    bprof = brain_profile(seed_db, folder, args.brain_profile_ticks)
 
     rtt, rtt_source = rtt_of(real)
     x_base, x_lock, x_sec = base["speed"]["x_realtime"], lock["speed"]["x_realtime"], sec["speed"]["x_realtime"]
@@ -569,6 +633,14 @@ def main(argv=None) -> int:
     print(f"{'lockstep tick (wall), 3 v 3 with six agents':<100} {fmt(tick_ms)} ms")
     for name, ms, src in profile:
         print(f"  {name:<98} {ms:8.3f} ms  ({src})" if ms is not None else f"  {name:<98}      n/a")
+    print()
+    print(f"brain step in-process under cProfile ({bprof['steps']} steps, {bprof['step_ms_mean_profiled']:.3f} ms a step with "
+          f"the profiler on): the step's direct callees, cumulative ms per step")
+    for k, v in list(bprof["callees_of_step_ms"].items())[:10]:
+        print(f"  {k:<90} {v:8.3f}")
+    print("  functions with the most own time, ms per step (calls per step)")
+    for k, v in bprof["top_own_time_ms"].items():
+        print(f"  {k:<90} {v:8.3f}  ({bprof['top_own_calls_per_step'][k]:g})")
     print()
     print_parts("3 v 3 lockstep", parts3, (step, step99))
     print_parts(f"5 v 5 lockstep ({PITCH_5V5})", parts5, (mean_of(st_five, "step_ms_p50"), mean_of(st_five, "step_ms_p99")))
@@ -656,6 +728,7 @@ def main(argv=None) -> int:
         "plot": plot,
         "profile_ms_per_tick": {name: ms for name, ms, _ in profile},
         "in_process": prof,
+        "brain_profile": bprof,
         "targets": targets,
         "phases": {"baseline": speeds(base), "lockstep": speeds(lock), "secured": speeds(sec), "realtime": speeds(real),
                    "baseline_5v5": speeds(base5), "lockstep_5v5": speeds(five)},
