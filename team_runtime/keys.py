@@ -21,7 +21,7 @@ monitor must not stall the field.  (In lockstep mode the field server sends
 perceptions and truth with BLOCK too, because the agents and a driver answer
 them.)  Team-world messages are BLOCK: a mate's message of tick k must reach
 the other agents before the field's perception of tick k + 1 (the agent sends
-it before its command; docs/notes/robustness.md "Determinism contract").
+it before its command; docs/design.md "Determinism contract").
 """
 
 from __future__ import annotations
