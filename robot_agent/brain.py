@@ -71,6 +71,7 @@ from .vision import ActiveVision, HeadCommand, point_to_image, robot_from_image
 from .world import World, WorldState
 
 LATENCY_WINDOW = 100_000  #: latency samples kept for the statistics (about 55 min at 30 Hz)
+PART_WINDOW = 9_000  #: per-part step times kept for ``stats()["parts_ms"]`` (the newest 5 min at 30 Hz)
 DEMO_BEHAVIOUR = "seek_ball"  #: the behaviour a demonstration trains unless told otherwise
 MODES = ("learn", "play", "demonstrate", "expert")  #: the Aibo brain's modes (module docstring)
 AUTONOMOUS = ("learn", "play")  #: the modes in which the hierarchy drives
@@ -175,8 +176,8 @@ class AiboBrain:
 
     def _setup(self, robot: RobotSpec, pitch: PitchSpec, mode: str, demo_behaviour: str, demonstrator: Any) -> None:
         self.tracker = BallTracker.for_robot(robot, ball_radius=pitch.ball_radius)
-        self.world = World(self.team, self.number, robot)
         self.vision = ActiveVision(robot, ball_radius=pitch.ball_radius)
+        self.world = World(self.team, self.number, robot, vision_cfg=self.vision.cfg)  # one vision config: one robot fit
         self.permanence = self.config.permanence
         vc = self.vision.cfg
         #: half the apparent width of a seen robot across the line of sight, m (vision.robot_blob's box model)
@@ -209,6 +210,11 @@ class AiboBrain:
         self.motion = MotionCommand(robot, pitch, self.team, self.config.params, self.counts)
         self.last_decision: Decision | None = None
         self.retrieval_s: deque = deque(maxlen=LATENCY_WINDOW)  #: hierarchy step wall times, s (the newest)
+        #: wall time of each part's work per step, s (the newest PART_WINDOW), by part class name (PARTS)
+        self.part_s: dict[str, deque] = {c.__name__: deque(maxlen=PART_WINDOW) for _, c, modes in self.PARTS if mode in modes}
+        if self.demonstrator is not None and type(self.demonstrator) is not ScriptedExpert:
+            self.part_s[type(self.demonstrator).__name__] = self.part_s.pop(ScriptedExpert.__name__)
+        self.step_s: deque = deque(maxlen=PART_WINDOW)  #: wall time of each whole step, s
 
     @classmethod
     def table(cls) -> str:
@@ -265,15 +271,21 @@ class AiboBrain:
 
     # -------------------------------------------------------------- object permanence
 
-    def _occluders(self, p: Perception) -> list[tuple[float, float, float]]:
+    def _fit_robots(self, p: Perception) -> list[tuple[CameraObject, tuple[float, float] | None]]:
+        """Each seen robot's blob with its robot-frame ground position (or None): the frame's one fit,
+        shared by the occlusion test and the world model."""
+        out = []
+        for o in p.objects:
+            if o.kind is ObjectKind.MATE or o.kind is ObjectKind.RIVAL:
+                out.append((o, robot_from_image(o, p.head_pan, p.head_nod, self.robot, self.vision.cfg)))
+        return out
+
+    def _occluders(self, robots: list[tuple[CameraObject, tuple[float, float] | None]]) -> list[tuple[float, float, float]]:
         """(range from the lens m, bearing rad, half angle rad) of each robot located in this frame."""
         out = []
         fwd = self.vision.camera_forward
         half = self._robot_half_width + self.pitch.ball_radius + self.permanence.occlusion_margin
-        for o in p.objects:
-            if o.kind not in (ObjectKind.MATE, ObjectKind.RIVAL):
-                continue
-            xy = robot_from_image(o, p.head_pan, p.head_nod, self.robot, self.vision.cfg)
+        for _, xy in robots:
             if xy is None:
                 continue
             d = math.hypot(xy[0] - fwd, xy[1])
@@ -308,15 +320,31 @@ class AiboBrain:
         return CameraObject(ObjectKind.BALL, uv[0], uv[1], area, True)
 
     def step(self, p: Perception, state: GameState = GameState.PLAYING) -> Command:
+        """One frame: the parts of this mode in order (module docstring), each part's wall time kept (:meth:`stats`)."""
+        clock = time.perf_counter
+        t_start = clock()
+        cmd = self._step(p, state, clock, t_start)
+        self.step_s.append(clock() - t_start)
+        return cmd
+
+    def _step(self, p: Perception, state: GameState, clock, t: float) -> Command:
         if p.team != self.team or p.number != self.number:
             raise ValueError(f"perception of {p.team}/{p.number} given to the brain of {self.team}/{self.number}")
-        occluders = self._occluders(p) if self.permanence.enabled else None
+        parts = self.part_s
+        robots = self._fit_robots(p)
+        occluders = self._occluders(robots) if self.permanence.enabled else None
         ball = self._track(p, occluders)
-        ws = self.world.step(p, ball)
+        t1 = clock()
+        parts["BallTracker"].append(t1 - t)  # with the frame's robot fits (shared with the world model)
+        ws = self.world.step(p, ball, robots=robots)
+        t = clock()
+        parts["World"].append(t - t1)
         est = (ball.x, ball.y) if ball is not None and not ball.lost else None
         lost = ball is None or ball.lost
         if state is not GameState.PLAYING:
             head = self.vision.step(p, ObjectKind.BALL, est, lost)
+            if "ActiveVision" in parts:
+                parts["ActiveVision"].append(clock() - t)
             return Command(p.tick, p.team, p.number, 0.0, 0.0, 0.0, head.pan, head.nod, None)
         if self.mode in DEMONSTRATING:
             if "TrackedBall" in getattr(self.demonstrator, "REQUIRES", ()):  # the teleoperator's head follows the tracker
@@ -324,19 +352,26 @@ class AiboBrain:
             else:
                 cmd = self.demonstrator.step(p)
             self.behaviour = getattr(self.demonstrator, "behaviour", "demonstrate")
+            t1 = clock()
+            parts[type(self.demonstrator).__name__].append(t1 - t)
             if self.recorder is not None:
                 self.recorder.step(p, cmd)
+                parts["Recorder"].append(clock() - t1)
             return cmd
         sit = self.situation.step(ws, est)
+        t1 = clock()
+        parts["SituationFeatures"].append(t1 - t)
         seen = p
         hidden = self._predicted_ball(p, ball, occluders) if occluders else None
         self.hidden_ball = hidden is not None
         if hidden is not None:  # the modules see the predicted ball behind the robot that hides it
             seen = msgspec.structs.replace(p, objects=p.objects + (hidden,))
             self.counts["hidden_ball_frames"] += 1
-        t0 = time.perf_counter()
+        t0 = clock()
         dec = self.hierarchy.step(seen, sit)
-        self.retrieval_s.append(time.perf_counter() - t0)
+        t = clock()
+        self.retrieval_s.append(t - t0)
+        parts["Hierarchy"].append(t - t1)  # with the predicted ball of object permanence
         self.last_decision = dec
         self.behaviour = dec.behaviour
         self.counts[f"behaviour.{dec.behaviour}"] += 1
@@ -344,18 +379,24 @@ class AiboBrain:
         head = self.vision.step(p, focus, est if focus is ObjectKind.BALL else None, lost if focus is ObjectKind.BALL else False)
         if focus is not ObjectKind.BALL and lost:
             head = self.vision.step(p, ObjectKind.BALL, est, lost)
+        t1 = clock()
+        parts["ActiveVision"].append(t1 - t)
         cmd = self.motion.step(p, dec, head, sit, ws)
-        executed = normalize_motion(cmd.forward, cmd.strafe, cmd.turn, self.robot)
-        for lo in dec.lower:
-            lr = self.learners.get(lo.module)
-            if lr is None:
-                continue
-            if lo.module not in dec.used_weights:  # deactivated: its output is not what the robot does
-                lr.abandon(p.sim_time, "inactive")
-                continue
-            ev = lr.step(p.sim_time, lo, executed)
-            if ev is not None:
-                self.counts[f"experience.{ev.reason}"] += 1
+        t = clock()
+        parts["MotionCommand"].append(t - t1)
+        if self.learners:
+            executed = normalize_motion(cmd.forward, cmd.strafe, cmd.turn, self.robot)
+            for lo in dec.lower:
+                lr = self.learners.get(lo.module)
+                if lr is None:
+                    continue
+                if lo.module not in dec.used_weights:  # deactivated: its output is not what the robot does
+                    lr.abandon(p.sim_time, "inactive")
+                    continue
+                ev = lr.step(p.sim_time, lo, executed)
+                if ev is not None:
+                    self.counts[f"experience.{ev.reason}"] += 1
+            parts["ExperienceLearner"].append(clock() - t)
         return cmd
 
     # -------------------------------------------------------------- demonstration
@@ -426,6 +467,21 @@ class AiboBrain:
             out["retrieval_ms_p50"], out["retrieval_ms_p99"] = lat["p50"], lat["p99"]
         if self.mode == "demonstrate" and self.demo_casebase is not None:
             out["after_vote"] = len(self.demo_casebase)
+        out["parts_ms"] = self.parts_ms()
+        if self.step_s:
+            lat = percentiles_ms(self.step_s)
+            out["step_ms"] = {"p50": lat["p50"], "p99": lat["p99"]}
+        return out
+
+    def parts_ms(self) -> dict[str, dict[str, float]]:
+        """``{part: {"p50": ms, "p99": ms}}`` of each part's wall time per step (the newest PART_WINDOW
+        steps it ran in; parts that have not run yet are left out).  The tracker's figure includes the
+        frame's robot fits, the hierarchy's the predicted ball of object permanence."""
+        out = {}
+        for name, window in self.part_s.items():
+            if window:
+                lat = percentiles_ms(window)
+                out[name] = {"p50": lat["p50"], "p99": lat["p99"]}
         return out
 
     def close(self) -> None:

@@ -47,7 +47,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -486,8 +486,13 @@ class World:
         self._own_ball = None
         self._state = None
 
-    def step(self, perception: Perception, ball: Any | None = None) -> WorldState:
-        """Fold in one perception and the tracker's robot-frame ball (or None); returns the snapshot."""
+    def step(self, perception: Perception, ball: Any | None = None, robots: Sequence[tuple[Any, tuple[float, float] | None]] | None = None) -> WorldState:
+        """Fold in one perception and the tracker's robot-frame ball (or None); returns the snapshot.
+
+        ``robots``: the frame's seen robots already fitted, ``(camera object, robot-frame (x, y) or
+        None)`` for each mate and rival blob in the perception's order (the brain fits them once
+        for its occlusion test and for this, with this model's vision config); fitted here when None.
+        """
         if perception.team != self.team or perception.number != self.number:
             raise ValueError(
                 f"perception of {perception.team}/{perception.number} given to the world model of {self.team}/{self.number}"
@@ -504,7 +509,7 @@ class World:
             rb = RobotBall.from_any(ball)
             if not rb.lost:
                 self._own_ball = self._ball_to_field(rb, pose)
-        self._see_robots(perception, pose)
+        self._see_robots(perception, pose, robots)
         self._expire()
         self._state = self._snapshot(pose)
         return self._state
@@ -611,16 +616,15 @@ class World:
                 best.reporter = reporter
         return best
 
-    def _see_robots(self, perception: Perception, pose: Pose2D) -> None:
+    def _see_robots(self, perception: Perception, pose: Pose2D, robots=None) -> None:
         confirmed: set[int] = set()
-        for obj in perception.objects:
-            if obj.kind is ObjectKind.MATE:
-                team = self.team
-            elif obj.kind is ObjectKind.RIVAL:
-                team = self.rival_team
-            else:
-                continue
-            rel = robot_from_image(obj, perception.head_pan, perception.head_nod, self.robot, self.vision_cfg)
+        if robots is None:
+            robots = [
+                (o, robot_from_image(o, perception.head_pan, perception.head_nod, self.robot, self.vision_cfg))
+                for o in perception.objects if o.kind is ObjectKind.MATE or o.kind is ObjectKind.RIVAL
+            ]
+        for obj, rel in robots:
+            team = self.team if obj.kind is ObjectKind.MATE else self.rival_team
             if rel is None:
                 continue
             fx, fy = to_field(pose, *rel)

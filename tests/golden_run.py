@@ -106,10 +106,7 @@ def match(folder: Path, db: Path, seed: int, ticks: int = MATCH_TICKS) -> dict[s
     """The 3 v 3 in lockstep: blue learns on copies of ``db``, red is the scripted expert."""
     from field_server.sim import FieldSimulation
     from robot_agent.brain import AiboBrain
-    from robot_agent.process import TEAM_WORLD_EVERY
-    from team_runtime import codec
-    from team_runtime.apps.experiments.common import scenario_path
-    from team_runtime.messages import Perception, TeamWorld
+    from team_runtime.apps.experiments.common import lockstep, scenario_path
     from team_runtime.specs import load_pitch, load_robot
 
     sim = FieldSimulation(scenario=scenario_path("match_3v3_playing"), seed=seed)
@@ -122,41 +119,14 @@ def match(folder: Path, db: Path, seed: int, ticks: int = MATCH_TICKS) -> dict[s
             brains[(team, n)] = AiboBrain(robot, pitch, team, n, mode="learn", casebase=str(cb))
         else:
             brains[(team, n)] = AiboBrain(robot, pitch, team, n, mode="expert")
-    inbox: dict[tuple[str, int], list[TeamWorld]] = {rid: [] for rid in brains}
-    collisions: dict[tuple[str, int], list[float]] = {rid: [] for rid in brains}
     sim.events()  # the reset's scenario event: the brains start fresh anyway
     frames = []
+
+    def record(sim, cmds) -> None:
+        frames.append({"truth": _truth(sim), "commands": [_b(cmds[rid]) for rid in sim.ids]})
+
     try:
-        for _ in range(ticks):
-            perc = sim.perceptions()
-            cmds = {}
-            out: list[TeamWorld] = []
-            for rid in sim.ids:
-                brain = brains[rid]
-                p = codec.decode(codec.encode(perc[rid]), Perception)
-                for m in sorted(inbox[rid], key=lambda m: (m.tick, m.team, m.number)):
-                    brain.receive(m)
-                inbox[rid].clear()
-                for t in collisions[rid]:
-                    brain.collided(t)
-                collisions[rid].clear()
-                cmd = brain.step(p, sim.state)
-                if p.tick % TEAM_WORLD_EVERY == 0:
-                    tw = brain.team_world(p.tick)
-                    if tw is not None:
-                        out.append(codec.decode(codec.encode(tw), TeamWorld))
-                cmds[rid] = cmd
-            for tw in out:  # seen by the mates on the next tick
-                for rid in brains:
-                    if rid[0] == tw.team and rid[1] != tw.number:
-                        inbox[rid].append(tw)
-            frames.append({"truth": _truth(sim), "commands": [_b(cmds[rid]) for rid in sim.ids]})
-            sim.step(cmds)
-            for e in sim.events():
-                if e.kind == "collision":
-                    for rid in brains:
-                        if f"{rid[0]}/{rid[1]}" in e.detail.split():
-                            collisions[rid].append(e.sim_time)
+        lockstep(sim, brains, ticks, on_tick=record)
         counts = {f"{t}/{n}": _counts(b) for (t, n), b in brains.items()}
     finally:
         for b in brains.values():

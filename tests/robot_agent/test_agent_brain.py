@@ -99,3 +99,53 @@ def test_brain_refuses_someone_elses_perception():
     with pytest.raises(ValueError, match="blue/1"):
         brain.step(sim.perceptions()[ME])
     brain.close()
+
+
+def test_stats_report_each_parts_cost_per_step():
+    """``stats()["parts_ms"]``: {part: {"p50", "p99"}} in ms for the parts of the mode (bench/match.py reads it)."""
+    brain = AiboBrain(ROBOT, PITCH, "blue", 1, mode="learn")
+    sim = FieldSimulation(scenario="p1_ball_rival", seed=2)
+    for _ in range(40):
+        p = sim.perceptions()[ME]
+        sim.step({ME: brain.step(p, sim.state)})
+    s = brain.stats()
+    parts = s["parts_ms"]
+    assert set(parts) == {"BallTracker", "World", "SituationFeatures", "Hierarchy", "ActiveVision", "MotionCommand", "ExperienceLearner"}
+    for name, lat in parts.items():
+        assert set(lat) == {"p50", "p99"} and 0.0 < lat["p50"] <= lat["p99"], name
+    assert sum(v["p50"] for v in parts.values()) <= 1.5 * s["step_ms"]["p99"]
+    brain.close()
+    demo = AiboBrain(ROBOT, PITCH, "blue", 1, mode="demonstrate")
+    sim.reset()
+    for _ in range(10):
+        p = sim.perceptions()[ME]
+        sim.step({ME: demo.step(p, sim.state)})
+    assert set(demo.stats()["parts_ms"]) == {"BallTracker", "World", "ScriptedExpert", "Recorder"}
+    demo.close()
+
+
+def test_each_seen_robot_is_fitted_once_per_frame(monkeypatch):
+    """The occlusion test and the world model share one robot fit per blob (the world fits nothing itself)."""
+    import robot_agent.brain as brain_mod
+    import robot_agent.world as world_mod
+
+    calls = {"brain": 0, "world": 0}
+    real = brain_mod.robot_from_image
+
+    def counting(where):
+        def fit(*a, **k):
+            calls[where] += 1
+            return real(*a, **k)
+        return fit
+
+    monkeypatch.setattr(brain_mod, "robot_from_image", counting("brain"))
+    monkeypatch.setattr(world_mod, "robot_from_image", counting("world"))
+    brain = AiboBrain(ROBOT, PITCH, "blue", 1, mode="play")
+    sim = FieldSimulation(scenario="p1_ball_two_rivals", seed=5)
+    blobs = 0
+    for _ in range(30):
+        p = sim.perceptions()[ME]
+        blobs += sum(1 for o in p.objects if o.kind.value in ("mate", "rival"))
+        sim.step({ME: brain.step(p, sim.state)})
+    brain.close()
+    assert blobs > 0 and calls == {"brain": blobs, "world": 0}

@@ -316,6 +316,66 @@ def run_episode(sim, brain, start: Start, noise_seed: int, *, learner: tuple[str
     return ep
 
 
+def lockstep(sim, brains: dict, ticks: int, *, on_tick=None, step_s: dict | None = None) -> None:
+    """Step ``sim`` and every brain ``ticks`` ticks in lockstep, as the agent processes do over the bus.
+
+    ``brains`` maps robot ids of ``sim`` to brains (robots without one get no
+    command).  As in :mod:`robot_agent.process`: each perception and each
+    team-world message goes through the codec; a team-world message is
+    published every ``TEAM_WORLD_EVERY`` ticks before the command, and a
+    mate's message and a referee collision of tick k are handed to the brain
+    just before its step on tick k + 1, in the order (tick, team, number)
+    resp. the field's.  ``on_tick(sim, commands)`` is called before each
+    ``sim.step``; ``step_s[rid]``, a list, receives the wall time of each
+    ``brain.step`` in s.
+    """
+    from robot_agent.process import TEAM_WORLD_EVERY
+    from team_runtime import codec
+    from team_runtime.messages import Perception, TeamWorld
+
+    inbox: dict = {rid: [] for rid in brains}
+    collisions: dict = {rid: [] for rid in brains}
+    names = {rid: f"{rid[0]}/{rid[1]}" for rid in brains}
+    clock = time.perf_counter
+    for _ in range(ticks):
+        perc = sim.perceptions()
+        cmds = {}
+        out = []
+        for rid in sim.ids:
+            brain = brains.get(rid)
+            if brain is None:
+                continue
+            p = codec.decode(codec.encode(perc[rid]), Perception)
+            for m in sorted(inbox[rid], key=lambda m: (m.tick, m.team, m.number)):
+                brain.receive(m)
+            inbox[rid].clear()
+            for t in collisions[rid]:
+                brain.collided(t)
+            collisions[rid].clear()
+            t0 = clock()
+            cmd = brain.step(p, sim.state)
+            if step_s is not None:
+                step_s[rid].append(clock() - t0)
+            if p.tick % TEAM_WORLD_EVERY == 0:
+                tw = brain.team_world(p.tick)
+                if tw is not None:
+                    out.append(codec.decode(codec.encode(tw), TeamWorld))
+            cmds[rid] = cmd
+        for tw in out:  # seen by the mates on the next tick
+            for rid in brains:
+                if rid[0] == tw.team and rid[1] != tw.number:
+                    inbox[rid].append(tw)
+        if on_tick is not None:
+            on_tick(sim, cmds)
+        sim.step(cmds)
+        for e in sim.events():
+            if e.kind == "collision":
+                who = e.detail.split()
+                for rid, name in names.items():
+                    if name in who:
+                        collisions[rid].append(e.sim_time)
+
+
 def make_brain(mode: str, casebase: str | Path | None, learner: tuple[str, int] = ("blue", 1)):
 
     return AiboBrain(load_robot("aibo-ers7"), load_pitch("four-legged"), learner[0], learner[1], mode=mode,
