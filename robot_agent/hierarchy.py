@@ -38,6 +38,7 @@ from team_runtime.specs import PitchSpec, RobotSpec
 from .cbr import (
     Adaptation,
     BehaviourLayout,
+    CameraScene,
     Case,
     Casebase,
     InputInstance,
@@ -250,11 +251,14 @@ class ReactiveModule:
         self.retrieve_s: deque = deque(maxlen=LATENCY_WINDOW)  #: wall time of each retrieval, s (the newest, for latency reports)
         self.retrievals = 0  #: retrievals so far (all of them, unlike the bounded latency window)
 
-    def instance(self, p: Perception) -> InputInstance:
-        return self.layout.instance_from_camera(p.objects, p.head_pan, p.head_nod, self.robot.head, ROLES)
+    def instance(self, p: Perception, scene: CameraScene | None = None) -> InputInstance:
+        """This module's input instance of the frame (a view of ``scene``, the frame's :class:`CameraScene`, when given)."""
+        if scene is None:
+            scene = CameraScene.of(p.objects, p.head_pan, p.head_nod, self.robot.head)
+        return self.layout.instance_from_scene(scene, ROLES)
 
-    def step(self, p: Perception) -> ReactiveOutput:
-        inst = self.instance(p)
+    def step(self, p: Perception, scene: CameraScene | None = None) -> ReactiveOutput:
+        inst = self.instance(p, scene)
         present = {slot for slot, _ in inst.objects}
         target = self.layout.target
         if target is not None:
@@ -299,7 +303,7 @@ class HigherModule:
         for k, v in situation.items():
             if k in scalars:
                 scalars[k] = min(1.0, max(0.0, float(v)))
-        inst = InputInstance(scalars=tuple(scalars.items()))
+        inst = InputInstance.unchecked((), 0.5, 0.5, tuple(sorted(scalars.items())))  # each value clipped to [0, 1] above
         res = self.casebase.retrieve(inst) if len(self.casebase) else None
         if res is None:
             return HigherOutput(self.name, "default", {o.module: 1.0 for o in lower}, inst, None)
@@ -351,7 +355,8 @@ class Hierarchy:
         return (*self.reactive, self.higher)
 
     def step(self, p: Perception, situation: Mapping[str, float]) -> Decision:
-        lower = tuple(m.step(p) for m in self.reactive)
+        scene = CameraScene.of(p.objects, p.head_pan, p.head_nod, self.robot.head)  # one per frame, for every module
+        lower = tuple(m.step(p, scene) for m in self.reactive)
         hi = self.higher.step(lower, situation)
         return combine(lower, hi)
 

@@ -13,7 +13,7 @@ from .case import Case, CaseError, InputInstance, MotionVector, Provenance, Scen
 from .config import CbrConfig, ConfigError, default_config, load_config
 from .discretize import Discretizer, VoteGroup, VoteResult, vote
 from .efficiency import EfficiencyTerms, efficiency_of, eta
-from .layout import BehaviourLayout, SlotSpec, behaviour, instance_from_camera, load_behaviours
+from .layout import BehaviourLayout, CameraScene, SlotSpec, behaviour, instance_from_camera, load_behaviours
 from .maintain import MaintenanceReport, OscillationMonitor, maintenance_report, remove_null_motion
 from .retain import RetainDecision, retain
 from .protocol import Retrieval, Retriever
@@ -73,6 +73,7 @@ __all__ = [
     "efficiency_of",
     "eta",
     "instance_from_camera",
+    "CameraScene",
     "jaccard",
     "load_behaviours",
     "load_config",

@@ -26,6 +26,13 @@ operation; (ii) a solution that defines the response to the input situation
 
 Signs follow the robot frame of ``team_runtime.messages``: translation
 forward positive, strafe left positive, rotation counter-clockwise positive.
+
+Validation happens where values enter: the constructors check every field
+(cases read from a store or a file, instances and solutions built by
+callers).  Internal callers on the per-frame path whose values are valid by
+construction (already range-checked camera objects, clipped motions, sorted
+slots) use the ``unchecked`` class methods instead, which build the same
+frozen object without re-checking; they are not for outside input.
 """
 
 from __future__ import annotations
@@ -49,6 +56,7 @@ class Provenance(str, Enum):
 
 
 OBJECT_KINDS = ("ball", "mate", "rival", "goal", "beacon")  #: team_runtime.messages.ObjectKind values
+_new, _set = object.__new__, object.__setattr__  #: the unchecked constructors' way past the frozen fields
 
 
 def _unit(name: str, v: float, lo: float = 0.0, hi: float = 1.0) -> float:
@@ -79,6 +87,19 @@ class SceneObject:
         object.__setattr__(self, "area", _unit("object area", self.area))
         if not isinstance(self.clipped, bool):
             raise CaseError(f"object clipped must be a bool, got {type(self.clipped).__name__}")
+
+    @classmethod
+    def unchecked(cls, kind: str, x: float, y: float, area: float, clipped: bool, tag: str) -> "SceneObject":
+        """The object with these fields as given, not validated: for internal callers whose values are
+        already Python floats in [0, 1], a known kind and a bool (see the module docstring)."""
+        o = _new(cls)
+        _set(o, "kind", kind)
+        _set(o, "x", x)
+        _set(o, "y", y)
+        _set(o, "area", area)
+        _set(o, "clipped", clipped)
+        _set(o, "tag", tag)
+        return o
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"kind": self.kind, "x": self.x, "y": self.y, "area": self.area, "clipped": self.clipped}
@@ -131,6 +152,20 @@ class InputInstance:
             sc = tuple(sc.items())
         sc = tuple(sorted((str(k), _unit(f"scalar {k!r}", v)) for k, v in sc))
         object.__setattr__(self, "scalars", sc)
+
+    @classmethod
+    def unchecked(
+        cls, objects: tuple[tuple[str, SceneObject], ...], pan: float, nod: float, scalars: tuple[tuple[str, float], ...] = ()
+    ) -> "InputInstance":
+        """The instance with these fields as given, not validated: for internal callers whose ``objects``
+        are already sorted by unique slot name, ``pan``/``nod`` floats in [0, 1] and ``scalars`` sorted
+        by name with float values in [0, 1] (see the module docstring)."""
+        o = _new(cls)
+        _set(o, "objects", objects)
+        _set(o, "pan", pan)
+        _set(o, "nod", nod)
+        _set(o, "scalars", scalars)
+        return o
 
     def object(self, slot: str) -> SceneObject | None:
         """The object in ``slot``, or ``None`` when absent."""
@@ -191,13 +226,21 @@ class MotionVector:
     @classmethod
     def clipped(cls, rotation: float, translation: float, strafe: float) -> "MotionVector":
         """A motion with each component clipped to [-1, 1] (NaN is an error)."""
-        vals = []
-        for n, v in (("rotation", rotation), ("translation", translation), ("strafe", strafe)):
-            v = float(v)
+        r, t, s = float(rotation), float(translation), float(strafe)
+        for n, v in (("rotation", r), ("translation", t), ("strafe", s)):
             if math.isnan(v):
                 raise CaseError(f"motion {n} is NaN")
-            vals.append(min(1.0, max(-1.0, v)))
-        return cls(*vals)
+        return cls.unchecked(min(1.0, max(-1.0, r)), min(1.0, max(-1.0, t)), min(1.0, max(-1.0, s)))
+
+    @classmethod
+    def unchecked(cls, rotation: float, translation: float, strafe: float) -> "MotionVector":
+        """The motion with these components as given, not validated: for internal callers whose values
+        are already Python floats in [-1, 1] (see the module docstring)."""
+        o = _new(cls)
+        _set(o, "rotation", rotation)
+        _set(o, "translation", translation)
+        _set(o, "strafe", strafe)
+        return o
 
 
 @dataclass(frozen=True, slots=True)

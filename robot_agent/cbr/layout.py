@@ -278,47 +278,77 @@ class BehaviourLayout:
         tags (e.g. ``{"opponent": "goal_yellow"}``).  Objects the behaviour
         does not use are ignored; robots beyond ``max_robots`` and objects
         beyond a kind's slot count are dropped, farthest (smallest) first.
+
+        The same as :meth:`instance_from_scene` of :meth:`CameraScene.of` the
+        frame: several behaviours of one frame share one scene.
         """
-        roles = dict(roles or {})
-        pan_n = _normalize_angle("head pan", head_pan, head.pan_min, head.pan_max)
-        nod_n = _normalize_angle("head nod", head_nod, head.nod_min, head.nod_max)
-        # resolve each slot's tag filter
-        want: list[tuple[SlotSpec, str]] = []
-        for s in self.slots:
-            tag = s.tag
-            if s.role:
-                if s.role not in roles:
-                    raise CaseError(f"behaviour {self.name!r} slot {s.name!r} needs role {s.role!r} in roles")
-                tag = roles[s.role]
-            want.append((s, tag))
-        used_kinds = {s.kind for s in self.slots}
-        seen = []
-        for k, o in enumerate(objects):
-            kind = getattr(o.kind, "value", o.kind)
-            if kind not in OBJECT_KINDS:
-                raise CaseError(f"camera object {k}: unknown kind {kind!r}")
-            if kind in used_kinds:
-                seen.append((kind, o))
+        return self.instance_from_scene(CameraScene.of(objects, head_pan, head_nod, head), roles, scalars)
 
-        def order(item):
-            return (-float(item[1].area), float(item[1].u), float(item[1].v))
+    def _wanted(self, roles: Mapping[str, str] | None) -> tuple[tuple[SlotSpec, str], ...]:
+        """Each slot with the tag it requires, its role resolved by ``roles`` (cached per roles)."""
+        key = tuple(sorted(roles.items())) if roles else ()
+        cache = self.__dict__.setdefault("_wanted_cache", {})
+        want = cache.get(key)
+        if want is None:
+            roles = dict(roles or {})
+            out = []
+            for s in self.slots:
+                tag = s.tag
+                if s.role:
+                    if s.role not in roles:
+                        raise CaseError(f"behaviour {self.name!r} slot {s.name!r} needs role {s.role!r} in roles")
+                    tag = roles[s.role]
+                out.append((s, tag))
+            want = cache[key] = tuple(out)
+        return want
 
+    @cached_property
+    def _kinds(self) -> frozenset[str]:
+        return frozenset(s.kind for s in self.slots)
+
+    @cached_property
+    def _slot_order(self) -> tuple[int, ...]:
+        """Indices of :meth:`_wanted`'s slots in slot-name order (an instance's objects are sorted by slot)."""
+        return tuple(sorted(range(len(self.slots)), key=lambda i: self.slots[i].name))
+
+    @cached_property
+    def _area_norms(self) -> dict[str, float]:
+        return {k: self.area_norm(k) for k in OBJECT_KINDS}
+
+    def instance_from_scene(
+        self, scene: "CameraScene", roles: Mapping[str, str] | None = None, scalars: Mapping[str, float] | None = None
+    ) -> InputInstance:
+        """This behaviour's input instance of one frame's :class:`CameraScene` (see :meth:`instance_from_camera`)."""
+        want = self._wanted(roles)
+        by_kind = scene.by_kind
+        allowed = None  # the robots within max_robots (nearest first, of the kinds this behaviour uses)
         if self.max_robots is not None:
-            robots = sorted((it for it in seen if it[0] in ROBOT_KINDS), key=order)
-            keep = {id(it[1]) for it in robots[: self.max_robots]}
-            seen = [it for it in seen if it[0] not in ROBOT_KINDS or id(it[1]) in keep]
-        seen.sort(key=order)
+            used = self._kinds
+            robots = [o for k, o in scene.robots if k in used]
+            if len(robots) > self.max_robots:
+                allowed = {id(o) for o in robots[: self.max_robots]}
+        norm = self._area_norms
+        memo = scene.memo
         taken: set[int] = set()
-        objs = []
-        for s, tag in want:
-            for kind, o in seen:
-                if kind != s.kind or id(o) in taken or (tag and getattr(o, "tag", "") != tag):
+        found: list[tuple[str, SceneObject] | None] = [None] * len(want)
+        for j, (s, tag) in enumerate(want):
+            kind = s.kind
+            capped = allowed is not None and kind in ROBOT_KINDS
+            for o in by_kind.get(kind, ()):
+                oid = id(o)
+                if oid in taken or (capped and oid not in allowed) or (tag and getattr(o, "tag", "") != tag):
                     continue
-                taken.add(id(o))
-                area = min(1.0, float(o.area) / self.area_norm(kind))
-                objs.append((s.name, SceneObject(kind, float(o.u), float(o.v), area, bool(o.clipped), getattr(o, "tag", "") or "")))
+                taken.add(oid)
+                n = norm[kind]
+                obj = memo.get((oid, n))
+                if obj is None:
+                    obj = memo[(oid, n)] = _scene_object(kind, o, n)
+                found[j] = (s.name, obj)
                 break
-        return InputInstance(tuple(objs), pan_n, nod_n, tuple((scalars or {}).items()))
+        objs = tuple(found[i] for i in self._slot_order if found[i] is not None)
+        if scalars:
+            return InputInstance(objs, scene.pan, scene.nod, tuple(scalars.items()))
+        return InputInstance.unchecked(objs, scene.pan, scene.nod)
 
     # -- persistence --------------------------------------------------------------------------
 
@@ -373,6 +403,61 @@ class BehaviourLayout:
             weights=tuple(dict(r.raw("weights", {})).items()),
             description=r.string("description", ""),
         )
+
+
+class CameraScene:
+    """One camera frame as the behaviours' instances see it, built once per frame (§3.1).
+
+    ``pan`` and ``nod`` are the head angles normalized over the head range;
+    ``by_kind`` the frame's camera objects of each kind, nearest first
+    (largest image area; ties by ``u``, then ``v``; stable); ``robots`` the
+    ``(kind, object)`` mates and rivals in that order.  Every behaviour's
+    instance of the frame is a cheap view of it
+    (:meth:`BehaviourLayout.instance_from_scene`), its scene objects made
+    once per area normalization (``memo``).
+    """
+
+    __slots__ = ("pan", "nod", "by_kind", "robots", "memo")
+
+    def __init__(self, pan: float, nod: float, by_kind: dict[str, list[Any]], robots: list[tuple[str, Any]]):
+        self.pan, self.nod, self.by_kind, self.robots = pan, nod, by_kind, robots
+        self.memo: dict[tuple[int, float], SceneObject] = {}
+
+    @classmethod
+    def of(cls, objects: Iterable[Any], head_pan: float, head_nod: float, head: Any) -> "CameraScene":
+        """The scene of camera ``objects`` and head angles (rad) of a robot with head range ``head``
+        (CaseError for a head angle outside its range or an unknown object kind)."""
+        pan_n = _normalize_angle("head pan", head_pan, head.pan_min, head.pan_max)
+        nod_n = _normalize_angle("head nod", head_nod, head.nod_min, head.nod_max)
+        seen = []
+        for k, o in enumerate(objects):
+            kind = getattr(o.kind, "value", o.kind)
+            if kind not in OBJECT_KINDS:
+                raise CaseError(f"camera object {k}: unknown kind {kind!r}")
+            seen.append((kind, o))
+        seen.sort(key=_nearest_first)
+        by_kind: dict[str, list[Any]] = {}
+        robots = []
+        for kind, o in seen:
+            by_kind.setdefault(kind, []).append(o)
+            if kind in ROBOT_KINDS:
+                robots.append((kind, o))
+        return cls(pan_n, nod_n, by_kind, robots)
+
+
+def _nearest_first(item: tuple[str, Any]) -> tuple[float, float, float]:
+    o = item[1]
+    return (-float(o.area), float(o.u), float(o.v))
+
+
+def _scene_object(kind: str, o: Any, area_norm: float) -> SceneObject:
+    """A camera object as a slot's scene object: area normalized by the kind's maximum (§3.1)."""
+    area = min(1.0, float(o.area) / area_norm)
+    x, y = float(o.u), float(o.v)
+    tag = getattr(o, "tag", "") or ""
+    if 0.0 <= x <= 1.0 and 0.0 <= y <= 1.0 and 0.0 <= area <= 1.0:
+        return SceneObject.unchecked(kind, x, y, area, bool(o.clipped), tag)
+    return SceneObject(kind, x, y, area, bool(o.clipped), tag)  # out of range or NaN: the checked constructor names the field
 
 
 def _normalize_angle(what: str, value: float, lo: float, hi: float) -> float:
