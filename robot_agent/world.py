@@ -67,6 +67,7 @@ from team_runtime.messages import (
 from team_runtime.specs import RobotSpec
 
 from .errors import require_spec
+from .tracking import TrackedBall
 from .vision import ConfigError, VisionConfig, load_vision_config, point_to_image, read_toml, robot_from_image
 from .schemas import WorldFile
 
@@ -219,6 +220,8 @@ class RobotBall:
         """Build from any object with ``x, y, vx, vy, cov, age, lost`` attributes (or a mapping)."""
         if isinstance(obj, RobotBall):
             return obj
+        if isinstance(obj, TrackedBall):
+            return cls._from_tracked(obj)
         get = obj.get if isinstance(obj, Mapping) else (lambda k, d=None: getattr(obj, k, d))
         missing = [k for k in ("x", "y") if get(k, None) is None]
         if missing:
@@ -232,6 +235,23 @@ class RobotBall:
             age=get("age", 0.0),
             lost=bool(get("lost", False)),
         )
+
+
+    @classmethod
+    def _from_tracked(cls, b: TrackedBall) -> "RobotBall":
+        """The tracker's estimate: the same checks and values as the constructor, in plain floats
+        (the per-frame path; a TrackedBall holds floats and a 4x4 covariance as nested tuples)."""
+        vals = (b.x, b.y, b.vx, b.vy, b.age)
+        (c00, c01, *_), (c10, c11, *_), *_ = b.cov
+        if not all(math.isfinite(v) for v in (*vals, c00, c01, c10, c11)) or c00 < 0.0 or c11 < 0.0 or b.age < 0.0:
+            return cls(b.x, b.y, b.vx, b.vy, b.cov, b.age, bool(b.lost))  # the checked way names what is wrong
+        o = object.__new__(cls)
+        for name, v in zip(("x", "y", "vx", "vy", "age"), vals):
+            object.__setattr__(o, name, float(v))
+        off = (c01 + c10) / 2.0  # (C + Cᵀ) / 2 as the constructor does it
+        object.__setattr__(o, "cov", (((c00 + c00) / 2.0, off), ((c10 + c01) / 2.0, (c11 + c11) / 2.0)))
+        object.__setattr__(o, "lost", bool(b.lost))
+        return o
 
 
 @dataclass(frozen=True)

@@ -174,6 +174,8 @@ class BallFilter(Protocol):
 
     def state(self) -> tuple[np.ndarray, np.ndarray]: ...
 
+    def position(self) -> tuple[float, float]: ...  #: the mean's (x, y), without copying the state
+
 
 class _FilterBase:
     def __init__(self, config: TrackerConfig):
@@ -195,7 +197,10 @@ class JointPolarEKF(_FilterBase):
     def __init__(self, config: TrackerConfig):
         super().__init__(config)
         self.ekf = ExtendedKalmanFilter(dim_x=4, dim_z=2)
-        self.ekf.B = np.zeros((4, 2))
+        # the model matrices, filled in place each predict (filterpy reads them only inside predict)
+        self._F, self._B, self._Q, self._u = np.zeros((4, 4)), np.zeros((4, 2)), np.zeros((4, 4)), np.zeros(2)
+        self.ekf.F, self.ekf.B, self.ekf.Q = self._F, self._B, self._Q
+        self._s2 = config.accel_sigma**2
 
     @staticmethod
     def hx(x: np.ndarray, sensor_x: float = 0.0) -> np.ndarray:
@@ -227,22 +232,30 @@ class JointPolarEKF(_FilterBase):
         self.ekf.P = p
 
     def predict(self, dt: float, dx: float, dy: float, dtheta: float) -> None:
-        r = _rot(-dtheta)
-        f = np.zeros((4, 4))
-        f[:2, :2] = r
-        f[:2, 2:] = r * dt
-        f[2:, 2:] = r
-        b = np.zeros((4, 2))
-        b[:2, :] = -r
-        q1 = _q_axis(dt, self.config.accel_sigma)
-        q = np.zeros((4, 4))
-        q[np.ix_([0, 2], [0, 2])] = q1
-        q[np.ix_([1, 3], [1, 3])] = q1
-        rng = math.hypot(float(self.ekf.x[0]), float(self.ekf.x[1]))  # from the body centre (the turn axis)
-        q[0, 0] += self._odom_pos_var(dx, dy, dtheta, rng)
-        q[1, 1] += self._odom_pos_var(dx, dy, dtheta, rng)
-        self.ekf.F, self.ekf.B, self.ekf.Q = f, b, q
-        self.ekf.predict(u=np.array([dx, dy]))
+        """F = [[R, R dt], [0, R]], B = [[-R], [0]] with R = rot(-dθ); Q the white-acceleration
+        ``_q_axis`` per axis plus the odometry variance on the positions (module docstring).
+        Written into the filter's own matrices in place: the same values as building them anew."""
+        c, s = math.cos(-dtheta), math.sin(-dtheta)
+        f, b, q, u = self._F, self._B, self._Q, self._u
+        f[0, 0] = f[1, 1] = f[2, 2] = f[3, 3] = c
+        f[0, 1] = f[2, 3] = -s
+        f[1, 0] = f[3, 2] = s
+        f[0, 2] = f[1, 3] = c * dt
+        f[0, 3] = -s * dt
+        f[1, 2] = s * dt
+        b[0, 0] = b[1, 1] = -c
+        b[0, 1] = s
+        b[1, 0] = -s
+        s2 = self._s2
+        q00, q01, q11 = s2 * (dt**4 / 4.0), s2 * (dt**3 / 2.0), s2 * dt**2
+        x = self.ekf.x
+        rng = math.hypot(float(x[0]), float(x[1]))  # from the body centre (the turn axis)
+        odom = self._odom_pos_var(dx, dy, dtheta, rng)
+        q[0, 0] = q[1, 1] = q00 + odom
+        q[0, 2] = q[2, 0] = q[1, 3] = q[3, 1] = q01
+        q[2, 2] = q[3, 3] = q11
+        u[0], u[1] = dx, dy
+        self.ekf.predict(u=u)
 
     def nis(self, obs: BallObservation) -> float:
         z, rm = self._z(obs)
@@ -262,6 +275,10 @@ class JointPolarEKF(_FilterBase):
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         return np.array(self.ekf.x, float).reshape(4), np.array(self.ekf.P, float)
+
+    def position(self) -> tuple[float, float]:
+        x = self.ekf.x
+        return float(x[0]), float(x[1])
 
 
 class PerAxisFilter(_FilterBase):
@@ -339,6 +356,9 @@ class PerAxisFilter(_FilterBase):
         cov[np.ix_([0, 2], [0, 2])] = self.fx.P
         cov[np.ix_([1, 3], [1, 3])] = self.fy.P
         return mean, cov
+
+    def position(self) -> tuple[float, float]:
+        return float(self.fx.x[0]), float(self.fy.x[0])
 
 
 def make_filter(mode: str, config: TrackerConfig) -> BallFilter:
@@ -481,8 +501,7 @@ class BallTracker:
                 self._filter.predict(dt, dx, dy, dth)
             self._age += dt
             if observation is None:
-                mean, _ = self._filter.state()
-                if visible is None or visible(float(mean[0]), float(mean[1])):
+                if visible is None or visible(*self._filter.position()):
                     self._missed += dt
             lost = self._is_lost()
             if observation is not None:
@@ -514,12 +533,13 @@ class BallTracker:
             self._widen(self._age - dt, self._age)
         mean, cov = self._filter.state()
         cov = 0.5 * (cov + cov.T)
+        mx, my, mvx, mvy = mean.tolist()
         self._estimate = TrackedBall(
-            x=float(mean[0]),
-            y=float(mean[1]),
-            vx=float(mean[2]),
-            vy=float(mean[3]),
-            cov=tuple(tuple(float(v) for v in row) for row in cov),  # type: ignore[arg-type]
+            x=mx,
+            y=my,
+            vx=mvx,
+            vy=mvy,
+            cov=tuple(map(tuple, cov.tolist())),  # type: ignore[arg-type]
             age=self._age,
             lost=self._is_lost(),
             seen=seen,
