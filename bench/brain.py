@@ -63,6 +63,30 @@ def train(folder: Path, rng: np.random.Generator, quick: bool) -> Path:
     return db
 
 
+class StepTimer:
+    """Wraps a brain's ``step``: wall time (perf_counter) and this thread's CPU time (thread_time) of each call.
+
+    On a shared machine the wall time includes the times the process waited
+    for a core; the CPU time does not, and shows what the code costs.
+    """
+
+    def __init__(self, brain: Any):
+        self.wall: list[float] = []
+        self.cpu: list[float] = []
+        real = brain.step
+        wall, cpu = self.wall.append, self.cpu.append
+        clock, cpu_clock = time.perf_counter, time.thread_time
+
+        def step(p, state):
+            t0, c0 = clock(), cpu_clock()
+            cmd = real(p, state)
+            cpu(cpu_clock() - c0)
+            wall(clock() - t0)
+            return cmd
+
+        brain.step = step
+
+
 def match(folder: Path, db: Path, seed: int, ticks: int) -> dict[str, Any]:
     """Phase 1: the 3 v 3, six learners; brain step and field tick times."""
     from field_server.sim import FieldSimulation
@@ -77,26 +101,34 @@ def match(folder: Path, db: Path, seed: int, ticks: int) -> dict[str, Any]:
         cb = folder / f"{team}{n}.sqlite"
         shutil.copy(db, cb)
         brains[(team, n)] = AiboBrain(robot, pitch, team, n, mode="learn", casebase=str(cb))
-    step_s: dict = {rid: [] for rid in brains}
+    timers = [StepTimer(b) for b in brains.values()]
     field_s: list[float] = []
-    clock = time.perf_counter
+    field_cpu: list[float] = []
+    clock, cpu_clock = time.perf_counter, time.thread_time
     real_step = sim.step
 
     def timed_step(cmds) -> None:  # the field's tick: physics, referee and the next tick's perceptions
-        t0 = clock()
+        t0, c0 = clock(), cpu_clock()
         real_step(cmds)
         sim.perceptions()
+        field_cpu.append(cpu_clock() - c0)
         field_s.append(clock() - t0)
 
     sim.step = timed_step
     try:
-        lockstep(sim, brains, ticks, step_s=step_s)
+        lockstep(sim, brains, ticks)
         parts = {f"{t}/{n}": b.stats().get("parts_ms", {}) for (t, n), b in brains.items()}
     finally:
         for b in brains.values():
             b.close()
-    steps = [s for v in step_s.values() for s in v[WARMUP_TICKS:]]
-    return {"step_ms": percentiles_ms(steps), "field_tick_ms": percentiles_ms(field_s[WARMUP_TICKS:]), "parts_ms": parts}
+    w = WARMUP_TICKS
+    return {
+        "step_ms": percentiles_ms([s for t in timers for s in t.wall[w:]]),
+        "step_cpu_ms": percentiles_ms([s for t in timers for s in t.cpu[w:]]),
+        "field_tick_ms": percentiles_ms(field_s[w:]),
+        "field_tick_cpu_ms": percentiles_ms(field_cpu[w:]),
+        "parts_ms": parts,
+    }
 
 
 def demo(folder: Path, db: Path, seed: int, steps: int, profile: bool) -> dict[str, Any]:
@@ -107,13 +139,12 @@ def demo(folder: Path, db: Path, seed: int, steps: int, profile: bool) -> dict[s
     shutil.copy(db, cb)
     sim = make_sim(scenario_path("p1_ball_two_rivals"), seed)
     brain = make_brain("learn", cb, LEARNER)
-    step_s: list[float] = []
+    timer = None if profile else StepTimer(brain)
     prof = None
     if profile:
         import cProfile
 
         prof = cProfile.Profile()
-    clock = time.perf_counter
     done = 0
     try:
         while done < steps:
@@ -122,13 +153,11 @@ def demo(folder: Path, db: Path, seed: int, steps: int, profile: bool) -> dict[s
             brain.reset()
             for _ in range(int(EPISODE_S * sim.frame_rate)):
                 p = sim.perceptions()[LEARNER]
-                t0 = clock()
                 if prof is not None:
                     prof.enable()
                 cmd = brain.step(p, sim.state)
                 if prof is not None:
                     prof.disable()
-                step_s.append(clock() - t0)
                 sim.step({LEARNER: cmd})
                 for e in sim.events():
                     if e.kind == "collision" and "blue/1" in e.detail.split():
@@ -141,7 +170,9 @@ def demo(folder: Path, db: Path, seed: int, steps: int, profile: bool) -> dict[s
         parts = brain.stats().get("parts_ms", {})
     finally:
         brain.close()
-    out: dict[str, Any] = {"step_ms": percentiles_ms(step_s[WARMUP_TICKS:]), "parts_ms": parts}
+    out: dict[str, Any] = {"parts_ms": parts}
+    if timer is not None:
+        out["step_ms"], out["step_cpu_ms"] = percentiles_ms(timer.wall[WARMUP_TICKS:]), percentiles_ms(timer.cpu[WARMUP_TICKS:])
     if prof is not None:
         import io
         import pstats
@@ -151,7 +182,8 @@ def demo(folder: Path, db: Path, seed: int, steps: int, profile: bool) -> dict[s
         st.sort_stats("tottime").print_stats(25)
         st.sort_stats("cumulative").print_stats(40)
         out["profile"] = buf.getvalue()
-        out["profile_s_per_step"] = st.total_tt / max(1, len(step_s))
+        out["profile_s_per_step"] = st.total_tt / max(1, done)
+        out["profile_calls_per_step"] = st.total_calls / max(1, done)
     return out
 
 
@@ -162,6 +194,14 @@ def _fmt(lat: dict) -> str:
 def _parts_table(parts: dict) -> str:
     rows = [f"    {name:<18} p50 {v['p50']:.3f} ms  p99 {v['p99']:.3f} ms" for name, v in parts.items()]
     return "\n".join(rows) if rows else "    (no per-part costs reported)"
+
+
+def _parts_by_robot(parts: dict) -> str:
+    robots = list(parts)
+    names = list(dict.fromkeys(n for v in parts.values() for n in v))
+    head = "    " + " " * 18 + "".join(f"{r:>9}" for r in robots)
+    rows = [f"    {n:<18}" + "".join(f"{parts[r][n]['p50']:9.3f}" if n in parts[r] else f"{'-':>9}" for r in robots) for n in names]
+    return "\n".join([head, *rows])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -184,23 +224,31 @@ def main(argv: list[str] | None = None) -> int:
             m = match(folder, db, match_seed, args.ticks)
             result["match"] = m
             ratio = m["step_ms"]["p50"] / m["field_tick_ms"]["p50"]
-            result["match"]["step_over_field_tick_p50"] = ratio
-            print(f"[match] 3 v 3, six learners, {args.ticks} ticks: brain step {_fmt(m['step_ms'])}")
-            print(f"[match] field tick (physics + six perceptions) {_fmt(m['field_tick_ms'])}; brain step p50 / field tick p50 = {ratio:.2f}")
-            print("[match] per part (blue/1):\n" + _parts_table(m["parts_ms"].get("blue/1", {})))
+            ratio_cpu = m["step_cpu_ms"]["p50"] / m["field_tick_cpu_ms"]["p50"]
+            m["step_over_field_tick_p50"], m["step_over_field_tick_cpu_p50"] = ratio, ratio_cpu
+            print(f"[match] 3 v 3, six learners, {args.ticks} ticks: brain step wall {_fmt(m['step_ms'])}")
+            print(f"[match]                                    brain step CPU  {_fmt(m['step_cpu_ms'])}")
+            print(f"[match] field tick (physics + six perceptions) wall {_fmt(m['field_tick_ms'])}, CPU {_fmt(m['field_tick_cpu_ms'])}")
+            print(f"[match] brain step p50 / field tick p50: wall {ratio:.2f}, CPU {ratio_cpu:.2f}")
+            print("[match] per part, p50 ms of each robot (the brains' stats()['parts_ms']):\n" + _parts_by_robot(m["parts_ms"]))
         d = demo(folder, db, demo_seed, args.demo_steps, args.profile)
         result["demo"] = {k: v for k, v in d.items() if k != "profile"}
-        print(f"[demo] p1_ball_two_rivals, {args.demo_steps} steps: brain step {_fmt(d['step_ms'])}")
-        print("[demo] per part:\n" + _parts_table(d["parts_ms"]))
         if args.profile:
             print(d["profile"])
-            print(f"[profile] {1e3 * d['profile_s_per_step']:.3f} ms per step under cProfile")
+            print(f"[profile] {1e3 * d['profile_s_per_step']:.3f} ms and {d['profile_calls_per_step']:.0f} function calls per step under cProfile")
+        else:
+            print(f"[demo] p1_ball_two_rivals, {args.demo_steps} steps: brain step wall {_fmt(d['step_ms'])}")
+            print(f"[demo]                                    brain step CPU  {_fmt(d['step_cpu_ms'])}")
+            print("[demo] per part:\n" + _parts_table(d["parts_ms"]))
     if "match" in result:
-        s = result["match"]["step_ms"]
-        met50, met99 = s["p50"] <= TARGET_P50_MS, s["p99"] <= TARGET_P99_MS
-        print(f"target brain step p50 <= {TARGET_P50_MS} ms (3 v 3): {s['p50']:.3f} ms {'met' if met50 else 'MISSED'}")
-        print(f"target brain step p99 <= {TARGET_P99_MS} ms (3 v 3): {s['p99']:.3f} ms {'met' if met99 else 'MISSED'}")
-        result["targets"] = {"p50": met50, "p99": met99}
+        targets = {}
+        for label, key in (("wall", "step_ms"), ("CPU", "step_cpu_ms")):
+            s = result["match"][key]
+            for q, target in (("p50", TARGET_P50_MS), ("p99", TARGET_P99_MS)):
+                met = s[q] <= target
+                targets[f"{q}_{label.lower()}"] = met
+                print(f"target brain step {q} <= {target} ms (3 v 3, {label} time): {s[q]:.3f} ms {'met' if met else 'MISSED'}")
+        result["targets"] = targets
     print(json.dumps(result))
     return 0
 

@@ -72,6 +72,7 @@ from .world import World, WorldState
 
 LATENCY_WINDOW = 100_000  #: latency samples kept for the statistics (about 55 min at 30 Hz)
 PART_WINDOW = 9_000  #: per-part step times kept for ``stats()["parts_ms"]`` (the newest 5 min at 30 Hz)
+ROBOT_FIT = "RobotFit"  #: ``parts_ms`` entry of the frame's one robot fit (vision.robot_from_image of each seen robot)
 DEMO_BEHAVIOUR = "seek_ball"  #: the behaviour a demonstration trains unless told otherwise
 MODES = ("learn", "play", "demonstrate", "expert")  #: the Aibo brain's modes (module docstring)
 AUTONOMOUS = ("learn", "play")  #: the modes in which the hierarchy drives
@@ -210,8 +211,10 @@ class AiboBrain:
         self.motion = MotionCommand(robot, pitch, self.team, self.config.params, self.counts)
         self.last_decision: Decision | None = None
         self.retrieval_s: deque = deque(maxlen=LATENCY_WINDOW)  #: hierarchy step wall times, s (the newest)
-        #: wall time of each part's work per step, s (the newest PART_WINDOW), by part class name (PARTS)
-        self.part_s: dict[str, deque] = {c.__name__: deque(maxlen=PART_WINDOW) for _, c, modes in self.PARTS if mode in modes}
+        #: wall time of each part's work per step, s (the newest PART_WINDOW), by part class name (PARTS),
+        #: after the frame's robot fit (ROBOT_FIT) that the tracker's occlusion test and the world model share
+        self.part_s: dict[str, deque] = {ROBOT_FIT: deque(maxlen=PART_WINDOW)}
+        self.part_s.update((c.__name__, deque(maxlen=PART_WINDOW)) for _, c, modes in self.PARTS if mode in modes)
         if self.demonstrator is not None and type(self.demonstrator) is not ScriptedExpert:
             self.part_s[type(self.demonstrator).__name__] = self.part_s.pop(ScriptedExpert.__name__)
         self.step_s: deque = deque(maxlen=PART_WINDOW)  #: wall time of each whole step, s
@@ -332,10 +335,13 @@ class AiboBrain:
             raise ValueError(f"perception of {p.team}/{p.number} given to the brain of {self.team}/{self.number}")
         parts = self.part_s
         robots = self._fit_robots(p)
+        t1 = clock()
+        parts[ROBOT_FIT].append(t1 - t)
         occluders = self._occluders(robots) if self.permanence.enabled else None
         ball = self._track(p, occluders)
+        t = t1
         t1 = clock()
-        parts["BallTracker"].append(t1 - t)  # with the frame's robot fits (shared with the world model)
+        parts["BallTracker"].append(t1 - t)  # with the occlusion test
         ws = self.world.step(p, ball, robots=robots)
         t = clock()
         parts["World"].append(t - t1)
@@ -475,8 +481,9 @@ class AiboBrain:
 
     def parts_ms(self) -> dict[str, dict[str, float]]:
         """``{part: {"p50": ms, "p99": ms}}`` of each part's wall time per step (the newest PART_WINDOW
-        steps it ran in; parts that have not run yet are left out).  The tracker's figure includes the
-        frame's robot fits, the hierarchy's the predicted ball of object permanence."""
+        steps it ran in; parts that have not run yet are left out).  ``RobotFit`` is the frame's one robot
+        fit, shared by the tracker's occlusion test and the world model; the tracker's figure includes the
+        occlusion test, the hierarchy's the predicted ball of object permanence."""
         out = {}
         for name, window in self.part_s.items():
             if window:

@@ -372,11 +372,17 @@ def robot_from_image(obj: CameraObject, head_pan: float, head_nod: float, robot:
     return out
 
 
-def _fit_robot(obj: CameraObject, head_pan: float, head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple[float, float] | None:
-    if not (obj.area > 0.0):
-        return None
-    if obj.clipped and min(obj.u, 1.0 - obj.u) < cfg.robot_edge_margin:
-        return None  # a sliver at the side edge: a far robot mostly in view or a near one mostly out
+_GRID: dict[tuple, tuple] = {}  #: the grid's blob-independent arrays of the newest head nod (one entry)
+
+
+def _fit_grid(head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple:
+    """What :func:`robot_from_image`'s candidates share for one head nod, whatever the blob: the box's
+    image rows, visible height, mean depth, half image width, and the log visible area when not cut
+    sideways.  Kept for the newest nod: the robots of one frame share it."""
+    key = (head_nod, id(robot), id(cfg))
+    hit = _GRID.get(key)
+    if hit is not None and hit[0] is cfg and hit[1] is robot:
+        return hit[2]
     cam, body = robot.camera, robot.body
     ku, kv = geometry.focal_lengths(cam)
     H, h = cam.height, body.height
@@ -395,9 +401,25 @@ def _fit_robot(obj: CameraObject, head_pan: float, head_nod: float, robot: Robot
     ok &= vis_h > 0.0
     xm = 0.5 * (X0 + X1)
     hw = (ku * w2) / xm  # half image width of the box
+    mid_v = 0.5 * (cv0 + cv1)
+    wide = 2.0 * hw > 1.0
+    inside_v = (v0 >= 0.0) & (v1 <= 1.0)
+    log_vis0 = np.log(np.maximum(np.minimum(2.0 * hw, 1.0) * vis_h, 1e-12))  # not cut sideways
+    out = (a, ku, ok, vis_h, xm, hw, mid_v, wide, inside_v, log_vis0, cfg.camera_forward_for(robot))
+    _GRID.clear()
+    _GRID[key] = (cfg, robot, out)
+    return out
+
+
+def _fit_robot(obj: CameraObject, head_pan: float, head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple[float, float] | None:
+    if not (obj.area > 0.0):
+        return None
+    if obj.clipped and min(obj.u, 1.0 - obj.u) < cfg.robot_edge_margin:
+        return None  # a sliver at the side edge: a far robot mostly in view or a near one mostly out
+    a, ku, ok, vis_h, xm, hw, mid_v, wide, inside_v, log_vis0, forward = _fit_grid(head_nod, robot, cfg)
     u = obj.u
     sv, sa = cfg.robot_v_sigma, cfg.robot_log_area_sigma
-    row = ((0.5 * (cv0 + cv1) - obj.v) / sv) ** 2
+    row = ((mid_v - obj.v) / sv) ** 2
     log_a = math.log(obj.area)
     best = (math.inf, 0, 0.0)
     # the box centre's image column under three hypotheses: not cut sideways,
@@ -405,24 +427,27 @@ def _fit_robot(obj: CameraObject, head_pan: float, head_nod: float, robot: Robot
     for hyp in range(3):
         if hyp == 0:
             uc = u
-            fit = (hw <= min(u, 1.0 - u)) | (2.0 * hw > 1.0)  # inside, or wider than the frame
-            vis_w = np.minimum(2.0 * hw, 1.0)
-            if not obj.clipped:
-                fit = (hw <= min(u, 1.0 - u)) & (v0 >= 0.0) & (v1 <= 1.0)
+            if obj.clipped:
+                fit = (hw <= min(u, 1.0 - u)) | wide  # inside, or wider than the frame
+            else:
+                fit = (hw <= min(u, 1.0 - u)) & inside_v
+            log_vis = log_vis0
         elif not obj.clipped:
             break
-        elif hyp == 1:
-            uc = 2.0 * u - 1.0 + hw
-            fit = (uc + hw > 1.0) & (uc >= hw)
-            vis_w = 1.0 - uc + hw
         else:
-            uc = 2.0 * u - hw
-            fit = (uc < hw) & (uc + hw <= 1.0)
-            vis_w = uc + hw
+            if hyp == 1:
+                uc = 2.0 * u - 1.0 + hw
+                fit = (uc + hw > 1.0) & (uc >= hw)
+                vis_w = 1.0 - uc + hw
+            else:
+                uc = 2.0 * u - hw
+                fit = (uc < hw) & (uc + hw <= 1.0)
+                vis_w = uc + hw
+            log_vis = np.log(np.maximum(vis_w * vis_h, 1e-12))
         good = fit & ok
         if not good.any():
             continue
-        cost = row + ((np.log(np.maximum(vis_w * vis_h, 1e-12)) - log_a) / sa) ** 2
+        cost = row + ((log_vis - log_a) / sa) ** 2
         cost[~good] = np.inf
         k = int(np.argmin(cost))
         if cost[k] < best[0]:
@@ -433,7 +458,7 @@ def _fit_robot(obj: CameraObject, head_pan: float, head_nod: float, robot: Robot
     ak = float(a[k])
     bk = (0.5 - uck) * float(xm[k]) / ku  # left of the head axis
     cp, sp = math.cos(head_pan), math.sin(head_pan)
-    return (cfg.camera_forward_for(robot) + cp * ak - sp * bk, sp * ak + cp * bk)
+    return (forward + cp * ak - sp * bk, sp * ak + cp * bk)
 
 
 # --------------------------------------------------------------------------- pointing

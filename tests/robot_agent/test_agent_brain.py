@@ -110,7 +110,7 @@ def test_stats_report_each_parts_cost_per_step():
         sim.step({ME: brain.step(p, sim.state)})
     s = brain.stats()
     parts = s["parts_ms"]
-    assert set(parts) == {"BallTracker", "World", "SituationFeatures", "Hierarchy", "ActiveVision", "MotionCommand", "ExperienceLearner"}
+    assert set(parts) == {"RobotFit", "BallTracker", "World", "SituationFeatures", "Hierarchy", "ActiveVision", "MotionCommand", "ExperienceLearner"}
     for name, lat in parts.items():
         assert set(lat) == {"p50", "p99"} and 0.0 < lat["p50"] <= lat["p99"], name
     assert sum(v["p50"] for v in parts.values()) <= 1.5 * s["step_ms"]["p99"]
@@ -120,7 +120,7 @@ def test_stats_report_each_parts_cost_per_step():
     for _ in range(10):
         p = sim.perceptions()[ME]
         sim.step({ME: demo.step(p, sim.state)})
-    assert set(demo.stats()["parts_ms"]) == {"BallTracker", "World", "ScriptedExpert", "Recorder"}
+    assert set(demo.stats()["parts_ms"]) == {"RobotFit", "BallTracker", "World", "ScriptedExpert", "Recorder"}
     demo.close()
 
 

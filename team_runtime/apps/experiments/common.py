@@ -316,7 +316,7 @@ def run_episode(sim, brain, start: Start, noise_seed: int, *, learner: tuple[str
     return ep
 
 
-def lockstep(sim, brains: dict, ticks: int, *, on_tick=None, step_s: dict | None = None) -> None:
+def lockstep(sim, brains: dict, ticks: int, *, on_tick=None) -> None:
     """Step ``sim`` and every brain ``ticks`` ticks in lockstep, as the agent processes do over the bus.
 
     ``brains`` maps robot ids of ``sim`` to brains (robots without one get no
@@ -326,8 +326,7 @@ def lockstep(sim, brains: dict, ticks: int, *, on_tick=None, step_s: dict | None
     mate's message and a referee collision of tick k are handed to the brain
     just before its step on tick k + 1, in the order (tick, team, number)
     resp. the field's.  ``on_tick(sim, commands)`` is called before each
-    ``sim.step``; ``step_s[rid]``, a list, receives the wall time of each
-    ``brain.step`` in s.
+    ``sim.step``.
     """
     from robot_agent.process import TEAM_WORLD_EVERY
     from team_runtime import codec
@@ -336,7 +335,6 @@ def lockstep(sim, brains: dict, ticks: int, *, on_tick=None, step_s: dict | None
     inbox: dict = {rid: [] for rid in brains}
     collisions: dict = {rid: [] for rid in brains}
     names = {rid: f"{rid[0]}/{rid[1]}" for rid in brains}
-    clock = time.perf_counter
     for _ in range(ticks):
         perc = sim.perceptions()
         cmds = {}
@@ -352,10 +350,7 @@ def lockstep(sim, brains: dict, ticks: int, *, on_tick=None, step_s: dict | None
             for t in collisions[rid]:
                 brain.collided(t)
             collisions[rid].clear()
-            t0 = clock()
             cmd = brain.step(p, sim.state)
-            if step_s is not None:
-                step_s[rid].append(clock() - t0)
             if p.tick % TEAM_WORLD_EVERY == 0:
                 tw = brain.team_world(p.tick)
                 if tw is not None:
