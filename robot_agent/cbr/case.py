@@ -80,6 +80,10 @@ class SceneObject:
     tag: str = ""  #: which goal or beacon (camera tag); empty for balls and robots
 
     def __post_init__(self) -> None:
+        x, y, a = self.x, self.y, self.area
+        if (type(x) is float and type(y) is float and type(a) is float and 0.0 <= x <= 1.0 and 0.0 <= y <= 1.0
+                and 0.0 <= a <= 1.0 and type(self.clipped) is bool and self.kind in OBJECT_KINDS):
+            return  # already valid: what the checks below would store
         if self.kind not in OBJECT_KINDS:
             raise CaseError(f"object kind {self.kind!r} must be one of {', '.join(OBJECT_KINDS)}")
         object.__setattr__(self, "x", _unit("object x", self.x))
@@ -217,6 +221,9 @@ class MotionVector:
     strafe: float = 0.0
 
     def __post_init__(self) -> None:
+        r, t, s = self.rotation, self.translation, self.strafe
+        if type(r) is float and type(t) is float and type(s) is float and -1.0 <= r <= 1.0 and -1.0 <= t <= 1.0 and -1.0 <= s <= 1.0:
+            return  # already valid Python floats: what _unit would store (NaN fails the comparisons)
         for n in ("rotation", "translation", "strafe"):
             object.__setattr__(self, n, _unit(f"motion {n}", getattr(self, n), -1.0, 1.0))
 

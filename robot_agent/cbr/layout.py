@@ -286,6 +286,9 @@ class BehaviourLayout:
 
     def _wanted(self, roles: Mapping[str, str] | None) -> tuple[tuple[SlotSpec, str], ...]:
         """Each slot with the tag it requires, its role resolved by ``roles`` (cached per roles)."""
+        last = self.__dict__.get("_wanted_last")
+        if last is not None and last[0] is roles and last[1] == roles:  # the caller's constant roles, unchanged
+            return last[2]
         key = tuple(sorted(roles.items())) if roles else ()
         cache = self.__dict__.setdefault("_wanted_cache", {})
         want = cache.get(key)
@@ -300,6 +303,7 @@ class BehaviourLayout:
                     tag = roles[s.role]
                 out.append((s, tag))
             want = cache[key] = tuple(out)
+        self.__dict__["_wanted_last"] = (roles, dict(roles) if roles is not None else None, want)
         return want
 
     @cached_property

@@ -86,3 +86,18 @@ def test_unchecked_constructors_build_what_the_checked_ones_do():
     assert MotionVector.clipped(2.0, -3.0, 0.5) == MotionVector(1.0, -1.0, 0.5)
     with pytest.raises(CaseError, match="translation is NaN"):
         MotionVector.clipped(0.0, math.nan, 0.0)
+
+
+def test_checked_constructors_still_check_and_convert():
+    for bad in (math.nan, 1.5, -1.0000001):
+        with pytest.raises(CaseError, match="motion rotation"):
+            MotionVector(bad, 0.0, 0.0)
+    m = MotionVector(np.float64(0.25), 1, 0.0)
+    assert type(m.rotation) is float and type(m.translation) is float and m.as_tuple() == (0.25, 1.0, 0.0)
+    with pytest.raises(CaseError, match="object area"):
+        SceneObject("ball", 0.5, 0.5, math.nan)
+    with pytest.raises(CaseError, match="kind"):
+        SceneObject("referee", 0.5, 0.5, 0.1)
+    with pytest.raises(CaseError, match="clipped"):
+        SceneObject("ball", 0.5, 0.5, 0.1, 1)
+    assert type(SceneObject("ball", np.float64(0.5), 1, 0.1).y) is float
