@@ -17,8 +17,11 @@ Issue 12's target: an agent's brain step p50 <= 0.4 ms, p99 <= 1.5 ms in the
 2. **demo**: one learner on ``p1_ball_two_rivals`` episode after episode
    (reset at the ball or after 15 simulated s), the demo's learning phase.
 
-The brain's own per-part costs (``AiboBrain.stats()["parts_ms"]``) are
-printed for both.  ``--profile`` runs cProfile over the demo phase's brain
+Each brain step is timed in wall time (``perf_counter``) and in the
+thread's CPU time (``thread_time``): on a shared machine the wall p99 is the
+time a step waited for a core, the CPU time what the code costs; the
+targets are printed as met / missed for both.  The brain's own per-part
+costs (``AiboBrain.stats()["parts_ms"]``) are printed for both phases.  ``--profile`` runs cProfile over the demo phase's brain
 steps instead and prints the top functions.  The last line is JSON.
 
     .venv/bin/python bench/brain.py [--ticks 600] [--demo-steps 2400] [--seed 20170213] [--profile]
