@@ -319,10 +319,28 @@ class BehaviourLayout:
     def _area_norms(self) -> dict[str, float]:
         return {k: self.area_norm(k) for k in OBJECT_KINDS}
 
+    def _groups(self, want: tuple[tuple[SlotSpec, str], ...]) -> tuple[tuple[str, tuple[int, ...], bool], ...]:
+        """The slots by kind: (kind, slot indices in slot order, whether none of them needs a tag)."""
+        cache = self.__dict__.setdefault("_groups_cache", {})
+        g = cache.get(id(want))
+        if g is None or g[0] is not want:
+            kinds = list(dict.fromkeys(s.kind for s, _ in want))
+            groups = tuple(
+                (k, tuple(j for j, (s, _) in enumerate(want) if s.kind == k), not any(t for s, t in want if s.kind == k))
+                for k in kinds
+            )
+            g = cache[id(want)] = (want, groups)
+        return g[1]
+
     def instance_from_scene(
         self, scene: "CameraScene", roles: Mapping[str, str] | None = None, scalars: Mapping[str, float] | None = None
     ) -> InputInstance:
-        """This behaviour's input instance of one frame's :class:`CameraScene` (see :meth:`instance_from_camera`)."""
+        """This behaviour's input instance of one frame's :class:`CameraScene` (see :meth:`instance_from_camera`).
+
+        Each slot, in slot order, takes the nearest object of its kind (and tag) not taken by an
+        earlier slot; slots of different kinds never compete, so the slots of one kind are filled
+        together, and without tags simply in order.
+        """
         want = self._wanted(roles)
         by_kind = scene.by_kind
         allowed = None  # the robots within max_robots (nearest first, of the kinds this behaviour uses)
@@ -333,22 +351,33 @@ class BehaviourLayout:
                 allowed = {id(o) for o in robots[: self.max_robots]}
         norm = self._area_norms
         memo = scene.memo
-        taken: set[int] = set()
         found: list[tuple[str, SceneObject] | None] = [None] * len(want)
-        for j, (s, tag) in enumerate(want):
-            kind = s.kind
-            capped = allowed is not None and kind in ROBOT_KINDS
-            for o in by_kind.get(kind, ()):
-                oid = id(o)
-                if oid in taken or (capped and oid not in allowed) or (tag and getattr(o, "tag", "") != tag):
-                    continue
-                taken.add(oid)
-                n = norm[kind]
-                obj = memo.get((oid, n))
+        for kind, idxs, untagged in self._groups(want):
+            objs = by_kind.get(kind)
+            if not objs:
+                continue
+            if allowed is not None and kind in ROBOT_KINDS:
+                objs = [o for o in objs if id(o) in allowed]
+            n = norm[kind]
+            if untagged:
+                pairs = zip(idxs, objs)
+            else:
+                pairs = []
+                taken: set[int] = set()
+                for j in idxs:
+                    tag = want[j][1]
+                    for o in objs:
+                        if id(o) in taken or (tag and getattr(o, "tag", "") != tag):
+                            continue
+                        taken.add(id(o))
+                        pairs.append((j, o))
+                        break
+            for j, o in pairs:
+                key = (id(o), n)
+                obj = memo.get(key)
                 if obj is None:
-                    obj = memo[(oid, n)] = _scene_object(kind, o, n)
-                found[j] = (s.name, obj)
-                break
+                    obj = memo[key] = _scene_object(kind, o, n)
+                found[j] = (want[j][0].name, obj)
         objs = tuple(found[i] for i in self._slot_order if found[i] is not None)
         if scalars:
             return InputInstance(objs, scene.pan, scene.nod, tuple(scalars.items()))
