@@ -47,7 +47,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -67,6 +67,7 @@ from team_runtime.messages import (
 from team_runtime.specs import RobotSpec
 
 from .errors import require_spec
+from .tracking import TrackedBall
 from .vision import ConfigError, VisionConfig, load_vision_config, point_to_image, read_toml, robot_from_image
 from .schemas import WorldFile
 
@@ -219,6 +220,8 @@ class RobotBall:
         """Build from any object with ``x, y, vx, vy, cov, age, lost`` attributes (or a mapping)."""
         if isinstance(obj, RobotBall):
             return obj
+        if isinstance(obj, TrackedBall):
+            return cls._from_tracked(obj)
         get = obj.get if isinstance(obj, Mapping) else (lambda k, d=None: getattr(obj, k, d))
         missing = [k for k in ("x", "y") if get(k, None) is None]
         if missing:
@@ -232,6 +235,23 @@ class RobotBall:
             age=get("age", 0.0),
             lost=bool(get("lost", False)),
         )
+
+
+    @classmethod
+    def _from_tracked(cls, b: TrackedBall) -> "RobotBall":
+        """The tracker's estimate: the same checks and values as the constructor, in plain floats
+        (the per-frame path; a TrackedBall holds floats and a 4x4 covariance as nested tuples)."""
+        vals = (b.x, b.y, b.vx, b.vy, b.age)
+        (c00, c01, *_), (c10, c11, *_), *_ = b.cov
+        if not all(math.isfinite(v) for v in (*vals, c00, c01, c10, c11)) or c00 < 0.0 or c11 < 0.0 or b.age < 0.0:
+            return cls(b.x, b.y, b.vx, b.vy, b.cov, b.age, bool(b.lost))  # the checked way names what is wrong
+        o = object.__new__(cls)
+        for name, v in zip(("x", "y", "vx", "vy", "age"), vals):
+            object.__setattr__(o, name, float(v))
+        off = (c01 + c10) / 2.0  # (C + Cᵀ) / 2 as the constructor does it
+        object.__setattr__(o, "cov", (((c00 + c00) / 2.0, off), ((c10 + c01) / 2.0, (c11 + c11) / 2.0)))
+        object.__setattr__(o, "lost", bool(b.lost))
+        return o
 
 
 @dataclass(frozen=True)
@@ -486,8 +506,13 @@ class World:
         self._own_ball = None
         self._state = None
 
-    def step(self, perception: Perception, ball: Any | None = None) -> WorldState:
-        """Fold in one perception and the tracker's robot-frame ball (or None); returns the snapshot."""
+    def step(self, perception: Perception, ball: Any | None = None, robots: Sequence[tuple[Any, tuple[float, float] | None]] | None = None) -> WorldState:
+        """Fold in one perception and the tracker's robot-frame ball (or None); returns the snapshot.
+
+        ``robots``: the frame's seen robots already fitted, ``(camera object, robot-frame (x, y) or
+        None)`` for each mate and rival blob in the perception's order (the brain fits them once
+        for its occlusion test and for this, with this model's vision config); fitted here when None.
+        """
         if perception.team != self.team or perception.number != self.number:
             raise ValueError(
                 f"perception of {perception.team}/{perception.number} given to the world model of {self.team}/{self.number}"
@@ -504,7 +529,7 @@ class World:
             rb = RobotBall.from_any(ball)
             if not rb.lost:
                 self._own_ball = self._ball_to_field(rb, pose)
-        self._see_robots(perception, pose)
+        self._see_robots(perception, pose, robots)
         self._expire()
         self._state = self._snapshot(pose)
         return self._state
@@ -611,16 +636,15 @@ class World:
                 best.reporter = reporter
         return best
 
-    def _see_robots(self, perception: Perception, pose: Pose2D) -> None:
+    def _see_robots(self, perception: Perception, pose: Pose2D, robots=None) -> None:
         confirmed: set[int] = set()
-        for obj in perception.objects:
-            if obj.kind is ObjectKind.MATE:
-                team = self.team
-            elif obj.kind is ObjectKind.RIVAL:
-                team = self.rival_team
-            else:
-                continue
-            rel = robot_from_image(obj, perception.head_pan, perception.head_nod, self.robot, self.vision_cfg)
+        if robots is None:
+            robots = [
+                (o, robot_from_image(o, perception.head_pan, perception.head_nod, self.robot, self.vision_cfg))
+                for o in perception.objects if o.kind is ObjectKind.MATE or o.kind is ObjectKind.RIVAL
+            ]
+        for obj, rel in robots:
+            team = self.team if obj.kind is ObjectKind.MATE else self.rival_team
             if rel is None:
                 continue
             fx, fy = to_field(pose, *rel)
