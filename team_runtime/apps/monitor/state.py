@@ -75,7 +75,23 @@ class MonitorState:
         self.events: deque[M.RefereeEvent] = deque(maxlen=EVENTS_KEPT)
         self.version = 0  #: grows with every accepted message
         self.rejected = 0  #: samples that were not a valid message for their key
+        self.recording: str | None = None  #: the recording's file name when the page replays one (None: live)
+        self.timeline: dict[str, Any] | None = None  #: the replay timeline (:mod:`.timeline`), None when live
         self._model(DEFAULT_MODEL)
+
+    def clear(self) -> None:
+        """Forget clock, truth, telemetry and events (a timeline seeks); the models stay known."""
+        with self._lock:
+            self.clock = self.truth = None
+            self.telemetry.clear()
+            self.events.clear()
+            self.version += 1
+
+    def set_timeline(self, info: dict[str, Any]) -> None:
+        """The replay timeline's position, speed and play state, sent with every frame."""
+        with self._lock:
+            self.timeline = info
+            self.version += 1
 
     def _model(self, name: str) -> dict[str, Any] | None:
         if name not in self._models:
@@ -124,7 +140,8 @@ class MonitorState:
 
     def scene(self) -> dict[str, Any]:
         with self._lock:
-            return {"type": "scene", "field": self.field, "pitch": pitch_json(self.pitch), "models": dict(self._models), "default_model": DEFAULT_MODEL}
+            return {"type": "scene", "field": self.field, "pitch": pitch_json(self.pitch), "models": dict(self._models),
+                    "default_model": DEFAULT_MODEL, "recording": self.recording}
 
     def frame(self) -> dict[str, Any]:
         with self._lock:
@@ -150,4 +167,5 @@ class MonitorState:
                 "telemetry": {rid: to_json(m) for rid, m in sorted(self.telemetry.items())},
                 "models": dict(self._models),
                 "events": [to_json(e) for e in reversed(self.events)],
+                "timeline": dict(self.timeline) if self.timeline is not None else None,
             }
