@@ -292,10 +292,15 @@ class RefereeEvent(Message):
 
 
 class FeatureContribution(Message):
-    """One feature's share ``w_i * delta_i / sum(w)`` of a retrieval distance (paper 1 §3.2)."""
+    """One feature's term of a retrieval distance; the terms of a retrieval sum to its distance.
+
+    Aibo casebase: ``w_i * delta_i / sum(w)`` of the normalized Manhattan
+    distance (paper 1 §3.2), 0..1.  NAO case memory: ``(w_i diff_i)^2 / d`` of
+    the weighted Euclidean distance ``d`` of one adaptation level (paper 2 §4).
+    """
 
     name: _s("feature name of the case layout")
-    value: _f("1", 0.0, 1.0, "share of the normalized distance")
+    value: _f("1", 0.0, 1e6, "this feature's term of the retrieval distance")
 
 
 class Telemetry(Message):

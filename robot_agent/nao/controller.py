@@ -158,6 +158,7 @@ class NaoController:
         self.sensing = GoalieSensing.from_config(self.cfg, self.robot.camera)
         self.goalie: tuple[float, float] | None = None  # canonical frame
         self.last_decision: Decision | None = None
+        self.last_situation: Situation | None = None  #: the situation of ``last_decision``
         self.behaviour = "search_ball"
         self._t0: float | None = None
         self._push_until = -1.0
@@ -171,6 +172,12 @@ class NaoController:
         if self._ball is None or self._pose is None:
             return None
         return to_field(self._ball, self._pose)
+
+    def ball_seen_estimate(self) -> BallEstimate | None:
+        """The tracker's ball in the field frame while it is tracked (None once lost): the monitor's estimate."""
+        if self._ball is None or self._ball.lost:
+            return None
+        return self.ball_estimate()
 
     # ------------------------------------------------------------ helpers
     def _cmd(self, p: Perception, fwd: float, strafe: float, turn: float, head: tuple[float, float], kick: Kick | None = None) -> Command:
@@ -232,7 +239,7 @@ class NaoController:
         bx, by = canonical(self.team, bf.x, bf.y)
         s = Situation(pose_c.x, pose_c.y, pose_c.theta, gx, gy, bx, by)
         d = self.adapter.decide(s, self.adaptation)
-        self.last_decision = d
+        self.last_decision, self.last_situation = d, s
         role = d.role or "attacker"
         head = self._head_at(est.x, est.y)
         dist = math.hypot(est.x, est.y)

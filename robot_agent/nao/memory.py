@@ -16,6 +16,7 @@ Memories are saved as JSON (format ``nao-case-memory/1``).
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence
@@ -156,16 +157,26 @@ class HierarchicalCaseMemory:
             mask &= self._sol[up] == dict(query.upper or {})[up]
         d = np.where(mask, self.distances(query.level, query.situation), np.inf)
         order = [int(i) for i in np.argsort(d, kind="stable")[:k] if np.isfinite(d[i])]
-        out = []
-        for i in order:
-            terms = []
-            for name, w in spec.retrieval:
-                diff = self._raw[name][i] - getattr(query.situation, name)
-                if name == "robot_theta":
-                    diff = wrap_angle(diff)
-                terms.append((name, float((w * diff) ** 2 / d[i]) if d[i] > 0 else 0.0))
-            out.append(Retrieval(i, float(d[i]), tuple(terms)))
-        return tuple(out)
+        return tuple(self.explain(query.level, query.situation, i, float(d[i])) for i in order)
+
+    def explain(self, level: str, s: Situation, index: int, distance: float | None = None) -> Retrieval:
+        """Stored case ``index`` as a :class:`Retrieval` for situation ``s`` at ``level``: its distance and terms.
+
+        The terms ``(w_i diff_i)^2 / d`` sum to the weighted Euclidean distance
+        ``d`` of :meth:`distances` (all zero when ``d`` is 0); ``distance``
+        passes ``d`` when the caller has it already.
+        """
+        spec = self.config.level(level)
+        if not 0 <= index < len(self.cases):
+            raise NaoConfigError(f"case index {index} is not in the memory of {len(self.cases)} cases")
+        terms = []
+        for name, w in spec.retrieval:
+            diff = self._raw[name][index] - getattr(s, name)
+            if name == "robot_theta":
+                diff = wrap_angle(diff)
+            terms.append((name, float((w * diff) ** 2)))
+        d = math.sqrt(sum(t for _, t in terms)) if distance is None else distance
+        return Retrieval(int(index), d, tuple((n, t / d if d > 0 else 0.0) for n, t in terms))
 
     # ------------------------------------------------------------ storage
     def to_json(self) -> dict:

@@ -50,7 +50,7 @@ def test_telemetry_key_is_per_robot_and_may_drop():
 @pytest.mark.parametrize(
     "path,value,field",
     [
-        ((10, 0, 1), 1.5, "contributions[0].value"),
+        ((10, 0, 1), -0.1, "contributions[0].value"),  # a term of a distance is never negative
         ((8,), -1, "case_id"),
         ((16, 4), -0.1, "ball.cov_xx"),
         ((17, 1, 3), 2.0, "objects[1].area"),
