@@ -31,7 +31,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "ping": ("team_runtime.apps.ping", "smoke test: two nodes in two processes exchange typed messages, print round trips"),
     "casebase": ("team_runtime.apps.casebase", "inspect, export and maintain a casebase file"),
     "experiment": ("team_runtime.apps.experiments", "regenerate the papers' experiments (fig10, fig11, growth, nao-adaptation)"),
-    "monitor": ("team_runtime.apps.monitor", "serve a live web page of a field on 127.0.0.1 (pitch, robots, ball, each robot's decisions)"),
+    "monitor": ("team_runtime.apps.monitor", "serve a web page of a field on 127.0.0.1 (pitch, robots, ball, each robot's decisions), live or from a recording with a timeline"),
     "record": ("team_runtime.apps.record", "record every key of a field into an MCAP file (with a Foxglove top view)"),
     "replay": ("team_runtime.apps.replay", "publish an MCAP recording back on Zenoh at its timing"),
     "status": ("team_runtime.apps.status", "the live nodes (liveliness) and the field's stats"),

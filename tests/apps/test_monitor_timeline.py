@@ -145,11 +145,15 @@ def test_controls_from_the_page_go_through_the_websocket(recording):
     asyncio.run(run())
 
 
-def test_a_truncated_recording_is_one_error_line_and_exit_2(tmp_path, recording):
+def test_a_truncated_or_corrupt_recording_is_one_error_line_and_exit_2(tmp_path, recording):
     good = write_recording(tmp_path / "good.mcap")
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
-    for path, problem in ((bad, "truncated"), (tmp_path / "none.mcap", "does not exist")):
+    flipped = bytearray(good.read_bytes())
+    flipped[len(flipped) // 3] ^= 0xFF  # one byte inside a compressed chunk
+    corrupt = tmp_path / "corrupt.mcap"
+    corrupt.write_bytes(bytes(flipped))
+    for path, problem in ((bad, "truncated"), (corrupt, "corrupt"), (tmp_path / "none.mcap", "does not exist")):
         r = subprocess.run([sys.executable, "-m", "team_runtime.apps.cli", "monitor", "--recording", str(path), "--http-port", "0"],
                            cwd=ROOT, capture_output=True, text=True, timeout=60)
         assert r.returncode == 2, r
