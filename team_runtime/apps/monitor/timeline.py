@@ -50,11 +50,14 @@ class Timeline:
         self.start_ns = int(recording.start_ns)
         self.end_ns = int(recording.end_ns)
         self._items: list[tuple[str, int, bytes, str]] = []  # (key, t_ns, payload, kind), time order
+        kinds: dict[str, str] = {}  # a recording has few keys and many messages: parse each key once
         for key, t, payload in recording:
-            try:
-                kind = parse(key).kind
-            except KeyExprError:
-                continue
+            kind = kinds.get(key)
+            if kind is None:
+                try:
+                    kind = kinds[key] = parse(key).kind
+                except KeyExprError:
+                    kind = kinds[key] = ""
             if kind in FED_KINDS:
                 self._items.append((key, int(t), payload, kind))
         self._times = [t for _, t, _, _ in self._items]
