@@ -61,6 +61,8 @@ class MlpFile(Schema):
     batch_size: int
     target_value: float
     restarts: int
+    train_on: str = "rules"  #: "rules" (the mapped rules, §3.3) or "cases" (leave-one-out case pairs, pairs.py)
+    inputs: str = "qualitative"  #: "qualitative" (label codes, §3.3) or "numeric" (feature values), pairs.py
 
 
 class ControllerFile(Schema):
@@ -187,6 +189,8 @@ class MlpSpec:
     batch_size: int
     target_value: float
     restarts: int
+    train_on: str = "rules"  #: what the MLPs learn from: "rules" or "cases"
+    inputs: str = "qualitative"  #: how features enter: "qualitative" or "numeric"
 
 
 #: The robot's kick as the controller knows it: the robot spec's [kick] table.
@@ -337,6 +341,8 @@ def load_nao_config(path: str | Path | None = None) -> NaoConfig:
         batch_size=r.get(m, "batch_size", "mlp.", int),
         target_value=r.get(m, "target_value", "mlp.", float),
         restarts=r.get(m, "restarts", "mlp.", int),
+        train_on=r.get(m, "train_on", "mlp.", str) if "train_on" in m else "rules",
+        inputs=r.get(m, "inputs", "mlp.", str) if "inputs" in m else "qualitative",
     )
     _check_mlp(mlp, source)
 
@@ -368,6 +374,12 @@ def _check_mlp(mlp: MlpSpec, source: str) -> None:
         raise NaoConfigError(f"{source}: mlp.hidden, max_epochs, batch_size and restarts must be >= 1")
     if not 0 < mlp.learning_rate <= 10 or not 0 <= mlp.momentum < 1:
         raise NaoConfigError(f"{source}: mlp.learning_rate must lie in (0, 10], mlp.momentum in [0, 1)")
+    if mlp.train_on not in ("rules", "cases"):
+        raise NaoConfigError(f"{source}: mlp.train_on must be 'rules' or 'cases', got {mlp.train_on!r}")
+    if mlp.inputs not in ("qualitative", "numeric"):
+        raise NaoConfigError(f"{source}: mlp.inputs must be 'qualitative' or 'numeric', got {mlp.inputs!r}")
+    if mlp.train_on == "rules" and mlp.inputs != "qualitative":
+        raise NaoConfigError(f"{source}: mlp.inputs = 'numeric' needs mlp.train_on = 'cases' (rules have no values)")
     if mlp.activation not in ACTIVATIONS:
         raise NaoConfigError(f"{source}: mlp.activation must be one of {ACTIVATIONS}, got {mlp.activation!r}")
     if not 0 < mlp.target_value <= 1 or mlp.target_rmse <= 0:

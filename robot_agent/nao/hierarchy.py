@@ -27,7 +27,8 @@ from typing import Mapping, Protocol
 from .config import NaoConfig, NaoConfigError
 from .features import Geometry, Situation, qualitative
 from .memory import HierarchicalCaseMemory
-from .rules import RuleAdapter, RuleSet, encode
+from .pairs import encode_case
+from .rules import RuleAdapter, RuleSet
 
 MODES = ("retrieval", "rules", "mlp")
 
@@ -139,7 +140,8 @@ class HierarchicalAdapter:
                     solution, rule_id = self.rule_adapter.adapt(spec.name, new_q, ret_q, retrieved, ctx)
                     adapter = "rules"
                 else:
-                    x = encode(spec, self.config, new_q, ret_q, retrieved, ctx)
+                    x = encode_case(spec, self.config, self.geometry, s, got.case.situation, retrieved, ctx,
+                                    getattr(net, "inputs", "qualitative"))
                     solution = spec.solutions[int(net.predict(x))]
                     adapter = "mlp"
             else:

@@ -69,7 +69,10 @@ def _init(net: Mlp, rng: np.random.Generator) -> None:
 class MlpAdapter:
     """A trained MLP for one level: mapped adaptation input -> index of the adapted solution."""
 
-    def __init__(self, level: str, n_in: int, n_hidden: int, n_out: int, report: TrainReport | None = None):
+    def __init__(
+        self, level: str, n_in: int, n_hidden: int, n_out: int, report: TrainReport | None = None,
+        inputs: str = "qualitative",
+    ):
         if min(n_in, n_hidden, n_out) < 1:
             raise NaoConfigError(f"MLP sizes must be >= 1, got {n_in}-{n_hidden}-{n_out}")
         self.level = level
@@ -77,6 +80,7 @@ class MlpAdapter:
         self.net = Mlp(n_in, n_hidden, n_out).double()
         self.net.eval()
         self.report = report
+        self.inputs = inputs  #: how the features enter (robot_agent.nao.pairs.encode_case)
 
     # ------------------------------------------------------------ inference
     def outputs(self, x: np.ndarray) -> np.ndarray:
@@ -166,7 +170,7 @@ class MlpAdapter:
     # ------------------------------------------------------------ storage
     def to_json(self) -> dict:
         """Weights and topology as JSON-ready data (float64 values round-trip exactly)."""
-        meta = {"format": FORMAT, "level": self.level, "topology": list(self.topology)}
+        meta = {"format": FORMAT, "level": self.level, "topology": list(self.topology), "inputs": self.inputs}
         if self.report is not None:
             meta["report"] = dict(self.report.__dict__)
         meta["state_dict"] = {k: v.detach().cpu().numpy().tolist() for k, v in self.net.state_dict().items()}
@@ -183,7 +187,8 @@ class MlpAdapter:
             raise NaoConfigError(f"{source}: not a saved NAO MLP (format {got!r}, want {FORMAT!r})")
         try:
             rep = meta.get("report")
-            ad = cls(meta["level"], *meta["topology"], report=TrainReport(**rep) if rep else None)
+            ad = cls(meta["level"], *meta["topology"], report=TrainReport(**rep) if rep else None,
+                     inputs=meta.get("inputs", "qualitative"))
             state = {k: torch.tensor(v, dtype=torch.float64) for k, v in meta["state_dict"].items()}
             ad.net.load_state_dict(state)
         except (KeyError, TypeError, ValueError, RuntimeError) as exc:
@@ -209,23 +214,39 @@ def train_adapters(
     rng: np.random.Generator,
     *,
     spec: MlpSpec | None = None,
+    memory=None,
+    geometry=None,
     progress: Callable[[str, int, int, float, float], None] | None = None,
     progress_every: int = 100,
 ) -> dict[str, MlpAdapter]:
-    """Train one MLP per level whose adapter is ``mlp``, on that level's mapped rules (§3.3)."""
+    """Train one MLP per level whose adapter is ``mlp``.
+
+    ``spec.train_on == "rules"``: on that level's mapped rules (§3.3).
+    ``"cases"``: on the leave-one-out case pairs of ``memory``
+    (:func:`robot_agent.nao.pairs.case_pairs`; our design), inputs as
+    ``spec.inputs``.  The topology is Table 1's either way.
+    """
+    from .pairs import case_pairs
     from .rules import mapped_rules
 
     spec = spec if spec is not None else config.mlp
+    if spec.train_on == "cases" and (memory is None or geometry is None):
+        raise NaoConfigError("MLPs trained on case pairs need the case memory and the geometry")
     out: dict[str, MlpAdapter] = {}
     for lv in config.levels:
         if lv.adapter != "mlp":
             continue
-        m = mapped_rules(rules[lv.name], config)
+        if spec.train_on == "cases":
+            pr = case_pairs(memory, config, geometry, lv.name, spec.inputs)
+            x, y = pr.x, pr.y
+        else:
+            m = mapped_rules(rules[lv.name], config)
+            x, y = m.x, m.y
         cb = None
         if progress is not None:
             def cb(restart, epoch, rmse, acc, _lv=lv.name):
                 progress(_lv, restart, epoch, rmse, acc)
-        out[lv.name] = MlpAdapter.train(
-            lv.name, m.x, m.y, len(lv.solutions), spec, rng, progress=cb, progress_every=progress_every
-        )
+        net = MlpAdapter.train(lv.name, x, y, len(lv.solutions), spec, rng, progress=cb, progress_every=progress_every)
+        net.inputs = spec.inputs if spec.train_on == "cases" else "qualitative"
+        out[lv.name] = net
     return out

@@ -352,3 +352,28 @@ def heading_from_goal(
         return visible_centroid_u(box, occ)
 
     return _bisect(u_of, pose.theta - max_correction, pose.theta + max_correction, obs_u)
+
+
+def unseen_goalie_spot(
+    ball: tuple[float, float], goal_x: float, goalie_offset: float, lateral: float
+) -> tuple[float, float]:
+    """Where to assume a goalie that was never seen (our design, not the paper's).
+
+    ``lateral == 0``: its usual spot, ``goalie_offset`` in front of the goal
+    centre, which puts it on every shot line (the skill becomes ``dribble``).
+    ``lateral > 0``: the point ``goalie_offset`` in front of the goal line,
+    ``lateral`` metres off the ball -> goal-centre line (on the side of the
+    goal centre's normal that points to +y), so that an unseen goalie leaves
+    the shot open and the decision falls to the memory's majority skill
+    (``goal_score``: 79-84 % of the attacker cases) with the straight kick.
+    """
+    bx, by = ball
+    dx, dy = goal_x - bx, 0.0 - by
+    n = math.hypot(dx, dy)
+    if lateral <= 0.0 or n < 1e-9:
+        return goal_x - goalie_offset, 0.0
+    ux, uy = dx / n, dy / n
+    x = goal_x - goalie_offset
+    # the point on the shot line at x, then `lateral` along the line's left normal (-uy, ux)
+    t = (x - bx) / ux if abs(ux) > 1e-9 else 0.0
+    return x - lateral * uy, by + t * uy + lateral * ux

@@ -47,7 +47,9 @@ from robot_agent.nao.config import LEVELS, NaoConfig, load_nao_config
 from robot_agent.nao.features import Geometry, Situation
 from robot_agent.nao.hierarchy import HierarchicalAdapter
 from robot_agent.nao.memory import HierarchicalCaseMemory, NaoCase, count_solutions
-from robot_agent.nao.perception import GoalieAverager, GoalieSensing, goalie_position, heading_from_goal
+from robot_agent.nao.perception import (
+    GoalieAverager, GoalieSensing, goalie_position, heading_from_goal, unseen_goalie_spot,
+)
 from robot_agent.nao.rules import load_rules
 from robot_agent.nao.store import save_memory
 from robot_agent.nao.truth import true_behavior, true_role
@@ -286,7 +288,7 @@ class Observer:
             th = wrap_angle(h0 + float(np.mean([wrap_angle(h - h0) for h in headings])) + odom_turn)
             pose = Pose2D(pose.x, pose.y, th)
         self.heading_fixes.append(len(headings))
-        gx, gy = goalie.estimate(pose) or (self.goal_x - g_off, 0.0)
+        seen = goalie.estimate(pose)
         self.goalie_sightings.append(goalie.count)
         measured: dict[str, Situation | None] = {}
         errors: dict[str, float] = {}
@@ -298,6 +300,7 @@ class Observer:
                 measured[kind] = None
                 errors[kind] = math.nan
             else:
+                gx, gy = seen or unseen_goalie_spot(ball, self.goal_x, g_off, float(self.p["unseen_goalie_lateral_m"]))
                 measured[kind] = Situation(pose.x, pose.y, pose.theta, gx, gy, ball[0], ball[1])
                 errors[kind] = math.hypot(ball[0] - truth.ball_x, ball[1] - truth.ball_y)
         # diagnostics (not the robot's view): the EKF situation with the true goalie, and the truth itself
@@ -305,7 +308,8 @@ class Observer:
         measured["ekf_true_goalie"] = None if ekf is None else dataclasses.replace(
             ekf, goalie_x=t_sit.goalie_x, goalie_y=t_sit.goalie_y)
         measured["truth"] = t_sit
-        errors["goalie"] = math.hypot(gx - t_sit.goalie_x, gy - t_sit.goalie_y)
+        if ekf is not None:
+            errors["goalie"] = math.hypot(ekf.goalie_x - t_sit.goalie_x, ekf.goalie_y - t_sit.goalie_y)
         case, lab = label_case(t_sit, oracle, cfg, geo)
         return Observed(t_sit, measured, lab, case, errors)
 
@@ -315,7 +319,7 @@ def evaluate(
     adapter: HierarchicalAdapter, observed: list[Observed], kind: str, mode: str
 ) -> dict[str, dict[str, Any]]:
     """Table 2 numbers of one (measurement, adaptation) combination, per level."""
-    stats = {lv: {"evaluated": 0, "classified": 0, "correct": 0, "adapters": set()} for lv in LEVELS}
+    stats = {lv: {"evaluated": 0, "classified": 0, "correct": 0, "adapters": set(), "hits": []} for lv in LEVELS}
     for ob in observed:
         s = ob.measured[kind]
         d = adapter.decide(s, mode) if s is not None else None
@@ -326,6 +330,7 @@ def evaluate(
             st = stats[lv]
             st["evaluated"] += 1
             if d is None:
+                st["hits"].append(0)
                 continue  # no ball estimate: the robot searches, nothing is classified
             ld = d.level(lv)
             if ld.applied and ld.classified:
@@ -337,6 +342,7 @@ def evaluate(
             else:
                 ok = ld.solution == truth[lv]
             st["correct"] += int(ok)
+            st["hits"].append(int(ok))
     for st in stats.values():
         st["accuracy"] = 100.0 * st["correct"] / st["evaluated"] if st["evaluated"] else math.nan
         st["adapters"] = sorted(st["adapters"])
@@ -348,7 +354,7 @@ def adapter_text(level: str, mode: str, cfg: NaoConfig, rules) -> str:
     if mode == "retrieval":
         return "none (retrieval)"
     if mode == "mlp" and cfg.level(level).adapter == "mlp":
-        return f"NN trained on {n} rules"
+        return f"NN trained on {n} rules" if cfg.mlp.train_on == "rules" else "NN on LOO case pairs"
     return f"{n} rules"
 
 
@@ -371,6 +377,122 @@ def format_table(results: dict, cfg: NaoConfig, rules, seed: int) -> str:
             mean = float(np.nanmean([st[lv]["accuracy"] for lv in LEVELS]))
             lines.append(f"{'mean':<17}{'':>10}{'':>11}  {'':<26}{mean:>8.2f}%   paper (abstract, with EKF): {PAPER_MEAN_ACCURACY}%")
     return "\n".join(lines)
+
+
+def leave_one_out(adapter: HierarchicalAdapter, labels: list[OracleLabel | None], mode: str) -> dict[str, dict[str, Any]]:
+    """Table 2 under the paper's protocol: every stored case decided with itself left out (§4).
+
+    The case's own labels are the truth; a primitive is correct when it succeeds in the
+    oracle's play-out under the true skill (as on the test situations).  ``correct_cases``
+    lists per level which cases were right (for paired statistics).
+    """
+    memory = adapter.memory
+    stats = {lv: {"evaluated": 0, "classified": 0, "correct": 0, "hits": []} for lv in LEVELS}
+    for i, c in enumerate(memory.cases):
+        d = adapter.decide(c.situation, mode, exclude=i)
+        for lv in LEVELS:
+            t = c.solution(lv)
+            if t is None:
+                continue
+            st = stats[lv]
+            st["evaluated"] += 1
+            ld = d.level(lv)
+            st["classified"] += int(ld.applied and ld.classified)
+            if lv == "primitive":
+                lab = labels[i]
+                ok = lab is not None and ld.solution is not None and lab.correct(ld.solution)
+            else:
+                ok = ld.solution == t
+            st["correct"] += int(ok)
+            st["hits"].append(int(ok))
+    for st in stats.values():
+        st["accuracy"] = 100.0 * st["correct"] / st["evaluated"] if st["evaluated"] else math.nan
+    return stats
+
+
+def mlp_vs_rules(adapter: HierarchicalAdapter, observed: list[Observed], kind: str) -> dict[str, Any]:
+    """How often the MLP adaptation decides differently from the rules on the test situations, per level."""
+    out: dict[str, Any] = {"cases": 0, "any_level": 0, "levels": {lv: 0 for lv in LEVELS}, "paired": {}}
+    for ob in observed:
+        s = ob.measured[kind]
+        if s is None:
+            continue
+        a, b = adapter.decide(s, "rules"), adapter.decide(s, "mlp")
+        out["cases"] += 1
+        diff = [lv for lv in LEVELS if a.solution(lv) != b.solution(lv)]
+        out["any_level"] += int(bool(diff))
+        for lv in diff:
+            out["levels"][lv] += 1
+    out["share_any_level"] = out["any_level"] / out["cases"] if out["cases"] else math.nan
+    return out
+
+
+def majority_baseline(observed: list[Observed], memory: HierarchicalCaseMemory) -> dict[str, Any]:
+    """Accuracy of always answering the memory's most frequent skill (the test's and the memory's shares)."""
+    counts = count_solutions(memory.cases, "skill")
+    skill = max(counts, key=counts.get)
+    test = [o.case.skill for o in observed if o.case.skill is not None]
+    return {
+        "skill": skill,
+        "test_accuracy": 100.0 * sum(t == skill for t in test) / len(test) if test else math.nan,
+        "memory_accuracy": 100.0 * counts[skill] / sum(counts.values()),
+    }
+
+
+def format_loo(loo: dict, results: dict, majority: dict, differ: dict, seed: int) -> str:
+    """Leave-one-out over the memory beside the perception test and the majority baseline."""
+    from .common import paired
+
+    lines = [f"\nTable 2, the paper's protocol (leave-one-out over the {loo['rules']['role']['evaluated']}-case memory"
+             f" for role, attacker cases below) beside the perception test (EKF); seed {seed}"]
+    lines.append(f"{'LEVEL':<17}{'LOO retr.':>10}{'LOO rules':>10}{'LOO MLP':>9}{'test rules':>11}{'test MLP':>9}"
+                 f"{'paper':>8}")
+    for lv in LEVELS:
+        lines.append(
+            f"{'Robot_' + lv.capitalize():<17}{loo['retrieval'][lv]['accuracy']:>9.1f}%{loo['rules'][lv]['accuracy']:>9.1f}%"
+            f"{loo['mlp'][lv]['accuracy']:>8.1f}%{results['ekf']['rules'][lv]['accuracy']:>10.1f}%"
+            f"{results['ekf']['mlp'][lv]['accuracy']:>8.1f}%{PAPER_TABLE2[lv][2]:>7.1f}%"
+        )
+    lines.append(f"majority baseline (always {majority['skill']!r}): test {majority['test_accuracy']:.1f}%, "
+                 f"memory {majority['memory_accuracy']:.1f}%")
+    lines.append(f"MLP differs from the rules on {differ['any_level']}/{differ['cases']} test cases "
+                 f"({100 * differ['share_any_level']:.1f}%): {differ['levels']}")
+    for lv in ("skill", "behavior", "primitive"):
+        for name, a, b in (("memory (LOO)", loo["rules"][lv]["hits"], loo["mlp"][lv]["hits"]),
+                           ("test (EKF)", results["ekf"]["rules"][lv]["hits"], results["ekf"]["mlp"][lv]["hits"])):
+            d = paired(a, b)
+            lo, hi = d["ci95"] or (math.nan, math.nan)
+            lines.append(f"  {lv:<9} MLP - rules, {name:<12} paired per case: {100 * d['mean']:+5.1f} points "
+                         f"(95% {100 * lo:+.1f} .. {100 * hi:+.1f}, n {d['n']})")
+    return "\n".join(lines)
+
+
+def plot_table2(loo: dict, results: dict, majority: dict, path: Path, seed: int) -> None:
+    """Table 2 per level: the paper, our leave-one-out over the memory, our perception test (EKF)."""
+    from .common import pyplot, save_figure
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    bars = [
+        ("paper 2 Table 2", [PAPER_TABLE2[lv][2] for lv in LEVELS], "0.3"),
+        ("ours, LOO memory, rules", [loo["rules"][lv]["accuracy"] for lv in LEVELS], "tab:blue"),
+        ("ours, LOO memory, MLP", [loo["mlp"][lv]["accuracy"] for lv in LEVELS], "tab:cyan"),
+        ("ours, perception test (EKF), rules", [results["ekf"]["rules"][lv]["accuracy"] for lv in LEVELS], "tab:orange"),
+        ("ours, perception test (EKF), MLP", [results["ekf"]["mlp"][lv]["accuracy"] for lv in LEVELS], "tab:red"),
+    ]
+    w = 0.16
+    for k, (name, vals, col) in enumerate(bars):
+        xs = [i + (k - 2) * w for i in range(len(LEVELS))]
+        ax.bar(xs, vals, w, label=name, color=col)
+    ax.hlines(majority["test_accuracy"], 1 - 2.5 * w, 1 + 2.5 * w, colors="k", linestyles="--",
+              label=f"majority baseline, test ({majority['skill']})")
+    ax.set_xticks(range(len(LEVELS)), [f"Robot_{lv.capitalize()}" for lv in LEVELS])
+    ax.set_ylim(0, 105)
+    ax.set_ylabel("accuracy (%)")
+    ax.set_title(f"NAO Table 2, seed {seed}: paper vs ours (LOO over the memory; 80 observed test situations)")
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=7, loc="lower left")
+    save_figure(fig, path)
 
 
 # ---------------------------------------------------------------- Fig. 4a/4b
@@ -448,8 +570,12 @@ def build_memory(
     progress: Callable[[int, int], None] | None = None,
     rng: np.random.Generator | None = None,
     oracle: PhysicsOracle | None = None,
+    labels: list | None = None,
 ) -> HierarchicalCaseMemory:
-    """``n`` labelled cases (true situations, convention and oracle labels) for a case memory."""
+    """``n`` labelled cases (true situations, convention and oracle labels) for a case memory.
+
+    ``labels``: a list that receives each case's :class:`OracleLabel` (None for non-attackers).
+    """
     cfg = cfg or load_nao_config()
     geo = geometry(cfg)
     rng = rng if rng is not None else np.random.default_rng(seed)
@@ -457,7 +583,10 @@ def build_memory(
     p = load_experiment_config()["situations"]
     cases = []
     for i in range(n):
-        cases.append(label_case(draw_plan(rng, p, geo).situation, oracle, cfg, geo)[0])
+        case, lab = label_case(draw_plan(rng, p, geo).situation, oracle, cfg, geo)
+        cases.append(case)
+        if labels is not None:
+            labels.append(lab)
         if progress is not None:
             progress(i + 1, n)
     return HierarchicalCaseMemory(cases, cfg)
@@ -483,8 +612,8 @@ def build_memory_file(
 
     spec = cfg.mlp if not quick else dataclasses.replace(cfg.mlp, max_epochs=ex["split"]["quick_max_epochs"], restarts=1)
     mlps = train_adapters(
-        cfg, rules, streams[2], spec=spec, progress_every=50,
-        progress=lambda lv, r, e, rmse, acc: log(f"  {lv} restart {r} epoch {e}: RMSE {rmse:.4f}, rules reproduced {100 * acc:.2f}%"),
+        cfg, rules, streams[2], spec=spec, memory=memory, geometry=geometry(cfg), progress_every=50,
+        progress=lambda lv, r, e, rmse, acc: log(f"  {lv} restart {r} epoch {e}: RMSE {rmse:.4f}, training patterns right {100 * acc:.2f}%"),
     )
     files = save_memory(path, memory, mlps, {"seed": seed, "quick": quick, "cases": len(memory), "built_by": "team_runtime.apps.experiments.nao_adaptation --memory-only"})
     log(f"  wrote {', '.join(str(f) for f in files)}")
@@ -517,7 +646,8 @@ def run(seed: int, out: Path, *, quick: bool = False, log: Callable[[str], None]
         if i % step == 0 or i == n:
             log(f"  case memory: {i}/{n} situations labelled by the physics oracle ({oracle.plays} play-outs)")
 
-    memory = build_memory(seed, n_mem, cfg, progress=mem_progress, rng=streams[0], oracle=oracle)
+    mem_labels: list[OracleLabel | None] = []
+    memory = build_memory(seed, n_mem, cfg, progress=mem_progress, rng=streams[0], oracle=oracle, labels=mem_labels)
     t_mem = time.perf_counter()
     sit_p = ex["situations"]
     obs = Observer(int(streams[1].integers(2**31)), ex["observation"], cfg)
@@ -533,21 +663,27 @@ def run(seed: int, out: Path, *, quick: bool = False, log: Callable[[str], None]
     spec = cfg.mlp if not quick else dataclasses.replace(
         cfg.mlp, max_epochs=min(cfg.mlp.max_epochs, ex["split"]["quick_max_epochs"]), restarts=1
     )
-    log(f"  training MLPs on the mapped rules (Table 1: hidden {spec.hidden}, tanh, lr {spec.learning_rate}, "
-        f"momentum {spec.momentum})")
+    log(f"  training MLPs on {'the mapped rules' if spec.train_on == 'rules' else 'leave-one-out case pairs'} "
+        f"(Table 1: hidden {spec.hidden}, tanh, lr {spec.learning_rate}, momentum {spec.momentum}; inputs {spec.inputs})")
     history: dict[str, list] = {}
 
     def train_progress(level: str, restart: int, epoch: int, rmse: float, acc: float) -> None:
         history.setdefault(level, []).append([restart, epoch, rmse, acc])
-        log(f"    {level:<9} restart {restart} epoch {epoch:>4}: RMSE {rmse:.4f}, rules reproduced {100 * acc:6.2f}%")
+        log(f"    {level:<9} restart {restart} epoch {epoch:>4}: RMSE {rmse:.4f}, training patterns right {100 * acc:6.2f}%")
 
-    mlps = train_adapters(cfg, rules, streams[2], spec=spec, progress=train_progress, progress_every=20 if quick else 50)
+    mlps = train_adapters(cfg, rules, streams[2], spec=spec, memory=memory, geometry=geo, progress=train_progress,
+                          progress_every=20 if quick else 50)
     t_train = time.perf_counter()
     adapter = HierarchicalAdapter(memory, cfg, geo, rules, mlps)
     results = {kind: {mode: evaluate(adapter, observed, kind, mode) for mode in MODES} for kind in KINDS}
+    loo = {mode: leave_one_out(adapter, mem_labels, mode) for mode in MODES}
+    differ = mlp_vs_rules(adapter, observed, "ekf")
+    majority = majority_baseline(observed, memory)
     t_eval = time.perf_counter()
     table = format_table(results, cfg, rules, seed)
     log(table)
+    log(format_loo(loo, results, majority, differ, seed))
+    plot_table2(loo, results, majority, out / "table2.png", seed)
 
     track = track_run(int(streams[3].integers(2**31)), ex["track_plot"], cfg)
     plot_track(track, out / "fig4_track.png")
@@ -571,6 +707,9 @@ def run(seed: int, out: Path, *, quick: bool = False, log: Callable[[str], None]
             for lv, net in mlps.items()
         },
         "table2": results,
+        "table2_leave_one_out": loo,
+        "majority_baseline": majority,
+        "mlp_vs_rules_ekf": differ,
         "paper_table2": {lv: {"classified": c, "adaptation": a, "accuracy": acc} for lv, (c, a, acc) in PAPER_TABLE2.items()},
         "paper_mean_accuracy": PAPER_MEAN_ACCURACY,
         "ball_error_at_decision_m": {
@@ -583,7 +722,7 @@ def run(seed: int, out: Path, *, quick: bool = False, log: Callable[[str], None]
             "memory": t_mem - t0, "observation": t_obs - t_mem, "training": t_train - t_obs,
             "evaluation": t_eval - t_train, "total": time.perf_counter() - t0,
         },
-        "files": {"memory": str(mem_path), "plot": str(out / "fig4_track.png")},
+        "files": {"memory": str(mem_path), "plot": str(out / "fig4_track.png"), "table2_plot": str(out / "table2.png")},
     }
     (out / "result.json").write_text(json.dumps(summary, indent=1, default=_json_default), encoding="utf-8")
     (out / "track.json").write_text(json.dumps(track), encoding="utf-8")
@@ -591,6 +730,84 @@ def run(seed: int, out: Path, *, quick: bool = False, log: Callable[[str], None]
     log(f"  ball error at the decision: raw mean {be['raw']['mean']:.3f} m ({be['raw']['missing']} without a ball), "
         f"EKF mean {be['ekf']['mean']:.3f} m ({be['ekf']['missing']} without)")
     log(f"  wrote {out / 'result.json'}, {mem_path} in {summary['seconds']['total']:.1f} s")
+    return summary
+
+
+def summarize(out: Path, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Paired statistics over the seeds run into ``out/seed-*/result.json``: ``summary.json`` + ``summary.png``."""
+    from .common import mean_ci95, paired, pyplot, save_figure
+
+    runs = sorted((json.loads(p.read_text(encoding="utf-8")) for p in out.glob("seed-*/result.json")),
+                  key=lambda r: r["seed"])
+    if not runs:
+        raise SystemExit(f"no {out}/seed-*/result.json to summarize")
+    seeds = [r["seed"] for r in runs]
+
+    def acc(r, where, mode, lv):
+        return r["table2_leave_one_out"][mode][lv]["accuracy"] if where == "loo" else r["table2"]["ekf"][mode][lv]["accuracy"]
+
+    levels: dict[str, Any] = {}
+    for lv in LEVELS:
+        levels[lv] = {}
+        for where in ("loo", "test"):
+            per = {mode: [acc(r, where, mode, lv) for r in runs] for mode in MODES}
+            levels[lv][where] = {
+                **{mode: {"per_seed": v, **mean_ci95(v)} for mode, v in per.items()},
+                "mlp_minus_rules": paired(per["rules"], per["mlp"]),
+            }
+    maj = [r["majority_baseline"]["test_accuracy"] for r in runs]
+    summary = {
+        "experiment": "nao-adaptation summary",
+        "seeds": seeds,
+        "levels": levels,
+        "majority_test": {"per_seed": maj, **mean_ci95(maj)},
+        "skill_minus_majority": {m: paired(maj, levels["skill"]["test"][m]["per_seed"]) for m in ("rules", "mlp")},
+        "mlp_differs_share": [r["mlp_vs_rules_ekf"]["share_any_level"] for r in runs],
+        "paper_table2": {lv: PAPER_TABLE2[lv][2] for lv in LEVELS},
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default), encoding="utf-8")
+
+    def ci(d):
+        lo, hi = d["ci95"] or (math.nan, math.nan)
+        return f"{d['mean']:6.1f} ({lo:6.1f} .. {hi:6.1f})"
+
+    log(f"\nNAO Table 2 over seeds {seeds}: mean (95% interval over seeds); paper beside")
+    log(f"{'LEVEL':<17}{'LOO rules':>24}{'LOO MLP':>24}{'test rules':>24}{'test MLP':>24}{'paper':>8}")
+    for lv in LEVELS:
+        L = levels[lv]
+        log(f"{'Robot_' + lv.capitalize():<17}{ci(L['loo']['rules']):>24}{ci(L['loo']['mlp']):>24}"
+            f"{ci(L['test']['rules']):>24}{ci(L['test']['mlp']):>24}{PAPER_TABLE2[lv][2]:>7.1f}%")
+    log(f"majority baseline (test): {ci(summary['majority_test'])}; skill - majority: "
+        f"rules {ci(summary['skill_minus_majority']['rules'])}, MLP {ci(summary['skill_minus_majority']['mlp'])}")
+    log(f"MLP differs from the rules on {', '.join(f'{100 * x:.1f}%' for x in summary['mlp_differs_share'])} of the test cases")
+
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True)
+    cols = {"retrieval": "tab:gray", "rules": "tab:blue", "mlp": "tab:red"}
+    for ax, where, title in ((axes[0], "loo", "leave-one-out over the memory (paper's protocol)"),
+                             (axes[1], "test", "perception test, EKF (80 observed situations)")):
+        w = 0.2
+        for k, mode in enumerate(MODES):
+            for i, lv in enumerate(LEVELS):
+                d = levels[lv][where][mode]
+                x = i + (k - 1) * w
+                ax.bar(x, d["mean"], w, color=cols[mode], alpha=0.6, label=mode if i == 0 else None)
+                ax.plot([x] * len(d["per_seed"]), d["per_seed"], "k.", ms=4)
+                if d["ci95"]:
+                    ax.errorbar(x, d["mean"], yerr=[[d["mean"] - max(0.0, d["ci95"][0])], [min(100.0, d["ci95"][1]) - d["mean"]]],
+                                color="k", capsize=2, lw=0.8)
+        ax.plot(range(len(LEVELS)), [PAPER_TABLE2[lv][2] for lv in LEVELS], "k*", ms=9, label="paper 2 Table 2")
+        if where == "test":
+            ax.hlines(summary["majority_test"]["mean"], 0.5, 1.5, colors="k", linestyles="--", label="majority skill (test)")
+        ax.set_xticks(range(len(LEVELS)), [lv for lv in LEVELS])
+        ax.set_title(title, fontsize=10)
+        ax.set_ylim(40, 102)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].set_ylabel("accuracy (%): bars = mean, dots = seeds, whiskers = 95% interval")
+    axes[1].legend(fontsize=7, loc="lower left")
+    fig.suptitle(f"NAO Table 2 over seeds {seeds}", fontsize=11)
+    save_figure(fig, out / "summary.png")
+    log(f"  wrote {out / 'summary.json'}, {out / 'summary.png'}")
     return summary
 
 
@@ -609,6 +826,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=1, help="the one seed of the run (default 1)")
     parser.add_argument("--out", type=Path, default=Path("results/nao-adaptation"), help="output folder")
     parser.add_argument("--quick", action="store_true", help="a small smoke run (100 memory / 20 test cases)")
+    parser.add_argument("--seeds", type=int, nargs="+", help="run each seed into OUT/seed-N, then summarize over them")
+    parser.add_argument("--summary-only", action="store_true",
+                        help="only summarize the runs already in OUT/seed-*/result.json (paired statistics over seeds)")
     parser.add_argument(
         "--memory-only", action="store_true",
         help="only build the case memory and train its MLPs (write OUT/nao_memory.json for the controller)",
@@ -622,6 +842,15 @@ def main(args: argparse.Namespace) -> int:
     log = lambda s: print(s, flush=True)  # noqa: E731
     if getattr(args, "memory_only", False):
         build_memory_file(Path(args.out) / "nao_memory.json", args.seed, quick=bool(args.quick), log=log)
+    elif getattr(args, "summary_only", False):
+        summarize(Path(args.out), log=log)
+    elif getattr(args, "seeds", None):
+        if any(s < 0 for s in args.seeds):
+            print(f"--seeds must be >= 0, got {args.seeds}", file=sys.stderr)
+            return 2
+        for s in args.seeds:
+            run(s, Path(args.out) / f"seed-{s}", quick=bool(args.quick), log=log)
+        summarize(Path(args.out), log=log)
     else:
         run(args.seed, Path(args.out), quick=bool(args.quick), log=log)
     return 0

@@ -154,6 +154,7 @@ class ObservationFile(Schema):
     goal_heading: bool  #: correct the heading from the goal box seen beside the goalie
     max_heading_correction_deg: NonNegative
     goalie_default_offset_m: float
+    unseen_goalie_lateral_m: float  #: m off the shot line an unseen goalie is assumed (0: its usual spot)
 
 
 class TrackPlotFile(Schema):

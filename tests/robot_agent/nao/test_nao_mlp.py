@@ -16,7 +16,7 @@ from robot_agent.nao.truth import true_behavior, true_role
 
 CFG = load_nao_config()
 GEO = Geometry(4.5, 4.5)
-QUICK = dataclasses.replace(CFG.mlp, max_epochs=80, restarts=1)
+QUICK = dataclasses.replace(CFG.mlp, max_epochs=80, restarts=1, train_on="rules", inputs="qualitative")
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +27,8 @@ def nets():
 
 
 def test_table1_topology(nets):
-    assert set(nets) == {"behavior", "primitive"}
+    assert set(nets) == {"skill", "behavior", "primitive"}
+    assert nets["skill"].topology == (5, 4, 3)  # our addition: 2 x 2 features + the retrieved skill
     assert nets["behavior"].topology == (7, 4, 5)
     assert nets["primitive"].topology == (6, 4, 5)
 
@@ -85,11 +86,16 @@ def test_save_and_reload_give_identical_outputs(nets, tmp_path):
     rng = np.random.default_rng(2)
     memory = HierarchicalCaseMemory([_case(_situation(rng)) for _ in range(50)], CFG)
     files = save_memory(tmp_path / "nao.json", memory, nets, {"seed": 2})
-    assert [f.name for f in files] == ["nao.json", "nao.behavior.mlp.json", "nao.primitive.mlp.json"]
+    assert [f.name for f in files] == ["nao.json", "nao.skill.mlp.json", "nao.behavior.mlp.json", "nao.primitive.mlp.json"]
     loaded = load_memory(tmp_path / "nao.json", CFG)
     assert loaded.info == {"seed": 2}
     assert loaded.memory.cases == memory.cases
-    for level in ("behavior", "primitive"):
+    nets["primitive"].inputs = "numeric"  # how the features enter is saved with the weights
+    save_memory(tmp_path / "nao.json", memory, nets, {"seed": 2})
+    loaded = load_memory(tmp_path / "nao.json", CFG)
+    nets["primitive"].inputs = "qualitative"
+    assert loaded.mlps["primitive"].inputs == "numeric" and loaded.mlps["behavior"].inputs == "qualitative"
+    for level in ("skill", "behavior", "primitive"):
         x = rng.uniform(-1, 1, (500, CFG.level(level).n_inputs))
         a, b = nets[level].outputs(x), loaded.mlps[level].outputs(x)
         assert np.array_equal(a, b)  # bit for bit
