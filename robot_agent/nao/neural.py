@@ -17,6 +17,12 @@ or after ``max_epochs``; of ``restarts`` initialisations (uniform in
 +-1/sqrt(fan_in), drawn from the caller's numpy Generator) the one with the
 fewest misclassified patterns, then the lowest RMSE, is kept.  The predicted
 solution is the output with the largest activation.
+
+``nao.toml [mlp] train_on = "cases"`` (our design, the shipped default) trains
+the same topologies on leave-one-out pairs of the case memory instead
+(:mod:`robot_agent.nao.pairs`): the targets are the cases' own solutions (the
+physics oracle's labels), so the networks can differ from the rules.  Robot_Skill
+then has a network too (5-4-3, beside Table 1's 7-4-5 and 6-4-5).
 """
 
 from __future__ import annotations

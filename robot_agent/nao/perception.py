@@ -318,6 +318,7 @@ def heading_from_goal(
     goalie: GoalieFix | None,
     goalie_body: BodySpec,
     max_correction: float,
+    one_side_cut: bool = False,
 ) -> float | None:
     """The heading (canonical frame) under which the opponent goal box appears where the camera sees it, or None.
 
@@ -328,8 +329,11 @@ def heading_from_goal(
     frame) hides part of it, as in the field server's camera, so the predicted
     centroid is that of the visible part.  The heading within
     ``max_correction`` of ``pose.theta`` whose prediction matches the
-    observed centroid ``u`` is found by bisection.  A goal box cut sideways by
-    the image edge, or several goal percepts, give None.
+    observed centroid ``u`` is found by bisection.  Several goal percepts give
+    None; so does a goal box cut sideways by the image edge, unless
+    ``one_side_cut``: the camera reports the centroid of the part inside the
+    frame, whose free edge still moves with the heading (at half the rate), so
+    a box cut at one side still tells the heading; cut at both sides it does not.
     """
     goals = [o for o in perception.objects if o.kind == ObjectKind.GOAL]
     if len(goals) != 1 or not 0.0 < goals[0].u < 1.0:
@@ -347,8 +351,11 @@ def heading_from_goal(
         gx, gy = to_robot(p, goal_centre_x, 0.0)
         dx, dy = gx - camera_forward, gy
         box = goalie_box(math.hypot(dx, dy), math.atan2(dy, dx), pan, nod, camera, camera_forward, goal, -theta)
-        if box is None or box[0] < 0.0 or box[1] > 1.0:
-            return None  # cut sideways: the centroid would not tell the heading
+        if box is None:
+            return None
+        left, right = box[0] < 0.0, box[1] > 1.0
+        if (left and right) or ((left or right) and not one_side_cut):
+            return None  # cut sideways (at both sides): the centroid would not tell the heading
         return visible_centroid_u(box, occ)
 
     return _bisect(u_of, pose.theta - max_correction, pose.theta + max_correction, obs_u)

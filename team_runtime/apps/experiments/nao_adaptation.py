@@ -14,10 +14,16 @@ What it does (``--seed N``, everything drawn from one ``numpy`` Generator):
    observation window (the robot walks in, the ball rolls to rest, the head
    tracks it) and builds its case features from the *perception* twice:
    with the raw single-frame ball measurement and with the EKF;
-4. trains the MLPs on the mapped rules (§3.3, Table 1), showing progress;
+4. trains the MLPs (Table 1's topology) on leave-one-out case pairs of the
+   memory labelled by the oracle (``nao.toml [mlp] train_on``; or on the
+   mapped rules, §3.3), showing progress;
 5. adapts every test case top-down three ways (retrieval without adaptation,
    rules, MLP) for both measurements and prints Table 2 per level with the
-   paper's numbers beside ours;
+   paper's numbers beside ours; then Table 2 under the paper's protocol
+   (leave-one-out over the memory) beside the test, the majority baseline,
+   how often the MLP differs from the rules and paired per-case differences
+   (``table2.png``); ``--seeds`` / ``--summary-only`` add statistics over
+   seeds (``summary.json``, ``summary.png``);
 6. writes ``result.json``, the case memory with its weights
    (``nao_memory.json`` + ``*.mlp.json``, loadable by the controller) and
    ``fig4_track.png`` (EKF track against the true ball along x and y, Fig. 4a/4b)
@@ -258,6 +264,7 @@ class Observer:
                 per, pose, self.robot.camera, camera_forward=self.fwd, goal=self.goal_body,
                 goal_centre_x=self.goal_x + self.pitch.goals.depth / 2.0, goalie=g, goalie_body=self.robot.body,
                 max_correction=math.radians(float(self.p["max_heading_correction_deg"])),
+                one_side_cut=bool(self.p["goal_heading_one_side_cut"]),
             )
             if th is not None:  # the heading the goal says, carried to the decision by the odometry
                 headings.append(wrap_angle(th - odom_turn - pose.theta) + pose.theta)
@@ -751,9 +758,15 @@ def summarize(out: Path, log: Callable[[str], None] = print) -> dict[str, Any]:
         levels[lv] = {}
         for where in ("loo", "test"):
             per = {mode: [acc(r, where, mode, lv) for r in runs] for mode in MODES}
+            tab = [r["table2_leave_one_out"] if where == "loo" else r["table2"]["ekf"] for r in runs]
+            hits = {mode: [h for t in tab for h in t[mode][lv].get("hits", [])] for mode in ("rules", "mlp")}
             levels[lv][where] = {
                 **{mode: {"per_seed": v, **mean_ci95(v)} for mode, v in per.items()},
                 "mlp_minus_rules": paired(per["rules"], per["mlp"]),
+                # the cases of every seed pooled, paired per case (correct 1 / wrong 0), in points
+                "mlp_minus_rules_per_case": {k: (100.0 * v if isinstance(v, float) else
+                                                 [100.0 * x for x in v] if isinstance(v, list) else v)
+                                             for k, v in paired(hits["rules"], hits["mlp"]).items()},
             }
     maj = [r["majority_baseline"]["test_accuracy"] for r in runs]
     summary = {
@@ -780,6 +793,11 @@ def summarize(out: Path, log: Callable[[str], None] = print) -> dict[str, Any]:
     log(f"majority baseline (test): {ci(summary['majority_test'])}; skill - majority: "
         f"rules {ci(summary['skill_minus_majority']['rules'])}, MLP {ci(summary['skill_minus_majority']['mlp'])}")
     log(f"MLP differs from the rules on {', '.join(f'{100 * x:.1f}%' for x in summary['mlp_differs_share'])} of the test cases")
+    for lv in ("skill", "behavior", "primitive"):
+        for where in ("loo", "test"):
+            d = levels[lv][where]["mlp_minus_rules_per_case"]
+            if d["n"]:
+                log(f"  {lv:<9} MLP - rules, {where:<4} cases of all seeds paired: {ci(d)} points (n {d['n']})")
 
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True)
@@ -801,11 +819,12 @@ def summarize(out: Path, log: Callable[[str], None] = print) -> dict[str, Any]:
             ax.hlines(summary["majority_test"]["mean"], 0.5, 1.5, colors="k", linestyles="--", label="majority skill (test)")
         ax.set_xticks(range(len(LEVELS)), [lv for lv in LEVELS])
         ax.set_title(title, fontsize=10)
-        ax.set_ylim(40, 102)
+        ax.set_ylim(0, 102)
         ax.grid(axis="y", alpha=0.3)
-    axes[0].set_ylabel("accuracy (%): bars = mean, dots = seeds, whiskers = 95% interval")
+    axes[0].set_ylabel("accuracy (%)")
     axes[1].legend(fontsize=7, loc="lower left")
-    fig.suptitle(f"NAO Table 2 over seeds {seeds}", fontsize=11)
+    fig.suptitle(f"NAO Table 2 over seeds {seeds}: bars = mean, dots = seeds, whiskers = 95% t interval over seeds "
+                 "(cut at 0 / 100)", fontsize=10)
     save_figure(fig, out / "summary.png")
     log(f"  wrote {out / 'summary.json'}, {out / 'summary.png'}")
     return summary

@@ -153,6 +153,7 @@ class ObservationFile(Schema):
     glance_s: NonNegative
     goal_heading: bool  #: correct the heading from the goal box seen beside the goalie
     max_heading_correction_deg: NonNegative
+    goal_heading_one_side_cut: bool  #: heading also from a goal box cut at one image side
     goalie_default_offset_m: float
     unseen_goalie_lateral_m: float  #: m off the shot line an unseen goalie is assumed (0: its usual spot)
 
