@@ -2,16 +2,20 @@
 
 ``vision.toml``, ``world.toml``, ``demonstrate/demonstrate.toml`` and
 ``config/hierarchy.toml``: the keys each file may hold and their types (units
-in the key names).  The ranges and cross-checks stay in the loaders
+in the key names), their ranges and cross-key checks.  The loaders
 (:func:`robot_agent.vision.load_vision_config`, :func:`robot_agent.world.load_world_config`,
-the demonstrators, :func:`robot_agent.hierarchy.load_hierarchy_config`).
+the demonstrators, :func:`robot_agent.hierarchy.load_hierarchy_config`) build
+their objects from the checked Structs.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
-from team_runtime.config import NonNegative, Positive, PositiveInt, Schema
+from msgspec import Meta
+
+from team_runtime.config import Fraction, IntRange, NonNegative, Positive, PositiveInt, Range, Schema
+from team_runtime.messages import ObjectKind
 
 from .cbr.config import BehaviourFile
 
@@ -19,29 +23,33 @@ __all__ = ["AgentFile", "VisionFile", "WorldFile", "DemonstrateFile", "Hierarchy
 
 
 class VisionCameraModelFile(Schema):
-    robot_centroid_height_fraction: float  #: of the body height, [0, 1]
-    robot_cross_section_fraction: float  #: of mean(body length, width)
-    robot_range_min_m: float
-    robot_range_max_m: float
-    robot_range_steps: int
-    robot_v_sigma: float  #: normalized image units
-    robot_log_area_sigma: float
-    robot_edge_margin: float  #: normalized image units, [0, 0.5]
-    max_plane_range_m: float
+    robot_centroid_height_fraction: Fraction  #: of the body height
+    robot_cross_section_fraction: Positive  #: of mean(body length, width)
+    robot_range_min_m: Positive
+    robot_range_max_m: Positive
+    robot_range_steps: IntRange(2, 100_000)
+    robot_v_sigma: Positive  #: normalized image units
+    robot_log_area_sigma: Positive
+    robot_edge_margin: Range(0.0, 0.5)  #: normalized image units
+    max_plane_range_m: Positive
+
+    def __post_init__(self) -> None:
+        if self.robot_range_min_m >= self.robot_range_max_m:
+            raise ValueError("robot_range_min_m must be below robot_range_max_m")
 
 
 class VisionTrackingFile(Schema):
-    gain: float  #: fraction of the pointing error corrected per command, [0, 1]
-    idle_nod_deg: float
-    reach_tolerance_deg: float
+    gain: Fraction  #: fraction of the pointing error corrected per command
+    idle_nod_deg: Range(-90.0, 90.0)
+    reach_tolerance_deg: Range(0.0, 90.0)
 
 
 class VisionSearchFile(Schema):
-    sweep_speed_deg_s: float
-    pan_fraction: float
-    nod_levels_deg: list[float]
-    turn_fraction: float
-    turn_delay_s: float
+    sweep_speed_deg_s: Positive
+    pan_fraction: Fraction
+    nod_levels_deg: Annotated[list[float], Meta(min_length=1)]
+    turn_fraction: Fraction
+    turn_delay_s: Range(0.0, 1e6)
 
 
 class VisionFile(Schema):
@@ -50,39 +58,39 @@ class VisionFile(Schema):
     camera_model: VisionCameraModelFile
     tracking: VisionTrackingFile
     search: VisionSearchFile
-    focus: dict[str, str]  #: behaviour id -> object kind
-    camera_forward_m: dict[str, float] = {}  #: robot model -> lens ahead of the body centre, m
+    focus: dict[str, ObjectKind]  #: behaviour id -> object kind
+    camera_forward_m: dict[str, Range(-1.0, 1.0)] = {}  #: robot model -> lens ahead of the body centre, m
 
 
 class WorldPoseFile(Schema):
-    loc_sigma_xy_m: float
-    loc_sigma_theta_deg: float
-    odom_sigma_xy_floor_m: float
-    odom_sigma_xy_fraction: float
-    odom_sigma_theta_floor_deg: float
-    odom_sigma_theta_fraction: float
-    odom_sigma_theta_per_m_deg: float
-    gate_chi2: float
-    relocalize_after: int
+    loc_sigma_xy_m: Positive
+    loc_sigma_theta_deg: Positive
+    odom_sigma_xy_floor_m: Positive
+    odom_sigma_xy_fraction: Range(0.0, 10.0)  #: of the step length
+    odom_sigma_theta_floor_deg: Positive
+    odom_sigma_theta_fraction: Range(0.0, 10.0)  #: of the step's rotation
+    odom_sigma_theta_per_m_deg: Range(0.0, 360.0)
+    gate_chi2: Positive
+    relocalize_after: IntRange(1, 10_000)
 
 
 class WorldBallFile(Schema):
-    mate_ball_max_age_s: float
+    mate_ball_max_age_s: Positive
 
 
 class WorldRobotsFile(Schema):
-    associate_m: float
-    smoothing: float
-    stale_after_s: float
-    visible_margin: float
-    max_visible_m: float
-    misses_to_drop: int
-    share_max_age_s: float
-    same_robot_m: float
+    associate_m: Positive
+    smoothing: Fraction
+    stale_after_s: Positive
+    visible_margin: Range(0.0, 0.5)
+    max_visible_m: Positive
+    misses_to_drop: IntRange(1, 10_000)
+    share_max_age_s: Positive
+    same_robot_m: Positive
 
 
 class WorldTeamFile(Schema):
-    mate_stale_after_s: float
+    mate_stale_after_s: Positive
     rivals: dict[str, str]  #: team -> rival team
 
 
@@ -100,44 +108,44 @@ class RecorderFile(Schema):
 
 
 class ExpertFile(Schema):
-    speed_fraction: float
-    min_forward_fraction: float
-    slow_radius_m: float
-    reach_m: float
-    reach_bearing_deg: float
-    turn_gain: float
-    turn_in_place_deg: float
-    back_fraction: float
-    strafe_gain: float
-    side_offset_max_m: float
-    side_offset_gain: float
-    rival_consider_m: float
-    side_hysteresis_m: float
-    repulse_influence_m: float
-    repulse_gain: float
-    block_gap_m: float
-    wall_clearance_m: float
-    tangential_fraction: float
-    robot_radius_m: float
-    memory_s: float
-    max_robot_range_m: float
-    associate_m: float
-    occlusion_margin_m: float
-    visible_margin: float
-    look_ahead_margin_deg: float
-    peek_bearing_deg: float
-    peek_range_m: float
-    peek_strafe_fraction: float
-    peek_beyond_m: float
-    peek_max_s: float
-    relocate_after_s: float
-    relocate_radius_m: float
+    speed_fraction: Fraction
+    min_forward_fraction: Fraction
+    slow_radius_m: Positive
+    reach_m: Positive
+    reach_bearing_deg: Range(0.0, 180.0)
+    turn_gain: Positive
+    turn_in_place_deg: Range(0.0, 180.0)
+    back_fraction: Fraction
+    strafe_gain: Range(0.0, 10.0)
+    side_offset_max_m: Range(0.0, 10.0)
+    side_offset_gain: Range(0.0, 10.0)
+    rival_consider_m: Positive
+    side_hysteresis_m: Range(0.0, 10.0)
+    repulse_influence_m: Positive
+    repulse_gain: Range(0.0, 100.0)
+    block_gap_m: Range(0.0, 10.0)
+    wall_clearance_m: Positive
+    tangential_fraction: Range(0.0, 10.0)
+    robot_radius_m: Positive
+    memory_s: Positive
+    max_robot_range_m: Positive
+    associate_m: Positive
+    occlusion_margin_m: Range(0.0, 10.0)
+    visible_margin: Range(0.0, 0.5)
+    look_ahead_margin_deg: Range(0.0, 90.0)
+    peek_bearing_deg: Range(0.0, 180.0)
+    peek_range_m: Positive
+    peek_strafe_fraction: Fraction
+    peek_beyond_m: Positive
+    peek_max_s: Positive
+    relocate_after_s: Positive
+    relocate_radius_m: Positive
 
 
 class TeleopFile(Schema):
-    forward_step_fraction: float
-    strafe_step_fraction: float
-    turn_step_fraction: float
+    forward_step_fraction: Range(1e-3, 1.0)  #: of walk.forward_max per press
+    strafe_step_fraction: Range(1e-3, 1.0)  #: of walk.strafe_max
+    turn_step_fraction: Range(1e-3, 1.0)  #: of walk.turn_max
 
 
 class DemonstrateFile(Schema):

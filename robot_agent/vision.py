@@ -71,84 +71,6 @@ class ConfigError(_config.ConfigError):
     """A configuration file that cannot be used; names the file and the key."""
 
 
-class Section:
-    """Typed access to one TOML table; errors name the file and the dotted key.
-
-    Shared by the world model, active vision and the demonstrators.
-    """
-
-    def __init__(self, data: Mapping[str, Any], source: str, prefix: str = ""):
-        self.data, self.source, self.prefix = data, source, prefix
-
-    def _key(self, key: str) -> str:
-        return f"{self.prefix}.{key}" if self.prefix else key
-
-    def sub(self, key: str) -> "Section":
-        node = self.data.get(key)
-        if not isinstance(node, dict):
-            raise ConfigError(f"{self.source}: missing table [{self._key(key)}]")
-        return Section(node, self.source, self._key(key))
-
-    def raw(self, key: str) -> Any:
-        if key not in self.data:
-            raise ConfigError(f"{self.source}: missing key {self._key(key)!r}")
-        return self.data[key]
-
-    def number(self, key: str, lo: float = -math.inf, hi: float = math.inf) -> float:
-        v = self.raw(key)
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ConfigError(f"{self.source}: {self._key(key)!r} must be a number, got {type(v).__name__}")
-        v = float(v)
-        if not math.isfinite(v) or v < lo or v > hi:
-            raise ConfigError(f"{self.source}: {self._key(key)!r} = {v} must lie in [{lo}, {hi}]")
-        return v
-
-    def positive(self, key: str) -> float:
-        v = self.number(key)
-        if v <= 0.0:
-            raise ConfigError(f"{self.source}: {self._key(key)!r} must be > 0, got {v}")
-        return v
-
-    def angle(self, key: str, lo_deg: float = -360.0, hi_deg: float = 360.0) -> float:
-        return math.radians(self.number(key, lo_deg, hi_deg))
-
-    def integer(self, key: str, lo: int = 0, hi: int = 2**31) -> int:
-        v = self.raw(key)
-        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-            raise ConfigError(f"{self.source}: {self._key(key)!r} must be an integer in [{lo}, {hi}], got {v!r}")
-        return v
-
-    def string(self, key: str) -> str:
-        v = self.raw(key)
-        if not isinstance(v, str):
-            raise ConfigError(f"{self.source}: {self._key(key)!r} must be a string, got {type(v).__name__}")
-        return v
-
-    def numbers(self, key: str) -> tuple[float, ...]:
-        v = self.raw(key)
-        if not isinstance(v, list) or not v:
-            raise ConfigError(f"{self.source}: {self._key(key)!r} must be a non-empty list of numbers")
-        out = []
-        for i, x in enumerate(v):
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise ConfigError(f"{self.source}: {self._key(key)}[{i}] must be a finite number, got {x!r}")
-            out.append(float(x))
-        return tuple(out)
-
-
-def read_toml(path: str | Path | None, package: str, default_name: str, schema: Any = None) -> Section:
-    """Read a TOML file: ``path`` if given, else ``default_name`` shipped in ``package``;
-    checked against ``schema`` (unknown keys, types) by :mod:`team_runtime.config`."""
-    if path is None:
-        data, source = _config.read_resource(package, default_name, error=ConfigError)
-        source = f"{package}/{default_name}"
-    else:
-        data, source = _config.read(Path(path), error=ConfigError)
-    if schema is not None:
-        _config.check(data, schema, source, error=ConfigError)
-    return Section(data, source)
-
-
 @dataclass(frozen=True)
 class VisionConfig:
     """Numbers of ``vision.toml``; angles in rad, times in s."""
@@ -180,51 +102,33 @@ class VisionConfig:
         return self.camera_forward.get(robot.name, 0.0)
 
 
-def _range_grid(cm: "Section") -> np.ndarray:
-    lo, hi = cm.positive("robot_range_min_m"), cm.positive("robot_range_max_m")
-    n = cm.integer("robot_range_steps", 2, 100_000)
-    if lo >= hi:
-        raise ConfigError(f"{cm.source}: camera_model.robot_range_min_m must be below robot_range_max_m")
-    grid = np.geomspace(lo, hi, n)
-    grid.setflags(write=False)
-    return grid
-
-
 def load_vision_config(path: str | Path | None = None) -> VisionConfig:
-    """Load ``vision.toml`` (the shipped one when ``path`` is None)."""
+    """Load ``vision.toml`` (the shipped one when ``path`` is None); ranges are :class:`~robot_agent.schemas.VisionFile`'s."""
     from .schemas import VisionFile
 
-    s = read_toml(path, "robot_agent", "vision.toml", VisionFile)
-    cm, tr, se, fo = s.sub("camera_model"), s.sub("tracking"), s.sub("search"), s.sub("focus")
-    cf = s.sub("camera_forward_m")
-    forward = {name: cf.number(name, -1.0, 1.0) for name in cf.data}
-    focus = {}
-    for behaviour in fo.data:
-        name = fo.string(behaviour)
-        try:
-            focus[behaviour] = ObjectKind(name)
-        except ValueError:
-            kinds = ", ".join(k.value for k in ObjectKind)
-            raise ConfigError(f"{s.source}: focus.{behaviour} = {name!r} is not an object kind ({kinds})") from None
+    f, source = _config.load_file(path, "robot_agent", "vision.toml", VisionFile, error=ConfigError)
+    cm, tr, se = f.camera_model, f.tracking, f.search
+    grid = np.geomspace(cm.robot_range_min_m, cm.robot_range_max_m, cm.robot_range_steps)
+    grid.setflags(write=False)
     return VisionConfig(
-        robot_centroid_height_fraction=cm.number("robot_centroid_height_fraction", 0.0, 1.0),
-        robot_cross_section_fraction=cm.positive("robot_cross_section_fraction"),
-        max_plane_range=cm.positive("max_plane_range_m"),
-        robot_range_grid=_range_grid(cm),
-        robot_v_sigma=cm.positive("robot_v_sigma"),
-        robot_log_area_sigma=cm.positive("robot_log_area_sigma"),
-        robot_edge_margin=cm.number("robot_edge_margin", 0.0, 0.5),
-        gain=tr.number("gain", 0.0, 1.0),
-        idle_nod=tr.angle("idle_nod_deg", -90.0, 90.0),
-        reach_tolerance=tr.angle("reach_tolerance_deg", 0.0, 90.0),
-        sweep_speed=math.radians(se.positive("sweep_speed_deg_s")),
-        pan_fraction=se.number("pan_fraction", 0.0, 1.0),
-        nod_levels=tuple(math.radians(x) for x in se.numbers("nod_levels_deg")),
-        turn_fraction=se.number("turn_fraction", 0.0, 1.0),
-        turn_delay=se.number("turn_delay_s", 0.0, 1e6),
-        focus=focus,
-        camera_forward=forward,
-        source=s.source,
+        robot_centroid_height_fraction=cm.robot_centroid_height_fraction,
+        robot_cross_section_fraction=cm.robot_cross_section_fraction,
+        max_plane_range=cm.max_plane_range_m,
+        robot_range_grid=grid,
+        robot_v_sigma=cm.robot_v_sigma,
+        robot_log_area_sigma=cm.robot_log_area_sigma,
+        robot_edge_margin=cm.robot_edge_margin,
+        gain=tr.gain,
+        idle_nod=math.radians(tr.idle_nod_deg),
+        reach_tolerance=math.radians(tr.reach_tolerance_deg),
+        sweep_speed=math.radians(se.sweep_speed_deg_s),
+        pan_fraction=se.pan_fraction,
+        nod_levels=tuple(math.radians(x) for x in se.nod_levels_deg),
+        turn_fraction=se.turn_fraction,
+        turn_delay=se.turn_delay_s,
+        focus=dict(f.focus),
+        camera_forward=dict(f.camera_forward_m),
+        source=source,
     )
 
 

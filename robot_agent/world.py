@@ -51,6 +51,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from team_runtime import config as _config
 from team_runtime.geometry import to_field, to_robot
 from team_runtime.geometry import wrap_angle as _wrap_angle
 from team_runtime.messages import (
@@ -67,7 +68,7 @@ from team_runtime.messages import (
 from team_runtime.specs import RobotSpec
 
 from .errors import require_spec
-from .vision import ConfigError, VisionConfig, load_vision_config, point_to_image, read_toml, robot_from_image
+from .vision import ConfigError, VisionConfig, load_vision_config, point_to_image, robot_from_image
 from .schemas import WorldFile
 
 __all__ = [
@@ -132,34 +133,31 @@ class WorldConfig:
 
 
 def load_world_config(path: str | Path | None = None) -> WorldConfig:
-    """Load ``world.toml`` (the shipped one when ``path`` is None)."""
-    s = read_toml(path, "robot_agent", "world.toml", WorldFile)
-    p, b, r, t = s.sub("pose"), s.sub("ball"), s.sub("robots"), s.sub("team")
-    rivals_raw = t.raw("rivals")
-    if not isinstance(rivals_raw, dict) or not all(isinstance(v, str) for v in rivals_raw.values()):
-        raise ConfigError(f"{s.source}: team.rivals must be a table of team name = rival team name")
+    """Load ``world.toml`` (the shipped one when ``path`` is None); ranges are :class:`~robot_agent.schemas.WorldFile`'s."""
+    f, source = _config.load_file(path, "robot_agent", "world.toml", WorldFile, error=ConfigError)
+    p, b, r, t = f.pose, f.ball, f.robots, f.team
     return WorldConfig(
-        loc_sigma_xy=p.positive("loc_sigma_xy_m"),
-        loc_sigma_theta=math.radians(p.positive("loc_sigma_theta_deg")),
-        odom_sigma_xy_floor=p.positive("odom_sigma_xy_floor_m"),
-        odom_sigma_xy_fraction=p.number("odom_sigma_xy_fraction", 0.0, 10.0),
-        odom_sigma_theta_floor=math.radians(p.positive("odom_sigma_theta_floor_deg")),
-        odom_sigma_theta_fraction=p.number("odom_sigma_theta_fraction", 0.0, 10.0),
-        odom_sigma_theta_per_m=math.radians(p.number("odom_sigma_theta_per_m_deg", 0.0, 360.0)),
-        gate_chi2=p.positive("gate_chi2"),
-        relocalize_after=p.integer("relocalize_after", 1, 10_000),
-        mate_ball_max_age=b.positive("mate_ball_max_age_s"),
-        associate=r.positive("associate_m"),
-        smoothing=r.number("smoothing", 0.0, 1.0),
-        stale_after=r.positive("stale_after_s"),
-        visible_margin=r.number("visible_margin", 0.0, 0.5),
-        max_visible=r.positive("max_visible_m"),
-        misses_to_drop=r.integer("misses_to_drop", 1, 10_000),
-        share_max_age=r.positive("share_max_age_s"),
-        same_robot=r.positive("same_robot_m"),
-        mate_stale_after=t.positive("mate_stale_after_s"),
-        rivals=dict(rivals_raw),
-        source=s.source,
+        loc_sigma_xy=p.loc_sigma_xy_m,
+        loc_sigma_theta=math.radians(p.loc_sigma_theta_deg),
+        odom_sigma_xy_floor=p.odom_sigma_xy_floor_m,
+        odom_sigma_xy_fraction=p.odom_sigma_xy_fraction,
+        odom_sigma_theta_floor=math.radians(p.odom_sigma_theta_floor_deg),
+        odom_sigma_theta_fraction=p.odom_sigma_theta_fraction,
+        odom_sigma_theta_per_m=math.radians(p.odom_sigma_theta_per_m_deg),
+        gate_chi2=p.gate_chi2,
+        relocalize_after=p.relocalize_after,
+        mate_ball_max_age=b.mate_ball_max_age_s,
+        associate=r.associate_m,
+        smoothing=r.smoothing,
+        stale_after=r.stale_after_s,
+        visible_margin=r.visible_margin,
+        max_visible=r.max_visible_m,
+        misses_to_drop=r.misses_to_drop,
+        share_max_age=r.share_max_age_s,
+        same_robot=r.same_robot_m,
+        mate_stale_after=t.mate_stale_after_s,
+        rivals=dict(t.rivals),
+        source=source,
     )
 
 

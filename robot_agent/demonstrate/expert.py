@@ -85,10 +85,9 @@ from ..vision import (
     load_vision_config,
     point_to_image,
     range_from_area,
-    read_toml,
     robot_from_image,
 )
-from ..schemas import DemonstrateFile
+from .config import load_demonstrate_file
 
 __all__ = ["ExpertConfig", "load_expert_config", "ScriptedExpert", "Percept"]
 
@@ -132,40 +131,41 @@ class ExpertConfig:
 
 
 def load_expert_config(path: str | Path | None = None) -> ExpertConfig:
-    e = read_toml(path, "robot_agent.demonstrate", "demonstrate.toml", DemonstrateFile).sub("expert")
+    """``[expert]`` of ``demonstrate.toml`` (the shipped one when ``path`` is None); ranges are :class:`~robot_agent.schemas.ExpertFile`'s."""
+    e = load_demonstrate_file(path).expert
     return ExpertConfig(
-        speed_fraction=e.number("speed_fraction", 0.0, 1.0),
-        min_forward_fraction=e.number("min_forward_fraction", 0.0, 1.0),
-        slow_radius=e.positive("slow_radius_m"),
-        reach=e.positive("reach_m"),
-        reach_bearing=e.angle("reach_bearing_deg", 0.0, 180.0),
-        turn_gain=e.positive("turn_gain"),
-        turn_in_place=e.angle("turn_in_place_deg", 0.0, 180.0),
-        back_fraction=e.number("back_fraction", 0.0, 1.0),
-        strafe_gain=e.number("strafe_gain", 0.0, 10.0),
-        side_offset_max=e.number("side_offset_max_m", 0.0, 10.0),
-        side_offset_gain=e.number("side_offset_gain", 0.0, 10.0),
-        rival_consider=e.positive("rival_consider_m"),
-        side_hysteresis=e.number("side_hysteresis_m", 0.0, 10.0),
-        repulse_influence=e.positive("repulse_influence_m"),
-        repulse_gain=e.number("repulse_gain", 0.0, 100.0),
-        block_gap=e.number("block_gap_m", 0.0, 10.0),
-        wall_clearance=e.positive("wall_clearance_m"),
-        tangential_fraction=e.number("tangential_fraction", 0.0, 10.0),
-        robot_radius=e.positive("robot_radius_m"),
-        memory=e.positive("memory_s"),
-        max_robot_range=e.positive("max_robot_range_m"),
-        associate=e.positive("associate_m"),
-        occlusion_margin=e.number("occlusion_margin_m", 0.0, 10.0),
-        visible_margin=e.number("visible_margin", 0.0, 0.5),
-        look_ahead_margin=e.angle("look_ahead_margin_deg", 0.0, 90.0),
-        peek_bearing=e.angle("peek_bearing_deg", 0.0, 180.0),
-        peek_range=e.positive("peek_range_m"),
-        peek_strafe_fraction=e.number("peek_strafe_fraction", 0.0, 1.0),
-        peek_beyond=e.positive("peek_beyond_m"),
-        peek_max=e.positive("peek_max_s"),
-        relocate_after=e.positive("relocate_after_s"),
-        relocate_radius=e.positive("relocate_radius_m"),
+        speed_fraction=e.speed_fraction,
+        min_forward_fraction=e.min_forward_fraction,
+        slow_radius=e.slow_radius_m,
+        reach=e.reach_m,
+        reach_bearing=math.radians(e.reach_bearing_deg),
+        turn_gain=e.turn_gain,
+        turn_in_place=math.radians(e.turn_in_place_deg),
+        back_fraction=e.back_fraction,
+        strafe_gain=e.strafe_gain,
+        side_offset_max=e.side_offset_max_m,
+        side_offset_gain=e.side_offset_gain,
+        rival_consider=e.rival_consider_m,
+        side_hysteresis=e.side_hysteresis_m,
+        repulse_influence=e.repulse_influence_m,
+        repulse_gain=e.repulse_gain,
+        block_gap=e.block_gap_m,
+        wall_clearance=e.wall_clearance_m,
+        tangential_fraction=e.tangential_fraction,
+        robot_radius=e.robot_radius_m,
+        memory=e.memory_s,
+        max_robot_range=e.max_robot_range_m,
+        associate=e.associate_m,
+        occlusion_margin=e.occlusion_margin_m,
+        visible_margin=e.visible_margin,
+        look_ahead_margin=math.radians(e.look_ahead_margin_deg),
+        peek_bearing=math.radians(e.peek_bearing_deg),
+        peek_range=e.peek_range_m,
+        peek_strafe_fraction=e.peek_strafe_fraction,
+        peek_beyond=e.peek_beyond_m,
+        peek_max=e.peek_max_s,
+        relocate_after=e.relocate_after_s,
+        relocate_radius=e.relocate_radius_m,
     )
 
 

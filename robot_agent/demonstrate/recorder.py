@@ -24,8 +24,7 @@ from typing import Any, Callable
 
 from team_runtime.messages import Command, Perception
 
-from ..vision import read_toml
-from ..schemas import DemonstrateFile
+from .config import load_demonstrate_file
 
 __all__ = ["DemoSample", "Recorder", "load_recorder_rate"]
 
@@ -34,7 +33,7 @@ _EPS_S = 1e-9  # tolerance for float sim times on the sampling grid, s
 
 def load_recorder_rate(path: str | Path | None = None) -> float:
     """``[recorder].rate_hz`` of ``demonstrate.toml``, Hz."""
-    return read_toml(path, "robot_agent.demonstrate", "demonstrate.toml", DemonstrateFile).sub("recorder").positive("rate_hz")
+    return load_demonstrate_file(path).recorder.rate_hz
 
 
 @dataclass(frozen=True)

@@ -43,8 +43,8 @@ from team_runtime.messages import Command, Kick, ObjectKind, Perception
 from team_runtime.specs import PitchSpec, RobotSpec, WalkSpec
 
 from ..errors import require_spec
-from ..vision import ActiveVision, VisionConfig, read_toml
-from ..schemas import DemonstrateFile
+from ..vision import ActiveVision, VisionConfig
+from .config import load_demonstrate_file
 
 __all__ = [
     "KEYS",
@@ -110,11 +110,12 @@ class TeleopConfig:
 
 
 def load_teleop_config(path: str | Path | None = None) -> TeleopConfig:
-    t = read_toml(path, "robot_agent.demonstrate", "demonstrate.toml", DemonstrateFile).sub("teleop")
+    """``[teleop]`` of ``demonstrate.toml``; ranges are :class:`~robot_agent.schemas.TeleopFile`'s."""
+    t = load_demonstrate_file(path).teleop
     return TeleopConfig(
-        forward_step_fraction=t.number("forward_step_fraction", 1e-3, 1.0),
-        strafe_step_fraction=t.number("strafe_step_fraction", 1e-3, 1.0),
-        turn_step_fraction=t.number("turn_step_fraction", 1e-3, 1.0),
+        forward_step_fraction=t.forward_step_fraction,
+        strafe_step_fraction=t.strafe_step_fraction,
+        turn_step_fraction=t.turn_step_fraction,
     )
 
 

@@ -26,6 +26,7 @@ The data files of the foundation itself live beside this module:
 from __future__ import annotations
 
 import difflib
+import enum
 import math
 import re
 import tomllib
@@ -47,9 +48,12 @@ __all__ = [
     "PositiveInt",
     "NonNegativeInt",
     "Angle180",
+    "Range",
+    "IntRange",
     "check",
     "load",
     "load_resource",
+    "load_file",
     "read",
     "read_resource",
     "resource_name",
@@ -79,6 +83,16 @@ PositiveInt = Annotated[int, msgspec.Meta(ge=1)]
 NonNegativeInt = Annotated[int, msgspec.Meta(ge=0)]
 #: an angle in degrees within [-180, 180]
 Angle180 = Annotated[float, msgspec.Meta(ge=-180.0, le=180.0)]
+
+
+def Range(lo: float, hi: float) -> Any:  # noqa: N802 - a type alias factory
+    """float in ``[lo, hi]``: ``Range(0.0, 0.5)``."""
+    return Annotated[float, msgspec.Meta(ge=lo, le=hi)]
+
+
+def IntRange(lo: int, hi: int) -> Any:  # noqa: N802 - a type alias factory
+    """int in ``[lo, hi]``."""
+    return Annotated[int, msgspec.Meta(ge=lo, le=hi)]
 
 
 # ----------------------------------------------------------------- reading
@@ -122,6 +136,15 @@ def load_resource(package: str, resource: str, schema: type[T], *, error: type[C
     """Read ``resource`` shipped in ``package`` and validate it against ``schema``."""
     data, source = read_resource(package, resource, error=error)
     return check(data, schema, source, error=error)
+
+
+def load_file(path: str | Path | None, package: str, resource: str, schema: type[T], *, error: type[ConfigError] = ConfigError) -> tuple[T, str]:
+    """``(struct, source)`` of the TOML file at ``path``, or of ``resource`` shipped in ``package`` when ``path`` is None.
+
+    The loaders that take "a user file or the shipped one" all go through this.
+    """
+    data, source = read_resource(package, resource, error=error) if path is None else read(Path(path), error=error)
+    return check(data, schema, source, error=error), source
 
 
 # ----------------------------------------------------------------- checking
@@ -185,6 +208,15 @@ def _show(v: Any) -> str:
     return repr(v)
 
 
+def _choices(tp: Any) -> tuple[Any, ...]:
+    """The allowed values of an enum or ``Literal`` type, else ``()``."""
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        return tuple(m.value for m in tp)
+    if typing.get_origin(tp) is typing.Literal:
+        return typing.get_args(tp)
+    return ()
+
+
 def _walk(data: Any, tp: Any, path: tuple[str | int, ...], source: str, error: type[ConfigError]) -> None:
     """Report the first unknown key, missing key, wrong type or out-of-range value under ``path``."""
     base = _strip(tp)
@@ -237,7 +269,9 @@ def _walk(data: Any, tp: Any, path: tuple[str | int, ...], source: str, error: t
     except msgspec.ValidationError as exc:
         text = str(exc)
         sub = text.split(" - at `$", 1)[1].rstrip("`") if " - at `$" in text else ""
-        raise error(f"{source}: {where}{sub} = {_show(data)}: {_describe(text)}") from None
+        choices = _choices(base)
+        what = f"must be one of {', '.join(map(repr, choices))}" if choices and not sub else _describe(text)
+        raise error(f"{source}: {where}{sub} = {_show(data)}: {what}") from None
     for v in data if isinstance(data, list) else [data]:
         if isinstance(v, float) and not math.isfinite(v):
             raise error(f"{source}: {where} = {v!r}: must be finite")

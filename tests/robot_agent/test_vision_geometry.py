@@ -179,10 +179,10 @@ def test_bad_vision_config_names_the_key(tmp_path):
     text = (resources.files("robot_agent") / "vision.toml").read_text()
     bad = tmp_path / "vision.toml"
     bad.write_text(text.replace("sweep_speed_deg_s = 120.0", "sweep_speed_deg_s = -1.0"))
-    with pytest.raises(ConfigError, match="search.sweep_speed_deg_s"):
+    with pytest.raises(ConfigError, match=r"\[search\]\.sweep_speed_deg_s = -1.0: must be float > 0.0"):
         load_vision_config(bad)
     bad.write_text(text.replace('seek_ball = "ball"', 'seek_ball = "banana"'))
-    with pytest.raises(ConfigError, match="focus.seek_ball"):
+    with pytest.raises(ConfigError, match=r"\[focus\]\.seek_ball = .banana.: must be one of .ball., .mate."):
         load_vision_config(bad)
     with pytest.raises(ConfigError, match="does not exist"):
         load_vision_config(tmp_path / "missing.toml")
