@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -53,9 +53,6 @@ class TrackerFile(Schema):
     track: TrackFile
 
 
-_MAY_BE_ZERO = ("odom_trans_sigma_frac", "odom_rot_sigma_frac", "range_sigma_floor", "head_angle_sigma")
-
-
 @dataclass(frozen=True)
 class TrackerConfig:
     """Noise and timing of the ball tracker (see ``tracker.toml`` for sources)."""
@@ -76,20 +73,18 @@ class TrackerConfig:
     reinit_after: int = 3  #: consecutive gated measurements before re-initializing
 
     def __post_init__(self) -> None:
-        if self.mode not in MODES:
-            raise TrackerConfigError(f"mode must be one of {MODES}, got {self.mode!r}")
-        if not isinstance(self.accept_clipped, bool):
-            raise TrackerConfigError(f"accept_clipped must be true or false, got {self.accept_clipped!r}")
-        for f in fields(self):
-            if f.name in ("mode", "accept_clipped"):
-                continue
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise TrackerConfigError(f"{f.name} must be a finite number, got {value!r}")
-            if value <= 0 and f.name not in _MAY_BE_ZERO:
-                raise TrackerConfigError(f"{f.name} must be > 0, got {value!r}")
-            if value < 0:
-                raise TrackerConfigError(f"{f.name} must be >= 0, got {value!r}")
+        # one set of ranges: a config built in code (or by with_) passes the file's schema too
+        _config.check(self._as_file(), TrackerFile, "TrackerConfig", error=TrackerConfigError)
+
+    def _as_file(self) -> dict[str, Any]:
+        """This config as the tables of ``tracker.toml``."""
+        out: dict[str, Any] = {}
+        for name, keys in _KEYS.items():
+            node = out
+            for k in keys[:-1]:
+                node = node.setdefault(k, {})
+            node[keys[-1]] = getattr(self, name)
+        return out
 
     def angular_sigmas(self, camera: CameraSpec) -> tuple[float, float]:
         """``(azimuth, elevation)`` 1-sigma angular noise of a percept on ``camera``, rad.
@@ -126,20 +121,11 @@ _KEYS = {
 
 def load_tracker_config(path: str | Path | None = None) -> TrackerConfig:
     """Load the shipped ``tracker.toml`` or a user file with the same keys."""
-    if path is None:
-        data, source = _config.read_resource("robot_agent.tracking", "tracker.toml", error=TrackerConfigError)
-    else:
-        data, source = _config.read(Path(path), error=TrackerConfigError)
-    _config.check(data, TrackerFile, source, error=TrackerConfigError)
+    f, _ = _config.load_file(path, "robot_agent.tracking", "tracker.toml", TrackerFile, error=TrackerConfigError)
     values: dict[str, Any] = {}
     for name, keys in _KEYS.items():
-        node: Any = data
+        node: Any = f
         for k in keys:
-            if not isinstance(node, dict) or k not in node:
-                raise TrackerConfigError(f"{source}: missing key {'.'.join(keys)!r}")
-            node = node[k]
+            node = getattr(node, k)
         values[name] = node
-    try:
-        return TrackerConfig(**values)
-    except TrackerConfigError as exc:
-        raise TrackerConfigError(f"{source}: {exc}") from None
+    return TrackerConfig(**values)
