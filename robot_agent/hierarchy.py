@@ -114,77 +114,48 @@ class HierarchyConfig:
 
 
 def load_hierarchy_config(path: str | Path | None = None) -> HierarchyConfig:
-    """Read and check a hierarchy file (the shipped Aibo hierarchy by default)."""
-    if path is None:
-        res = resources.files("robot_agent") / "config" / "hierarchy.toml"
-        data, source = _config.read(res, name=str(res), error=HierarchyConfigError)
-    else:
-        data, source = _config.read(Path(path), error=HierarchyConfigError)
-    _config.check(data, HierarchyFile, source, error=HierarchyConfigError)
-    h = data.get("hierarchy", {})
+    """Read and check a hierarchy file (the shipped Aibo hierarchy by default).
 
-    def num(key: str) -> float:
-        v = h.get(key)
-        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
-            raise HierarchyConfigError(f"{source}: [hierarchy].{key} must be a positive number")
-        return float(v)
-
+    Ranges and the module graph are :class:`~robot_agent.schemas.HierarchyFile`'s;
+    here each module's behaviour is resolved against ``behaviours.toml``.
+    """
+    res: Any = resources.files("robot_agent") / "config" / "hierarchy.toml" if path is None else Path(path)
+    source = str(res)
+    f = _config.load(res, HierarchyFile, name=source, error=HierarchyConfigError)
+    h = f.hierarchy
     params = SituationParams(
-        num("have_ball_distance_m"), math.radians(num("have_ball_bearing_deg")), num("rival_near_ball_m"),
-        num("mate_open_m"), num("near_goal_m"), math.radians(num("shoot_bearing_deg")), math.radians(num("pass_bearing_deg")),
+        h.have_ball_distance_m, math.radians(h.have_ball_bearing_deg), h.rival_near_ball_m,
+        h.mate_open_m, h.near_goal_m, math.radians(h.shoot_bearing_deg), math.radians(h.pass_bearing_deg),
     )
     shipped = load_behaviours()
     mods: list[ModuleDecl] = []
-    for i, m in enumerate(data.get("module", [])):
-        where = f"{source}: [[module]] #{i + 1}"
-        name = m.get("name")
-        if not isinstance(name, str) or not name:
-            raise HierarchyConfigError(f"{where} needs a name")
-        level = m.get("level")
-        if level not in (0, 1):
-            raise HierarchyConfigError(f"{where} ({name}): level must be 0 (reactive) or 1 (higher)")
-        if "layout" in m:
+    for i, m in enumerate(f.module):
+        where = f"{source}: [module #{i + 1}]"
+        b = m.behaviour if m.behaviour is not None else m.name
+        if m.layout is not None:
             try:
-                layout = BehaviourLayout.from_dict({"name": m.get("behaviour", name), **m["layout"]}, where)
+                layout = BehaviourLayout.from_file(b, m.layout)
             except ValueError as exc:
-                raise HierarchyConfigError(f"{where} ({name}): {exc}") from None
+                raise HierarchyConfigError(f"{where} ({m.name}): {exc}") from None
+        elif b not in shipped:
+            raise HierarchyConfigError(f"{where}.behaviour = {b!r}: not defined; known: {', '.join(sorted(shipped))}")
         else:
-            b = m.get("behaviour", name)
-            if b not in shipped:
-                raise HierarchyConfigError(f"{where} ({name}): behaviour {b!r} is not defined; known: {', '.join(sorted(shipped))}")
             layout = shipped[b]
-        if level == 0 and layout.output != "motion":
-            raise HierarchyConfigError(f"{where} ({name}): a reactive module's behaviour must output motion")
-        if level == 1 and layout.output != "behaviour":
-            raise HierarchyConfigError(f"{where} ({name}): a higher module's behaviour must output behaviour ids")
+        if m.level == 0 and layout.output != "motion":
+            raise HierarchyConfigError(f"{where} ({m.name}): a reactive module's behaviour must output motion")
+        if m.level == 1 and layout.output != "behaviour":
+            raise HierarchyConfigError(f"{where} ({m.name}): a higher module's behaviour must output behaviour ids")
         cases = []
-        for j, c in enumerate(m.get("case", [])):
+        for j, c in enumerate(m.case):
             try:
-                inst = InputInstance(scalars=tuple({**{s: 0.0 for s in layout.scalars}, **c.get("when", {})}.items()))
-                cases.append(Case(layout.name, inst, Solution.activate(c["behaviour"], c.get("weights", {})), provenance=Provenance.MANUAL))
-            except (KeyError, ValueError) as exc:
-                raise HierarchyConfigError(f"{where} ({name}) case #{j + 1}: {exc}") from None
-        mods.append(ModuleDecl(name, level, layout, tuple(m.get("requires", ())), tuple(m.get("provides", ())),
-                               tuple(m.get("lower", ())), bool(m.get("learn", False)), tuple(cases)))
-    names = [m.name for m in mods]
-    if len(set(names)) != len(names):
-        raise HierarchyConfigError(f"{source}: module names must be unique")
-    highers = [m for m in mods if m.level == 1]
-    if len(highers) != 1 or not any(m.level == 0 for m in mods):
-        raise HierarchyConfigError(f"{source}: need one level-1 module and at least one level-0 module")
-    for low in highers[0].lower:
-        if low not in names or next(m for m in mods if m.name == low).level != 0:
-            raise HierarchyConfigError(f"{source}: module {highers[0].name!r} lists unknown lower module {low!r}")
-    op = data.get("object_permanence", {})
-    if not isinstance(op, dict) or set(op) - {"enabled", "occlusion_margin_m"}:
-        raise HierarchyConfigError(f"{source}: [object_permanence] takes enabled and occlusion_margin_m only")
-    enabled = op.get("enabled", False)
-    margin = op.get("occlusion_margin_m", ObjectPermanence.occlusion_margin)
-    if not isinstance(enabled, bool):
-        raise HierarchyConfigError(f"{source}: [object_permanence].enabled must be true or false")
-    if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not math.isfinite(margin) or margin < 0:
-        raise HierarchyConfigError(f"{source}: [object_permanence].occlusion_margin_m must be a number >= 0")
-    return HierarchyConfig(h.get("name", "hierarchy"), params, tuple(mods), source, ObjectPermanence(enabled, float(margin)))
+                inst = InputInstance(scalars=tuple({**{s: 0.0 for s in layout.scalars}, **c.when}.items()))
+                cases.append(Case(layout.name, inst, Solution.activate(c.behaviour, c.weights), provenance=Provenance.MANUAL))
+            except ValueError as exc:
+                raise HierarchyConfigError(f"{where} ({m.name}) case #{j + 1}: {exc}") from None
+        mods.append(ModuleDecl(m.name, m.level, layout, tuple(m.requires), tuple(m.provides),
+                               tuple(m.lower), m.learn, tuple(cases)))
+    op = f.object_permanence
+    return HierarchyConfig(h.name, params, tuple(mods), source, ObjectPermanence(op.enabled, op.occlusion_margin_m))
 
 
 # ------------------------------------------------------------------ representations

@@ -10,7 +10,7 @@ their objects from the checked Structs.
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Literal
 
 from msgspec import Meta
 
@@ -157,19 +157,21 @@ class DemonstrateFile(Schema):
 
 
 class HierarchyParamsFile(Schema):
-    name: str = ""
-    have_ball_distance_m: Any = None  #: > 0; the loader names a missing or bad value
-    have_ball_bearing_deg: Any = None
-    rival_near_ball_m: Any = None
-    mate_open_m: Any = None
-    near_goal_m: Any = None
-    shoot_bearing_deg: Any = None
-    pass_bearing_deg: Any = None
+    """``[hierarchy]``: the thresholds of the level-1 situation features."""
+
+    have_ball_distance_m: Positive
+    have_ball_bearing_deg: Positive
+    rival_near_ball_m: Positive
+    mate_open_m: Positive
+    near_goal_m: Positive
+    shoot_bearing_deg: Positive
+    pass_bearing_deg: Positive
+    name: str = "hierarchy"
 
 
 class ObjectPermanenceFile(Schema):
     enabled: bool = False
-    occlusion_margin_m: NonNegative = 0.0
+    occlusion_margin_m: NonNegative = 0.05  #: m, added to the robot's half width and the ball radius
 
 
 class HierarchyCaseFile(Schema):
@@ -179,8 +181,8 @@ class HierarchyCaseFile(Schema):
 
 
 class HierarchyModuleFile(Schema):
-    name: str
-    level: int  #: 0 reactive, 1 higher
+    name: Annotated[str, Meta(min_length=1)]
+    level: Literal[0, 1]  #: 0 reactive, 1 higher
     behaviour: str | None = None  #: default: the module name
     requires: list[str] = []
     provides: list[str] = []
@@ -191,13 +193,25 @@ class HierarchyModuleFile(Schema):
 
 
 class HierarchyFile(Schema):
-    """``robot_agent/config/hierarchy.toml``."""
+    """``robot_agent/config/hierarchy.toml``: one level-1 module over level-0 modules."""
 
-    hierarchy: HierarchyParamsFile = HierarchyParamsFile()
+    hierarchy: HierarchyParamsFile
     object_permanence: ObjectPermanenceFile = ObjectPermanenceFile()
     module: list[HierarchyModuleFile] = []
 
-
+    def __post_init__(self) -> None:
+        names = [m.name for m in self.module]
+        for i, n in enumerate(names):
+            if n in names[:i]:
+                raise ValueError(f"[module #{i + 1}].name = {n!r}: module names must be unique")
+        highers = [i for i, m in enumerate(self.module) if m.level == 1]
+        if len(highers) != 1 or len(highers) == len(names):
+            raise ValueError("need one level-1 [[module]] and at least one level-0 [[module]]")
+        i = highers[0]
+        levels = {m.name: m.level for m in self.module}
+        for low in self.module[i].lower:
+            if levels.get(low) != 0:
+                raise ValueError(f"[module #{i + 1}].lower: module {names[i]!r} lists unknown lower module {low!r}")
 
 
 class AgentTelemetryFile(Schema):

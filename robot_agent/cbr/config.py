@@ -20,12 +20,15 @@ import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal, TypeVar
 
 import msgspec
 
 from team_runtime import config as _config
 from team_runtime.config import Fraction, NonNegative, NonNegativeInt, Positive, PositiveInt, Schema
+
+
+T = TypeVar("T")
 
 
 class ConfigError(_config.ConfigError):
@@ -36,8 +39,9 @@ _CONFIG_DIR = resources.files("robot_agent.cbr") / "config"
 
 
 # ---------------------------------------------------------------- file schemas
-# The shapes of the three files; the cross-checks (ranges between keys,
-# strictly increasing edges, known slot kinds) stay in their builders.
+# The shapes of the three files with their ranges and cross-key checks; the
+# builders (load_config, BehaviourLayout.from_file, Discretizer.preset) only
+# convert units and assemble.
 
 
 class RetrievalFile(Schema):
@@ -55,6 +59,10 @@ class AdaptFile(Schema):
     repulsion_rho_min: Annotated[float, msgspec.Meta(ge=1e-6, le=1.0)]
     repulsion_max: Positive
     turn_full_angle_deg: Positive
+
+    def __post_init__(self) -> None:
+        if self.distance_full <= self.distance_exact:
+            raise ValueError("distance_full must be > distance_exact")
 
 
 class EfficiencyFile(Schema):
@@ -99,7 +107,7 @@ class CbrFile(Schema):
 
 class SlotFile(Schema):
     name: str
-    kind: str  #: ball, goal, beacon, mate, rival
+    kind: Literal["ball", "goal", "beacon", "mate", "rival"]
     tag: str = ""
     role: str = ""
 
@@ -116,8 +124,8 @@ class BehaviourFile(Schema):
     obstacles: list[str] = []
     reactive: bool = True
     output: Literal["motion", "behaviour"] = "motion"
-    discretization: str = "coarse"  #: a preset of discretization.toml, or "none"
-    area_max: dict[str, Positive] = {}  #: object kind -> largest image area fraction
+    discretization: str | None = "coarse"  #: a preset of discretization.toml, or "none" (None in a snapshot)
+    area_max: dict[str, Annotated[float, msgspec.Meta(gt=0.0, le=1.0)]] = {}  #: object kind -> largest image area fraction
     weights: dict[str, NonNegative] = {}
 
 
@@ -125,100 +133,43 @@ class BehaviourFile(Schema):
 BehavioursFile = dict[str, BehaviourFile]
 
 
+#: the interval edges of one feature type: strictly inside (0, 1), at least one
+Edges = Annotated[list[Annotated[float, msgspec.Meta(gt=0.0, lt=1.0)]], msgspec.Meta(min_length=1)]
+
+
 class DiscretizationPresetFile(Schema):
     """One preset of discretization.toml: the interval edges of each feature type (normalized)."""
 
-    x: list[float]
-    y: list[float]
-    area: list[float]
-    clipped: list[float]
-    pan: list[float]
-    nod: list[float]
-    scalar: list[float]
+    x: Edges
+    y: Edges
+    area: Edges
+    clipped: Edges
+    pan: Edges
+    nod: Edges
+    scalar: Edges
+
+    def __post_init__(self) -> None:
+        for name in self.__struct_fields__:
+            edges = getattr(self, name)
+            if any(b <= a for a, b in zip(edges, edges[1:])):
+                raise ValueError(f"{name} edges must be strictly increasing")
 
 
 #: ``robot_agent/cbr/config/discretization.toml``: preset name -> tables
 DiscretizationFile = dict[str, DiscretizationPresetFile]
 
 
-def read_toml(name_or_path: str | Path | None, default_name: str, schema: Any = None) -> tuple[dict[str, Any], str]:
-    """Read a TOML file (``None``: ``default_name`` shipped in robot_agent/cbr/config, or a path)
-    and check it against ``schema``."""
+def load_cbr_file(name_or_path: str | Path | None, default_name: str, schema: type[T]) -> tuple[T, str]:
+    """``(struct, source)`` of a CBR file: ``None`` or a bare name is a file shipped in
+    robot_agent/cbr/config (``default_name`` for None), anything else a path."""
     if name_or_path is None:
         name_or_path = default_name
     p = Path(name_or_path)
     if p.is_absolute() or p.exists() or len(p.parts) > 1:
-        data, source = _config.read(p, error=ConfigError)
-    else:
-        if not (_CONFIG_DIR / str(name_or_path)).is_file():
-            raise ConfigError(f"no shipped config {name_or_path!r} in robot_agent/cbr/config")
-        data, source = _config.read_resource("robot_agent.cbr", f"config/{name_or_path}", error=ConfigError)
-    if schema is not None:
-        _config.check(data, schema, source, error=ConfigError)
-    return data, source
-
-
-class Reader:
-    """Typed access to a TOML table with errors naming the file and key."""
-
-    def __init__(self, data: dict[str, Any], source: str, prefix: str = ""):
-        self.data, self.source, self.prefix = data, source, prefix
-
-    def _name(self, key: str) -> str:
-        return f"{self.prefix}{key}"
-
-    def table(self, key: str) -> "Reader":
-        node = self.data.get(key)
-        if not isinstance(node, dict):
-            raise ConfigError(f"{self.source}: missing table [{self._name(key)}]")
-        return Reader(node, self.source, f"{self._name(key)}.")
-
-    def has(self, key: str) -> bool:
-        return key in self.data
-
-    def raw(self, key: str, default: Any = ...) -> Any:
-        if key not in self.data:
-            if default is not ...:
-                return default
-            raise ConfigError(f"{self.source}: missing key {self._name(key)!r}")
-        return self.data[key]
-
-    def number(self, key: str, default: Any = ..., lo: float = -math.inf, hi: float = math.inf) -> float:
-        v = self.raw(key, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ConfigError(f"{self.source}: {self._name(key)!r} must be a number, got {type(v).__name__}")
-        v = float(v)
-        if not math.isfinite(v) or not lo <= v <= hi:
-            raise ConfigError(f"{self.source}: {self._name(key)!r} = {v} must be finite and within [{lo}, {hi}]")
-        return v
-
-    def positive(self, key: str, default: Any = ...) -> float:
-        v = self.number(key, default)
-        if v <= 0:
-            raise ConfigError(f"{self.source}: {self._name(key)!r} must be > 0, got {v}")
-        return v
-
-    def integer(self, key: str, default: Any = ..., lo: int = -(2**62), hi: int = 2**62) -> int:
-        v = self.raw(key, default)
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise ConfigError(f"{self.source}: {self._name(key)!r} must be an integer, got {type(v).__name__}")
-        if not lo <= v <= hi:
-            raise ConfigError(f"{self.source}: {self._name(key)!r} = {v} must be within [{lo}, {hi}]")
-        return v
-
-    def string(self, key: str, default: Any = ..., choices: tuple[str, ...] | None = None) -> str:
-        v = self.raw(key, default)
-        if not isinstance(v, str):
-            raise ConfigError(f"{self.source}: {self._name(key)!r} must be a string, got {type(v).__name__}")
-        if choices is not None and v not in choices:
-            raise ConfigError(f"{self.source}: {self._name(key)!r} = {v!r} must be one of {', '.join(choices)}")
-        return v
-
-    def boolean(self, key: str, default: Any = ...) -> bool:
-        v = self.raw(key, default)
-        if not isinstance(v, bool):
-            raise ConfigError(f"{self.source}: {self._name(key)!r} must be true or false, got {type(v).__name__}")
-        return v
+        return _config.load(p, schema, error=ConfigError), str(p)
+    if not (_CONFIG_DIR / str(name_or_path)).is_file():
+        raise ConfigError(f"no shipped config {name_or_path!r} in robot_agent/cbr/config")
+    return _config.load_file(None, "robot_agent.cbr", f"config/{name_or_path}", schema, error=ConfigError)
 
 
 @dataclass(frozen=True)
@@ -284,56 +235,37 @@ class CbrConfig:
 
 
 def load_config(path: str | Path | None = None) -> CbrConfig:
-    """Load ``cbr.toml`` (the shipped one by default)."""
-    data, source = read_toml(path, "cbr.toml", CbrFile)
-    r = Reader(data, source)
-    rt = r.table("retrieval")
-    retrieval = RetrievalConfig(
-        tie_tolerance=rt.number("tie_tolerance", lo=0.0, hi=1e-3),
-        min_candidates=rt.integer("min_candidates", lo=1),
-        dtype=rt.string("dtype", choices=("float64", "float32")),
-    )
-    at = r.table("adapt")
-    adapt = AdaptConfig(
-        distance_exact=at.number("distance_exact", lo=0.0, hi=1.0),
-        distance_full=at.number("distance_full", lo=0.0, hi=1.0),
-        attraction_gain=at.positive("attraction_gain"),
-        repulsion_gain=at.number("repulsion_gain", lo=0.0),
-        repulsion_range=at.number("repulsion_range", lo=0.0, hi=1.0),
-        repulsion_rho_min=at.number("repulsion_rho_min", lo=1e-6, hi=1.0),
-        repulsion_max=at.positive("repulsion_max"),
-        turn_full_angle=math.radians(at.positive("turn_full_angle_deg")),
-    )
-    if adapt.distance_full <= adapt.distance_exact:
-        raise ConfigError(f"{source}: adapt.distance_full must be > adapt.distance_exact")
-    et = r.table("efficiency")
-    eff = EfficiencyConfig(
-        smoothness_gain=et.positive("smoothness_gain"),
-        safety_gain=et.positive("safety_gain"),
-        directness_gain=et.positive("directness_gain"),
-        decision_period=et.positive("decision_period_s"),
-        trajectory_half_angle=math.radians(et.number("trajectory_half_angle_deg", lo=0.0, hi=180.0)),
-    )
-    mt = r.table("maintain")
-    maintain = MaintainConfig(
-        null_motion_epsilon=mt.number("null_motion_epsilon", lo=0.0, hi=1.0),
-        oscillation_distance=mt.number("oscillation_distance", lo=0.0, hi=1.0),
-        oscillation_cosine=mt.number("oscillation_cosine", lo=-1.0, hi=1.0),
-        oscillation_window=mt.integer("oscillation_window", lo=3),
-    )
-    st = r.table("store")
-    store = StoreConfig(
-        synchronous=st.string("synchronous", choices=("FULL", "NORMAL", "EXTRA")),
-        busy_timeout_ms=st.integer("busy_timeout_ms", lo=0),
-    )
+    """Load ``cbr.toml`` (the shipped one by default); ranges are :class:`CbrFile`'s."""
+    f, source = load_cbr_file(path, "cbr.toml", CbrFile)
+    rt, at, et, mt, st = f.retrieval, f.adapt, f.efficiency, f.maintain, f.store
     return CbrConfig(
-        retrieval=retrieval,
-        adapt=adapt,
-        efficiency=eff,
-        eta_threshold=r.table("retain").number("eta_threshold", lo=0.0, hi=1.0),
-        motion_levels=r.table("vote").integer("motion_levels", lo=2),
-        maintain=maintain,
-        store=store,
+        retrieval=RetrievalConfig(tie_tolerance=rt.tie_tolerance, min_candidates=rt.min_candidates, dtype=rt.dtype),
+        adapt=AdaptConfig(
+            distance_exact=at.distance_exact,
+            distance_full=at.distance_full,
+            attraction_gain=at.attraction_gain,
+            repulsion_gain=at.repulsion_gain,
+            repulsion_range=at.repulsion_range,
+            repulsion_rho_min=at.repulsion_rho_min,
+            repulsion_max=at.repulsion_max,
+            turn_full_angle=math.radians(at.turn_full_angle_deg),
+        ),
+        efficiency=EfficiencyConfig(
+            smoothness_gain=et.smoothness_gain,
+            safety_gain=et.safety_gain,
+            directness_gain=et.directness_gain,
+            decision_period=et.decision_period_s,
+            trajectory_half_angle=math.radians(et.trajectory_half_angle_deg),
+        ),
+        eta_threshold=f.retain.eta_threshold,
+        motion_levels=f.vote.motion_levels,
+        maintain=MaintainConfig(
+            null_motion_epsilon=mt.null_motion_epsilon,
+            oscillation_distance=mt.oscillation_distance,
+            oscillation_cosine=mt.oscillation_cosine,
+            oscillation_window=mt.oscillation_window,
+        ),
+        store=StoreConfig(synchronous=st.synchronous, busy_timeout_ms=st.busy_timeout_ms),
         source=source,
     )
 

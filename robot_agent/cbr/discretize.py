@@ -33,10 +33,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
+import msgspec
 import numpy as np
 
 from .case import Case
-from .config import ConfigError, DiscretizationFile, read_toml
+from .config import ConfigError, DiscretizationFile, load_cbr_file
 
 FEATURE_TYPES = ("x", "y", "area", "clipped", "pan", "nod", "scalar")  #: the feature types a table may describe
 PRESETS = ("coarse", "fine")  #: shipped presets
@@ -82,13 +83,10 @@ class Discretizer:
     @classmethod
     def preset(cls, name: str = "coarse", path: str | Path | None = None) -> "Discretizer":
         """Load a preset (``coarse`` or ``fine``) from ``discretization.toml``."""
-        data, source = read_toml(path, "discretization.toml", DiscretizationFile)
-        if name not in data or not isinstance(data[name], dict):
-            raise ConfigError(f"{source}: no discretization preset {name!r}; have {', '.join(sorted(data))}")
-        tables = {k: _check_edges(source, f"{name}.{k}", v) for k, v in data[name].items()}
-        missing = [f for f in FEATURE_TYPES if f not in tables]
-        if missing:
-            raise ConfigError(f"{source}: preset {name!r} lacks tables for {', '.join(missing)}")
+        presets, source = load_cbr_file(path, "discretization.toml", DiscretizationFile)
+        if name not in presets:
+            raise ConfigError(f"{source}: no discretization preset {name!r}; have {', '.join(sorted(presets))}")
+        tables = {k: tuple(v) for k, v in msgspec.structs.asdict(presets[name]).items()}
         return cls(name, tuple(tables.items()))
 
     def edges(self, feature_type: str) -> tuple[float, ...]:

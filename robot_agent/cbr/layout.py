@@ -39,7 +39,9 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from .case import OBJECT_KINDS, CaseError, InputInstance, SceneObject
-from .config import BehavioursFile, ConfigError, Reader, read_toml
+from team_runtime import config as _config
+
+from .config import BehaviourFile, BehavioursFile, ConfigError, load_cbr_file
 
 SLOT_FEATURES = ("x", "y", "area", "clipped")  #: features per object slot (§3.1)
 ROBOT_KINDS = ("mate", "rival")
@@ -340,39 +342,32 @@ class BehaviourLayout:
         }
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], source: str = "behaviour") -> "BehaviourLayout":
-        r = Reader(dict(d), source)
-        slots_raw = r.raw("slots")
-        if not isinstance(slots_raw, list):
-            raise ConfigError(f"{source}: slots must be a list of tables")
-        slots = []
-        for i, s in enumerate(slots_raw):
-            if not isinstance(s, Mapping):
-                raise ConfigError(f"{source}: slots[{i}] must be a table")
-            sr = Reader(dict(s), f"{source} slots[{i}]")
-            slots.append(SlotSpec(sr.string("name"), sr.string("kind"), sr.string("tag", ""), sr.string("role", "")))
-        mr = r.raw("max_robots", None)
-        disc = r.raw("discretization", "coarse")
-        if disc is not None and not isinstance(disc, str):
-            raise ConfigError(f"{source}: discretization must be a preset name")
-        if disc in ("", "none"):
-            disc = None
-        target = r.raw("target", None)
+    def from_file(cls, name: str, f: BehaviourFile) -> "BehaviourLayout":
+        """The layout ``name`` from its checked table (:class:`~robot_agent.cbr.config.BehaviourFile`)."""
         return cls(
-            name=r.string("name"),
-            slots=tuple(slots),
-            head=r.boolean("head", True),
-            scalars=tuple(r.raw("scalars", [])),
-            max_robots=None if mr is None else r.integer("max_robots", lo=0),
-            target=None if target is None else r.string("target"),
-            obstacles=tuple(r.raw("obstacles", [])),
-            reactive=r.boolean("reactive", True),
-            output=r.string("output", "motion", choices=OUTPUTS),
-            discretization=disc,
-            area_max=tuple(dict(r.raw("area_max", {})).items()),
-            weights=tuple(dict(r.raw("weights", {})).items()),
-            description=r.string("description", ""),
+            name=name,
+            slots=tuple(SlotSpec(s.name, s.kind, s.tag, s.role) for s in f.slots),
+            head=f.head,
+            scalars=tuple(f.scalars),
+            max_robots=f.max_robots,
+            target=f.target,
+            obstacles=tuple(f.obstacles),
+            reactive=f.reactive,
+            output=f.output,
+            discretization=None if f.discretization in (None, "", "none") else f.discretization,
+            area_max=tuple(f.area_max.items()),
+            weights=tuple(f.weights.items()),
+            description=f.description,
         )
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], source: str = "behaviour") -> "BehaviourLayout":
+        """Inverse of :meth:`to_dict`: ``name`` and the keys of a behaviours.toml table, checked by its schema."""
+        d = dict(d)
+        name = d.pop("name", None)
+        if not isinstance(name, str):
+            raise ConfigError(f"{source}: missing key 'name' (a string)")
+        return cls.from_file(name, _config.check(d, BehaviourFile, source, error=ConfigError))
 
 
 def _normalize_angle(what: str, value: float, lo: float, hi: float) -> float:
@@ -402,13 +397,8 @@ def instance_from_camera(
 
 def load_behaviours(path: str | Path | None = None) -> dict[str, BehaviourLayout]:
     """All behaviour layouts of ``behaviours.toml`` (the shipped one by default)."""
-    data, source = read_toml(path, "behaviours.toml", BehavioursFile)
-    out = {}
-    for name, table in data.items():
-        if not isinstance(table, dict):
-            raise ConfigError(f"{source}: [{name}] must be a table")
-        out[name] = BehaviourLayout.from_dict({"name": name, **table}, f"{source} [{name}]")
-    return out
+    tables, _ = load_cbr_file(path, "behaviours.toml", BehavioursFile)
+    return {name: BehaviourLayout.from_file(name, f) for name, f in tables.items()}
 
 
 def behaviour(name: str, path: str | Path | None = None) -> BehaviourLayout:

@@ -242,7 +242,7 @@ def _walk(data: Any, tp: Any, path: tuple[str | int, ...], source: str, error: t
         try:
             msgspec.convert(data, base)
         except msgspec.ValidationError as exc:  # a check of __post_init__: names this table
-            raise error(f"{source}: {where}: {_describe(str(exc))}") from None
+            raise error(f"{source}: {where + ': ' if path else ''}{_describe(str(exc))}") from None
         return
     if origin is dict:
         if not isinstance(data, dict):

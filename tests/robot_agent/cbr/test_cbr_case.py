@@ -138,7 +138,7 @@ def test_custom_layout_with_scalars_and_behaviour_output():
 def test_behaviours_file_errors_name_the_file(tmp_path):
     p = tmp_path / "b.toml"
     p.write_text('[x]\nslots = [{ name = "a", kind = "puck" }]\n')
-    with pytest.raises(ConfigError, match="kind 'puck'"):
+    with pytest.raises(ConfigError, match=r"b\.toml: \[x\.slots #1\]\.kind = 'puck': must be one of 'ball'"):
         load_behaviours(p)
     p.write_text("[x]\nhead = true\n")
     with pytest.raises(ConfigError, match=r"b\.toml: missing key \[x\]\.slots"):
