@@ -2,7 +2,8 @@
 
 Paper 2 §3 (Fig. 4): four levels adapted top-down.  Every level, feature and
 MLP setting lives in ``robot_agent/nao/nao.toml``; this module reads it into
-frozen dataclasses and validates it (a wrong key names the file and the key).
+frozen dataclasses; :class:`NaoFile` validates it (a wrong key or value names
+the file and the key path).
 """
 
 from __future__ import annotations
@@ -10,10 +11,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
+
+import msgspec
+from msgspec import Meta
 
 from team_runtime import config as _config
-from team_runtime.config import NonNegative, Positive, Schema
+from team_runtime.config import NonNegative, Positive, PositiveInt, Schema
 from team_runtime.specs import KickGeometry, SpecError, load_robot
 
 LEVELS = ("role", "skill", "behavior", "primitive")
@@ -28,19 +32,25 @@ class NaoConfigError(_config.ConfigError):
 
 
 # ---------------------------------------------------------------- file schema
-# The shape of nao.toml; the cross-checks (levels in order, features known,
-# labels and edges consistent) stay in load_nao_config.
+# The shape of nao.toml with its ranges and cross-key checks (levels in order,
+# features known, labels and edges consistent); load_nao_config only assembles
+# and checks the robot spec's kick against the primitives.
 
 
 class LevelFile(Schema):
     solutions: list[str]
     retrieval: dict[str, Positive]  #: raw case feature -> weight per metre or per radian
     features: list[str]
-    adapter: str
+    adapter: Literal["rules", "mlp"]
     max_distance: Positive
     context: list[str] = []
     constrained_by: list[str] = []
     applies_to: dict[str, list[str]] = {}
+
+    def __post_init__(self) -> None:
+        for k in self.retrieval:
+            if k not in RAW_FEATURES:
+                raise ValueError(f"retrieval: unknown case feature {k!r} (known: {', '.join(RAW_FEATURES)})")
 
 
 class FeatureFile(Schema):
@@ -50,17 +60,27 @@ class FeatureFile(Schema):
     goal_area_depth: Positive | None = None  #: m, robot_zone only
     goal_area_half_width: Positive | None = None  #: m, robot_zone only
 
+    def __post_init__(self) -> None:
+        order = self.labels if self.order is None else self.order
+        if sorted(order) != sorted(self.labels) or len(set(self.labels)) != len(self.labels):
+            raise ValueError(f"order must be a permutation of the distinct labels {tuple(self.labels)}")
+        if self.edges is not None:
+            if any(b <= a for a, b in zip(self.edges, self.edges[1:])):
+                raise ValueError("edges must be strictly ascending")
+            if len(self.labels) != len(self.edges) + 1:
+                raise ValueError(f"labels must number len(edges) + 1 = {len(self.edges) + 1}")
+
 
 class MlpFile(Schema):
-    hidden: int
-    learning_rate: float
-    momentum: float
-    activation: str
-    target_rmse: float
-    max_epochs: int
-    batch_size: int
-    target_value: float
-    restarts: int
+    hidden: PositiveInt
+    learning_rate: Annotated[float, Meta(gt=0.0, le=10.0)]
+    momentum: Annotated[float, Meta(ge=0.0, lt=1.0)]
+    activation: Literal["tanh"]
+    target_rmse: Positive
+    max_epochs: PositiveInt
+    batch_size: PositiveInt
+    target_value: Annotated[float, Meta(gt=0.0, le=1.0)]  #: the tanh target
+    restarts: PositiveInt
 
 
 class ControllerFile(Schema):
@@ -98,6 +118,10 @@ class PerceptionFile(Schema):
     max_range_m: Positive
     edge_margin: NonNegative
 
+    def __post_init__(self) -> None:
+        if self.min_range_m >= self.max_range_m:
+            raise ValueError("min_range_m must be below max_range_m")
+
 
 class NaoFile(Schema):
     """``robot_agent/nao/nao.toml``."""
@@ -109,6 +133,24 @@ class NaoFile(Schema):
     mlp: MlpFile
     controller: ControllerFile | None = None
     perception: PerceptionFile | None = None
+
+    def __post_init__(self) -> None:
+        if tuple(self.levels) != LEVELS:
+            raise ValueError(f"[levels] must define {LEVELS} in this (top-down) order, got {tuple(self.levels)}")
+        for name, lv in self.levels.items():
+            where = f"[levels.{name}]"
+            for f in lv.features:
+                if f not in self.features:
+                    raise ValueError(f"{where}.features: unknown feature {f!r}")
+            upper = LEVELS[: LEVELS.index(name)]
+            for key, named in (("context", lv.context), ("constrained_by", lv.constrained_by), ("applies_to", lv.applies_to)):
+                for up in named:
+                    if up not in upper:
+                        raise ValueError(f"{where}.{key}: {up!r} is not a level above {name!r}")
+            for up, labels in lv.applies_to.items():
+                bad = [s for s in labels if s not in self.levels[up].solutions]
+                if bad:
+                    raise ValueError(f"{where}.applies_to.{up}: unknown solutions {bad}")
 
 
 @dataclass(frozen=True)
@@ -218,157 +260,44 @@ class NaoConfig:
         raise NaoConfigError(f"no feature {name!r} (features: {[f.name for f in self.features]})")
 
 
-class _Reader:
-    def __init__(self, data: dict[str, Any], source: str):
-        self.data, self.source = data, source
-
-    def get(self, node: dict[str, Any], key: str, where: str, kind: type | tuple[type, ...], default: Any = ...) -> Any:
-        if key not in node:
-            if default is not ...:
-                return default
-            raise NaoConfigError(f"{self.source}: missing key {where + key!r}")
-        v = node[key]
-        if kind in (float, int) and isinstance(v, bool):
-            raise NaoConfigError(f"{self.source}: {where + key!r} must be a number, got {v!r}")
-        if kind is float and isinstance(v, int):
-            v = float(v)
-        if not isinstance(v, kind):
-            raise NaoConfigError(f"{self.source}: {where + key!r} has the wrong type {type(v).__name__}")
-        if isinstance(v, float) and not math.isfinite(v):
-            raise NaoConfigError(f"{self.source}: {where + key!r} must be finite")
-        return v
-
-    def strings(self, node: dict[str, Any], key: str, where: str, default: Any = ...) -> tuple[str, ...]:
-        v = self.get(node, key, where, list, default)
-        if not all(isinstance(s, str) for s in v):
-            raise NaoConfigError(f"{self.source}: {where + key!r} must be a list of strings")
-        return tuple(v)
-
-
 def load_nao_config(path: str | Path | None = None) -> NaoConfig:
-    """Load the shipped ``nao.toml`` or a user file with the same keys."""
-    if path is None:
-        data, source = _config.read_resource("robot_agent.nao", "nao.toml", error=NaoConfigError)
-    else:
-        data, source = _config.read(Path(path), error=NaoConfigError)
-    _config.check(data, NaoFile, source, error=NaoConfigError)
-    r = _Reader(data, source)
-
-    feats: list[FeatureSpec] = []
-    fdata = r.get(data, "features", "", dict)
-    for name, node in fdata.items():
-        w = f"features.{name}."
-        labels = r.strings(node, "labels", w)
-        order = r.strings(node, "order", w, default=list(labels))
-        if sorted(order) != sorted(labels) or len(set(labels)) != len(labels):
-            raise NaoConfigError(f"{source}: {w}order must be a permutation of the distinct labels {labels}")
-        edges = None
-        if "edges" in node:
-            e = r.get(node, "edges", w, list)
-            if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in e):
-                raise NaoConfigError(f"{source}: {w}edges must be numbers")
-            edges = tuple(float(x) for x in e)
-            if list(edges) != sorted(edges) or len(set(edges)) != len(edges):
-                raise NaoConfigError(f"{source}: {w}edges must be strictly ascending")
-            if len(labels) != len(edges) + 1:
-                raise NaoConfigError(f"{source}: {w}labels must number len(edges) + 1 = {len(edges) + 1}")
-        params = tuple(
-            (k, float(v)) for k, v in node.items()
-            if k not in ("labels", "order", "edges") and isinstance(v, (int, float)) and not isinstance(v, bool)
+    """Load the shipped ``nao.toml`` or a user file with the same keys; ranges are :class:`NaoFile`'s."""
+    f, source = _config.load_file(path, "robot_agent.nao", "nao.toml", NaoFile, error=NaoConfigError)
+    feats = tuple(
+        FeatureSpec(
+            name,
+            tuple(ff.labels),
+            tuple(ff.labels if ff.order is None else ff.order),
+            None if ff.edges is None else tuple(ff.edges),
+            tuple((k, getattr(ff, k)) for k in ("goal_area_depth", "goal_area_half_width") if getattr(ff, k) is not None),
         )
-        feats.append(FeatureSpec(name, labels, order, edges, params))
-    fnames = {f.name for f in feats}
-
-    levels: list[LevelSpec] = []
-    ldata = r.get(data, "levels", "", dict)
-    if tuple(ldata) != LEVELS:
-        raise NaoConfigError(f"{source}: [levels] must define {LEVELS} in this (top-down) order, got {tuple(ldata)}")
-    for name, node in ldata.items():
-        w = f"levels.{name}."
-        retrieval = r.get(node, "retrieval", w, dict)
-        for k, v in retrieval.items():
-            if k not in RAW_FEATURES:
-                raise NaoConfigError(f"{source}: {w}retrieval: unknown case feature {k!r} (known: {RAW_FEATURES})")
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
-                raise NaoConfigError(f"{source}: {w}retrieval.{k} must be a positive weight")
-        features = r.strings(node, "features", w)
-        for f in features:
-            if f not in fnames:
-                raise NaoConfigError(f"{source}: {w}features: unknown feature {f!r}")
-        upper = LEVELS[: LEVELS.index(name)]
-        context = r.strings(node, "context", w, default=[])
-        constrained = r.strings(node, "constrained_by", w, default=[])
-        for lv in (*context, *constrained):
-            if lv not in upper:
-                raise NaoConfigError(f"{source}: {w}: {lv!r} is not a level above {name!r}")
-        adapter = r.get(node, "adapter", w, str)
-        if adapter not in ADAPTERS:
-            raise NaoConfigError(f"{source}: {w}adapter must be one of {ADAPTERS}, got {adapter!r}")
-        applies = r.get(node, "applies_to", w, dict, default={})
-        applies_to = []
-        for lv, labels in applies.items():
-            if lv not in upper or not isinstance(labels, list):
-                raise NaoConfigError(f"{source}: {w}applies_to.{lv} must name a level above with a list of solutions")
-            applies_to.append((lv, tuple(labels)))
-        max_d = r.get(node, "max_distance", w, float)
-        if max_d <= 0:
-            raise NaoConfigError(f"{source}: {w}max_distance must be > 0")
-        levels.append(
-            LevelSpec(
-                name, r.strings(node, "solutions", w), tuple((k, float(v)) for k, v in retrieval.items()),
-                features, context, constrained, adapter, max_d, tuple(applies_to),
-            )
-        )
-    for lv in levels:
-        for up, labels in lv.applies_to:
-            known = next(x for x in levels if x.name == up).solutions
-            bad = [s for s in labels if s not in known]
-            if bad:
-                raise NaoConfigError(f"{source}: levels.{lv.name}.applies_to.{up}: unknown solutions {bad}")
-
-    m = r.get(data, "mlp", "", dict)
-    mlp = MlpSpec(
-        hidden=r.get(m, "hidden", "mlp.", int),
-        learning_rate=r.get(m, "learning_rate", "mlp.", float),
-        momentum=r.get(m, "momentum", "mlp.", float),
-        activation=r.get(m, "activation", "mlp.", str),
-        target_rmse=r.get(m, "target_rmse", "mlp.", float),
-        max_epochs=r.get(m, "max_epochs", "mlp.", int),
-        batch_size=r.get(m, "batch_size", "mlp.", int),
-        target_value=r.get(m, "target_value", "mlp.", float),
-        restarts=r.get(m, "restarts", "mlp.", int),
+        for name, ff in f.features.items()
     )
-    _check_mlp(mlp, source)
-
-    robot = r.get(data, "robot", "", str)
+    levels = tuple(
+        LevelSpec(
+            name, tuple(lv.solutions), tuple(lv.retrieval.items()), tuple(lv.features), tuple(lv.context),
+            tuple(lv.constrained_by), lv.adapter, lv.max_distance, tuple((k, tuple(v)) for k, v in lv.applies_to.items()),
+        )
+        for name, lv in f.levels.items()
+    )
+    mlp = MlpSpec(**msgspec.structs.asdict(f.mlp))
     try:
-        kick = load_robot(robot).kick
+        kick = load_robot(f.robot).kick
     except SpecError as exc:
-        raise NaoConfigError(f"{source}: robot = {robot!r}: {exc}") from None
-    prim = next(lv for lv in levels if lv.name == "primitive")
+        raise NaoConfigError(f"{source}: robot = {f.robot!r}: {exc}") from None
+    prim = f.levels["primitive"]
     if kick is None or set(dict(kick.angles)) != set(prim.solutions):
         raise NaoConfigError(
-            f"{source}: the [kick] table of robot {robot!r} must give angles_deg for exactly the primitives {prim.solutions}"
+            f"{source}: the [kick] table of robot {f.robot!r} must give angles_deg for exactly the primitives {tuple(prim.solutions)}"
         )
     return NaoConfig(
-        pitch=r.get(data, "pitch", "", str),
-        robot=robot,
-        levels=tuple(levels),
-        features=tuple(feats),
+        pitch=f.pitch,
+        robot=f.robot,
+        levels=levels,
+        features=feats,
         mlp=mlp,
         kick=kick,
         source=source,
-        controller=tuple(r.get(data, "controller", "", dict, default={}).items()),
-        perception=tuple(r.get(data, "perception", "", dict, default={}).items()),
+        controller=() if f.controller is None else tuple(msgspec.structs.asdict(f.controller).items()),
+        perception=() if f.perception is None else tuple(msgspec.structs.asdict(f.perception).items()),
     )
-
-
-def _check_mlp(mlp: MlpSpec, source: str) -> None:
-    if min(mlp.hidden, mlp.max_epochs, mlp.restarts, mlp.batch_size) < 1:
-        raise NaoConfigError(f"{source}: mlp.hidden, max_epochs, batch_size and restarts must be >= 1")
-    if not 0 < mlp.learning_rate <= 10 or not 0 <= mlp.momentum < 1:
-        raise NaoConfigError(f"{source}: mlp.learning_rate must lie in (0, 10], mlp.momentum in [0, 1)")
-    if mlp.activation not in ACTIVATIONS:
-        raise NaoConfigError(f"{source}: mlp.activation must be one of {ACTIVATIONS}, got {mlp.activation!r}")
-    if not 0 < mlp.target_value <= 1 or mlp.target_rmse <= 0:
-        raise NaoConfigError(f"{source}: mlp.target_value must lie in (0, 1], mlp.target_rmse > 0")

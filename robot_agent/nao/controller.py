@@ -74,21 +74,10 @@ class ControllerParams:
 
     @classmethod
     def from_config(cls, cfg: NaoConfig) -> "ControllerParams":
-        data = dict(cfg.controller)
-        names = [f for f in cls.__dataclass_fields__]
-        missing = [n for n in names if n not in data]
-        if missing:
-            raise NaoConfigError(f"{cfg.source}: [controller] lacks {missing}")
-        vals: dict[str, Any] = {}
-        for n in names:
-            v = data[n]
-            if n == "memory":
-                if not isinstance(v, str):
-                    raise NaoConfigError(f"{cfg.source}: controller.memory must be a path string")
-            elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise NaoConfigError(f"{cfg.source}: controller.{n} must be a number >= 0, got {v!r}")
-            vals[n] = float(v) if n != "memory" else v
-        return cls(**vals)
+        """From ``cfg.controller``, checked by :class:`~robot_agent.nao.config.ControllerFile` when the file was read."""
+        if not cfg.controller:
+            raise NaoConfigError(f"{cfg.source}: missing table [controller]")
+        return cls(**dict(cfg.controller))
 
 
 def default_memory_path(cfg: NaoConfig | None = None) -> Path:

@@ -59,18 +59,10 @@ class GoalieSensing:
 
     @classmethod
     def from_config(cls, cfg: NaoConfig, camera: CameraSpec) -> "GoalieSensing":
-        """From ``cfg.perception``; the image size from the robot's ``camera`` spec."""
-        table, source = dict(cfg.perception), cfg.source
-        names = ("pixel_noise_px", "area_noise_frac", "fallback_sigma_m", "min_range_m", "max_range_m", "edge_margin")
-        vals = {}
-        for n in names:
-            v = table.get(n)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise NaoConfigError(f"{source}: perception.{n} must be a number >= 0, got {v!r}")
-            vals[n] = float(v)
-        if not 0 < vals["min_range_m"] < vals["max_range_m"]:
-            raise NaoConfigError(f"{source}: perception needs 0 < min_range_m < max_range_m")
-        return cls(width_px=float(camera.width_px), height_px=float(camera.height_px), **vals)
+        """From ``cfg.perception`` (checked by :class:`~robot_agent.nao.config.PerceptionFile`); the image size from the robot's ``camera`` spec."""
+        if not cfg.perception:
+            raise NaoConfigError(f"{cfg.source}: missing table [perception]")
+        return cls(width_px=float(camera.width_px), height_px=float(camera.height_px), **dict(cfg.perception))
 
 
 @dataclass(frozen=True, slots=True)

@@ -52,9 +52,10 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping
 
 import numpy as np
+from msgspec import Meta
 
 from team_runtime import config as _config
 from team_runtime.config import Schema
@@ -150,18 +151,13 @@ class RuleAdapter:
         return (rule.then, rule.id) if rule is not None else (retrieved, None)
 
 
-def _conditions(node: Any, where: str, known: Mapping[str, tuple[str, ...]], source: str) -> Conditions:
-    if node is None:
-        return ()
-    if not isinstance(node, dict):
-        raise NaoConfigError(f"{source}: {where} must be a table of feature = label or [labels]")
+def _conditions(node: Mapping[str, "Labels"] | None, where: str, known: Mapping[str, tuple[str, ...]], source: str) -> Conditions:
+    """Checked conditions ``feature -> label(s)`` against the labels ``known`` of this level (nao.toml)."""
     out = []
-    for name, v in node.items():
+    for name, v in (node or {}).items():
         if name not in known:
             raise NaoConfigError(f"{source}: {where}: unknown feature {name!r} (this level has {sorted(known)})")
         vals = [v] if isinstance(v, str) else v
-        if not isinstance(vals, list) or not vals or not all(isinstance(x, str) for x in vals):
-            raise NaoConfigError(f"{source}: {where}.{name} must be a label or a non-empty list of labels")
         bad = [x for x in vals if x not in known[name]]
         if bad:
             raise NaoConfigError(f"{source}: {where}.{name}: unknown labels {bad} (labels: {known[name]})")
@@ -170,62 +166,48 @@ def _conditions(node: Any, where: str, known: Mapping[str, tuple[str, ...]], sou
 
 
 def parse_rules(data: Mapping[str, Any], config: NaoConfig, source: str = "<rules>") -> dict[str, RuleSet]:
-    """Validate and build the rule sets of every level from parsed TOML."""
-    unknown = [k for k in data if k not in LEVELS]
-    if unknown:
-        raise NaoConfigError(f"{source}: unknown levels {unknown} (levels: {LEVELS})")
+    """Build the rule sets of every level from parsed TOML, checked by :class:`RulesFile`
+    and against the features and solutions of ``config``."""
+    f = _config.check(dict(data), RulesFile, source, error=NaoConfigError)
     out: dict[str, RuleSet] = {}
-    seen: set[str] = set()
     for level in LEVELS:
         spec = config.level(level)
-        feats = {f: config.feature(f).labels for f in spec.features}
+        feats = {name: config.feature(name).labels for name in spec.features}
         ctx = {c: config.level(c).solutions for c in spec.context}
         rules = []
-        for i, node in enumerate(data.get(level, [])):
-            where = f"{level}[{i}]"
-            if not isinstance(node, dict):
-                raise NaoConfigError(f"{source}: {where} must be a table")
-            extra = set(node) - {"id", "doc", "new", "retrieved_case", "retrieved", "context", "then"}
-            if extra:
-                raise NaoConfigError(f"{source}: {where}: unknown keys {sorted(extra)}")
-            rid = node.get("id")
-            if not isinstance(rid, str) or not rid:
-                raise NaoConfigError(f"{source}: {where} needs a string 'id'")
-            if rid in seen:
-                raise NaoConfigError(f"{source}: {where}: duplicate rule id {rid!r}")
-            seen.add(rid)
-            then = node.get("then")
-            if then not in spec.solutions:
-                raise NaoConfigError(f"{source}: {where} ({rid}): 'then' = {then!r} is not one of {spec.solutions}")
-            retrieved = node.get("retrieved")
-            if retrieved is not None:
-                vals = [retrieved] if isinstance(retrieved, str) else retrieved
-                if not isinstance(vals, list) or not vals or any(v not in spec.solutions for v in vals):
-                    raise NaoConfigError(f"{source}: {where} ({rid}): 'retrieved' must name solutions of {spec.solutions}")
+        for i, r in enumerate(getattr(f, level)):
+            where = f"[{level} #{i + 1}]"
+            if r.then not in spec.solutions:
+                raise NaoConfigError(f"{source}: {where}.then = {r.then!r}: must be one of {spec.solutions} (rule {r.id!r})")
+            retrieved = None
+            if r.retrieved is not None:
+                vals = [r.retrieved] if isinstance(r.retrieved, str) else r.retrieved
+                if any(v not in spec.solutions for v in vals):
+                    raise NaoConfigError(f"{source}: {where}.retrieved = {r.retrieved!r}: must name solutions of {spec.solutions} (rule {r.id!r})")
                 retrieved = frozenset(vals)
             rules.append(
                 AdaptationRule(
-                    id=rid,
+                    id=r.id,
                     level=level,
-                    new=_conditions(node.get("new"), f"{where}.new", feats, source),
-                    retrieved_case=_conditions(node.get("retrieved_case"), f"{where}.retrieved_case", feats, source),
+                    new=_conditions(r.new, f"{where}.new", feats, source),
+                    retrieved_case=_conditions(r.retrieved_case, f"{where}.retrieved_case", feats, source),
                     retrieved=retrieved,
-                    context=_conditions(node.get("context"), f"{where}.context", ctx, source),
-                    then=then,
-                    doc=str(node.get("doc", "")),
+                    context=_conditions(r.context, f"{where}.context", ctx, source),
+                    then=r.then,
+                    doc=r.doc,
                 )
             )
         out[level] = RuleSet(level, tuple(rules))
     return out
 
 
-Labels = str | list[str]  #: one label or several
+Labels = str | Annotated[list[str], Meta(min_length=1)]  #: one label or several
 
 
 class RuleFile(Schema):
     """One ``[[<level>]]`` rule of rules.toml: IF the conditions hold THEN ``then``."""
 
-    id: str
+    id: Annotated[str, Meta(min_length=1)]
     then: str  #: the adapted solution
     doc: str = ""
     new: dict[str, Labels] | None = None  #: feature -> label(s) of the new situation
@@ -242,14 +224,19 @@ class RulesFile(Schema):
     behavior: list[RuleFile] = []
     primitive: list[RuleFile] = []
 
+    def __post_init__(self) -> None:
+        seen: set[str] = set()
+        for level in LEVELS:
+            for i, r in enumerate(getattr(self, level)):
+                if r.id in seen:
+                    raise ValueError(f"[{level} #{i + 1}].id = {r.id!r}: duplicate rule id")
+                seen.add(r.id)
+
 
 def load_rules(config: NaoConfig, path: str | Path | None = None) -> dict[str, RuleSet]:
     """Load the shipped ``rules.toml`` or a user file."""
-    if path is None:
-        data, source = _config.read_resource("robot_agent.nao", "rules.toml", error=NaoConfigError)
-    else:
-        data, source = _config.read(Path(path), error=NaoConfigError)
-    _config.check(data, RulesFile, source, error=NaoConfigError)
+    data, source = (_config.read_resource("robot_agent.nao", "rules.toml", error=NaoConfigError) if path is None
+                    else _config.read(Path(path), error=NaoConfigError))
     return parse_rules(data, config, source)
 
 

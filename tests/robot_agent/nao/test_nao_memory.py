@@ -91,8 +91,8 @@ def test_config_errors_are_named(tmp_path):
     text = (resources.files("robot_agent.nao") / "nao.toml").read_text()
     p = tmp_path / "nao.toml"
     p.write_text(text.replace('adapter = "mlp"            # Table 2: "NN trained on 20 rules"', 'adapter = "svm"'))
-    with pytest.raises(NaoConfigError, match="levels.behavior.adapter"):
+    with pytest.raises(NaoConfigError, match=r"\[levels\.behavior\]\.adapter = 'svm': must be one of 'rules', 'mlp'"):
         load_nao_config(p)
     p.write_text(text.replace("edges = [0.35, 1.0]", "edges = [1.0, 0.35]"))
-    with pytest.raises(NaoConfigError, match="ascending"):
+    with pytest.raises(NaoConfigError, match=r"\[features\.ball_dist\]: edges must be strictly ascending"):
         load_nao_config(p)

@@ -64,16 +64,16 @@ def test_context_conditions():
     [
         ({"id": "x", "new": {"ball_dist": "close"}, "then": "kick_ball"}, "unknown labels"),
         ({"id": "x", "new": {"shot_distance": "close"}, "then": "kick_ball"}, "unknown feature"),
-        ({"id": "x", "then": "dance"}, "'then'"),
-        ({"id": "x", "retrieved": "dance", "then": "kick_ball"}, "'retrieved'"),
-        ({"then": "kick_ball"}, "'id'"),
-        ({"id": "x", "then": "kick_ball", "when": 1}, "unknown keys"),
+        ({"id": "x", "then": "dance"}, r"\[behavior #1\]\.then = 'dance': must be one of"),
+        ({"id": "x", "retrieved": "dance", "then": "kick_ball"}, r"\[behavior #1\]\.retrieved = 'dance': must name solutions"),
+        ({"then": "kick_ball"}, r"missing key \[behavior #1\]\.id"),
+        ({"id": "x", "then": "kick_ball", "when": 1}, r"unknown key \[behavior #1\]\.when"),
     ],
 )
 def test_bad_rules_are_named(rule, match):
     with pytest.raises(NaoConfigError, match=match):
         _rules({"behavior": [rule]})
-    with pytest.raises(NaoConfigError, match="duplicate"):
+    with pytest.raises(NaoConfigError, match=r"\[behavior #2\]\.id = 'a': duplicate rule id"):
         _rules({"behavior": [{"id": "a", "then": "kick_ball"}, {"id": "a", "then": "kick_ball"}]})
 
 
