@@ -18,10 +18,12 @@ import copy
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Mapping
+from typing import Annotated, Any, Literal, Mapping
+
+from msgspec import Meta
 
 from team_runtime import config as _config
-from team_runtime.config import Angle180, Fraction, NonNegative, Positive, PositiveInt, Schema
+from team_runtime.config import Angle180, Fraction, NonNegative, Positive, PositiveInt, Range, Schema
 from team_runtime.messages import Kick
 from team_runtime.specs import SpecError, load_robot, shipped
 
@@ -32,7 +34,16 @@ class ConfigError(_config.ConfigError):
 
 # ---------------------------------------------------------------- file schema
 # The shape of field.toml (and of a user's --config file after it is merged
-# over the shipped one).  Units are in the key names; angles in degrees.
+# over the shipped one) with its ranges.  Units are in the key names; angles
+# in degrees.
+
+
+def _robot_id(text: str) -> tuple[str, int] | None:
+    team, sep, num = str(text).partition("/")
+    if not sep or team not in ("blue", "red") or not num.isdigit() or not 1 <= int(num) <= 11:
+        return None
+    return team, int(num)
+
 
 class PhysicsFile(Schema):
     step_hz: Positive  #: Hz
@@ -58,16 +69,16 @@ class ExecutionFile(Schema):
     turn_noise_frac: NonNegative
     linear_noise_floor_m_s: NonNegative
     turn_noise_floor_deg_s: NonNegative
-    bias_strafe_frac: float  #: [-1, 1], m/s sideways per m/s forward, checked by _build
-    bias_turn_deg_per_m: float  #: [-360, 360] deg/m
+    bias_strafe_frac: Range(-1.0, 1.0)  #: m/s sideways per m/s forward
+    bias_turn_deg_per_m: Range(-360.0, 360.0)  #: deg/m
 
 
 class OdometryFile(Schema):
-    scale_error_frac: float  #: [-0.5, 0.5]
+    scale_error_frac: Range(-0.5, 0.5)
     trans_noise_frac: NonNegative
     rot_noise_frac: NonNegative
     rot_noise_deg_per_m: NonNegative
-    drift_deg_per_m: float  #: [-360, 360] deg/m
+    drift_deg_per_m: Range(-360.0, 360.0)  #: deg/m
 
 
 class LocalizationFile(Schema):
@@ -107,6 +118,14 @@ class ModelFile(Schema):
     kick_reach_m: Positive | None = None
     kick_lateral_reach_m: Positive | None = None
 
+    def __post_init__(self) -> None:
+        for k in Kick:
+            if k.value not in self.kicks:
+                raise ValueError(f"lacks kick {k.value!r}")
+        unknown = set(self.kicks) - {k.value for k in Kick}
+        if unknown:
+            raise ValueError(f"unknown kicks {sorted(unknown)}")
+
 
 class RefereeSplFile(Schema):
     goal_area_length_m: Positive
@@ -115,8 +134,12 @@ class RefereeSplFile(Schema):
 
 
 class FormationFile(Schema):
-    x_frac: list[float]  #: of the half length, own half [-1, 0]
-    y_frac: list[float]  #: of the half width, [-1, 1]
+    x_frac: Annotated[list[Range(-1.0, 0.0)], Meta(min_length=1)]  #: of the half length, own half
+    y_frac: Annotated[list[Range(-1.0, 1.0)], Meta(min_length=1)]  #: of the half width
+
+    def __post_init__(self) -> None:
+        if len(self.x_frac) != len(self.y_frac):
+            raise ValueError("x_frac and y_frac differ in length")
 
 
 class RefereeFile(Schema):
@@ -145,8 +168,8 @@ class RealtimeFile(Schema):
 
 
 class RobotOverrideFile(Schema):
-    bias_strafe_frac: float | None = None
-    bias_turn_deg_per_m: float | None = None
+    bias_strafe_frac: Range(-1.0, 1.0) | None = None
+    bias_turn_deg_per_m: Range(-360.0, 360.0) | None = None
 
 
 class FieldFile(Schema):
@@ -163,7 +186,14 @@ class FieldFile(Schema):
     referee: RefereeFile
     lockstep: LockstepFile
     realtime: RealtimeFile
-    robot: dict[str, RobotOverrideFile] = {}
+    robot: dict[str, RobotOverrideFile] = {}  #: robot id (blue/1 .. red/11) -> its biases
+
+    def __post_init__(self) -> None:
+        if "default" not in self.model:
+            raise ValueError("a [model.default] table is required")
+        for rid in self.robot:
+            if _robot_id(rid) is None:
+                raise ValueError(f"{_config.key_path(('robot', rid), table_=True)}: {rid!r} is not a robot id of the form blue/1 .. red/11")
 
 
 @dataclass(frozen=True)
@@ -304,234 +334,122 @@ def _merge(base: dict, over: Mapping, where: str) -> dict:
     return out
 
 
-class _R:
-    def __init__(self, data: dict, source: str):
-        self.data, self.source = data, source
-
-    def raw(self, dotted: str) -> Any:
-        node: Any = self.data
-        for part in dotted.split("."):
-            if not isinstance(node, dict) or part not in node:
-                raise ConfigError(f"{self.source}: missing key {dotted!r}")
-            node = node[part]
-        return node
-
-    def num(self, dotted: str, lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False) -> float:
-        v = self.raw(dotted)
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ConfigError(f"{self.source}: {dotted!r} must be a number, got {type(v).__name__}")
-        v = float(v)
-        if not math.isfinite(v):
-            raise ConfigError(f"{self.source}: {dotted!r} must be finite, got {v}")
-        if v < lo or v > hi or (lo_open and v == lo):
-            lo_s = f"({lo}" if lo_open else f"[{lo}"
-            raise ConfigError(f"{self.source}: {dotted!r} = {v} is outside {lo_s}, {hi}]")
-        return v
-
-    def pos(self, dotted: str) -> float:
-        return self.num(dotted, 0.0, lo_open=True)
-
-    def nonneg(self, dotted: str) -> float:
-        return self.num(dotted, 0.0)
-
-    def frac(self, dotted: str) -> float:
-        return self.num(dotted, 0.0, 1.0)
-
-    def integer(self, dotted: str, lo: int = 1) -> int:
-        v = self.raw(dotted)
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-            raise ConfigError(f"{self.source}: {dotted!r} must be an integer >= {lo}, got {v!r}")
-        return v
-
-    def string(self, dotted: str) -> str:
-        v = self.raw(dotted)
-        if not isinstance(v, str):
-            raise ConfigError(f"{self.source}: {dotted!r} must be a string, got {type(v).__name__}")
-        return v
-
-    def numlist(self, dotted: str) -> tuple[float, ...]:
-        v = self.raw(dotted)
-        if not isinstance(v, list) or not v:
-            raise ConfigError(f"{self.source}: {dotted!r} must be a non-empty list of numbers")
-        out = []
-        for i, x in enumerate(v):
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                raise ConfigError(f"{self.source}: {dotted}[{i}] must be a finite number, got {x!r}")
-            out.append(float(x))
-        return tuple(out)
-
-
-def _with_robot_kick(node: dict, name: str, source: str) -> dict:
-    """``[model.<name>]`` completed with the kick reach and angles of ``robots/<name>.toml``."""
-    need = "kick_reach_m" not in node or "kick_lateral_reach_m" not in node or any(
-        isinstance(v, dict) and "angle_deg" not in v for v in (node.get("kicks") or {}).values()
-    )
-    if not need:
-        return node
-    if name not in shipped("robot"):
-        raise ConfigError(f"{source}: [model.{name!r}] must set kick_reach_m, kick_lateral_reach_m and every kick's angle_deg (no shipped robot {name!r})")
-    try:
-        kick = load_robot(name).kick
-    except SpecError as exc:
-        raise ConfigError(str(exc)) from None
-    if kick is None:
-        raise ConfigError(f"{source}: [model.{name!r}] lacks the kick geometry and robots/{name}.toml has no [kick] table")
-    out = copy.deepcopy(node)
-    out.setdefault("kick_reach_m", kick.reach)
-    out.setdefault("kick_lateral_reach_m", kick.lateral_reach)
-    angles = dict(kick.angles)
-    for k, v in (out.get("kicks") or {}).items():
-        if isinstance(v, dict) and "angle_deg" not in v and k in angles:
-            v["angle_deg"] = math.degrees(angles[k])
-    return out
-
-
-def _model(r: _R, name: str) -> ModelParams:
-    node = _with_robot_kick(r.raw("model")[name], name, r.source)
-    sub = _R({"m": node}, f"{r.source} [model.{name!r}]")
-    kicks_raw = node.get("kicks")
-    if not isinstance(kicks_raw, dict):
-        raise ConfigError(f"{r.source}: model {name!r} has no kicks table")
-    kicks = {}
-    for k in Kick:
-        if k.value not in kicks_raw:
-            raise ConfigError(f"{r.source}: model {name!r} lacks kick {k.value!r}")
-        kicks[k] = KickPrimitive(
-            math.radians(sub.num(f"m.kicks.{k.value}.angle_deg", -180.0, 180.0)),
-            sub.pos(f"m.kicks.{k.value}.speed_m_s"),
-        )
-    unknown = set(kicks_raw) - {k.value for k in Kick}
-    if unknown:
-        raise ConfigError(f"{r.source}: model {name!r} has unknown kicks {sorted(unknown)}")
-    return ModelParams(
-        kick_reach=sub.pos("m.kick_reach_m"),
-        kick_lateral_reach=sub.pos("m.kick_lateral_reach_m"),
-        kick_duration=sub.nonneg("m.kick_duration_s"),
-        kicks=kicks,
-    )
+def _model(m: ModelFile, name: str, source: str) -> ModelParams:
+    """``[model.<name>]``, its kick reach and angles completed from ``robots/<name>.toml`` [kick] where unset."""
+    reach, lateral = m.kick_reach_m, m.kick_lateral_reach_m
+    angles_deg = {k: v.angle_deg for k, v in m.kicks.items()}
+    if reach is None or lateral is None or None in angles_deg.values():
+        if name not in shipped("robot"):
+            raise ConfigError(f"{source}: [model.{name!r}] must set kick_reach_m, kick_lateral_reach_m and every kick's angle_deg (no shipped robot {name!r})")
+        try:
+            kick = load_robot(name).kick
+        except SpecError as exc:
+            raise ConfigError(str(exc)) from None
+        if kick is None:
+            raise ConfigError(f"{source}: [model.{name!r}] lacks the kick geometry and robots/{name}.toml has no [kick] table")
+        reach = kick.reach if reach is None else reach
+        lateral = kick.lateral_reach if lateral is None else lateral
+        angles = dict(kick.angles)
+        for k, v in angles_deg.items():
+            if v is None:
+                if k not in angles:
+                    raise ConfigError(f"{source}: missing key {_config.key_path(('model', name, 'kicks', k, 'angle_deg'))}")
+                angles_deg[k] = math.degrees(angles[k])
+    kicks = {k: KickPrimitive(math.radians(angles_deg[k.value]), m.kicks[k.value].speed_m_s) for k in Kick}
+    return ModelParams(kick_reach=reach, kick_lateral_reach=lateral, kick_duration=m.kick_duration_s, kicks=kicks)
 
 
 def _build(data: dict, source: str) -> FieldConfig:
-    _config.check(data, FieldFile, source, error=ConfigError)
-    r = _R(data, source)
-    physics = PhysicsConfig(
-        step_hz=r.pos("physics.step_hz"),
-        substeps=r.integer("physics.substeps"),
-        iterations=r.integer("physics.iterations"),
-        ball_deceleration=r.nonneg("physics.ball_deceleration_m_s2"),
-        ball_stop_speed=r.nonneg("physics.ball_stop_speed_m_s"),
-        ball_max_speed=r.pos("physics.ball_max_speed_m_s"),
-        ball_friction=r.nonneg("physics.ball_friction"),
-        restitution_wall=r.frac("physics.restitution_wall"),
-        restitution_robot=r.frac("physics.restitution_robot"),
-        restitution_post=r.frac("physics.restitution_post"),
-        restitution_net=r.frac("physics.restitution_net"),
-        robot_friction=r.nonneg("physics.robot_friction"),
-        robot_corner_radius=r.nonneg("physics.robot_corner_radius_m"),
-        wall_thickness=r.pos("physics.wall_thickness_m"),
-        collision_slop=r.nonneg("physics.collision_slop_m"),
-    )
-    execution = ExecutionConfig(
-        forward_noise_frac=r.nonneg("execution.forward_noise_frac"),
-        strafe_noise_frac=r.nonneg("execution.strafe_noise_frac"),
-        turn_noise_frac=r.nonneg("execution.turn_noise_frac"),
-        linear_noise_floor=r.nonneg("execution.linear_noise_floor_m_s"),
-        turn_noise_floor=math.radians(r.nonneg("execution.turn_noise_floor_deg_s")),
-        bias_strafe_frac=r.num("execution.bias_strafe_frac", -1.0, 1.0),
-        bias_turn_per_m=math.radians(r.num("execution.bias_turn_deg_per_m", -360.0, 360.0)),
-    )
-    odometry = OdometryConfig(
-        scale_error_frac=r.num("odometry.scale_error_frac", -0.5, 0.5),
-        trans_noise_frac=r.nonneg("odometry.trans_noise_frac"),
-        rot_noise_frac=r.nonneg("odometry.rot_noise_frac"),
-        rot_noise_per_m=math.radians(r.nonneg("odometry.rot_noise_deg_per_m")),
-        drift_per_m=math.radians(r.num("odometry.drift_deg_per_m", -360.0, 360.0)),
-    )
-    loc = LocalizationConfig(
-        sigma_xy=r.nonneg("localization.sigma_xy_m"),
-        sigma_theta=math.radians(r.nonneg("localization.sigma_theta_deg")),
-        correlation_time=r.pos("localization.correlation_time_s"),
-    )
-    occ = r.raw("camera.occluders")
-    allowed = {"ball", "robot", "goal", "beacon"}
-    if not isinstance(occ, list) or not set(occ) <= allowed:
-        raise ConfigError(f"{source}: 'camera.occluders' must be a list drawn from {sorted(allowed)}, got {occ!r}")
-    camera = CameraConfig(
-        pixel_noise_px=r.nonneg("camera.pixel_noise_px"),
-        area_noise_frac=r.nonneg("camera.area_noise_frac"),
-        miss_rate=r.frac("camera.miss_rate"),
-        min_area_px=r.nonneg("camera.min_area_px"),
-        near_plane=r.pos("camera.near_plane_m"),
-        occluders=frozenset(occ),
-    )
-    kick = KickConfig(
-        direction_noise=math.radians(r.nonneg("kick.direction_noise_deg")),
-        speed_noise_frac=r.nonneg("kick.speed_noise_frac"),
-    )
-    models_raw = r.raw("model")
-    if not isinstance(models_raw, dict) or "default" not in models_raw:
-        raise ConfigError(f"{source}: a [model.default] table is required")
-    models = {name: _model(r, name) for name in models_raw}
-    team = r.string("referee.kickoff_team")
-    if team not in ("blue", "red"):
-        raise ConfigError(f"{source}: 'referee.kickoff_team' must be blue or red, got {team!r}")
-    fx, fy = r.numlist("referee.formation.x_frac"), r.numlist("referee.formation.y_frac")
-    if len(fx) != len(fy):
-        raise ConfigError(f"{source}: referee.formation x_frac and y_frac differ in length")
-    if any(not -1.0 <= x <= 0.0 for x in fx) or any(not -1.0 <= y <= 1.0 for y in fy):
-        raise ConfigError(f"{source}: referee.formation fractions must lie in the own half ([-1, 0] x [-1, 1])")
-    referee = RefereeConfig(
-        initial_s=r.nonneg("referee.initial_s"),
-        ready_s=r.nonneg("referee.ready_s"),
-        set_s=r.nonneg("referee.set_s"),
-        match_duration_s=r.pos("referee.match_duration_s"),
-        kickoff_team=team,
-        kickoff_distance=r.pos("referee.kickoff_distance_m"),
-        leave_field_margin=r.nonneg("referee.leave_field_margin_m"),
-        penalty_s=r.nonneg("referee.penalty_s"),
-        penalty_reentry_x=r.nonneg("referee.penalty_reentry_x_m"),
-        min_placement_distance=r.nonneg("referee.min_placement_distance_m"),
-        placement_attempts=r.integer("referee.placement_attempts"),
-        goal_area_length=r.pos("referee.spl.goal_area_length_m"),
-        goal_area_width=r.pos("referee.spl.goal_area_width_m"),
-        kick_in_offset=r.nonneg("referee.spl.kick_in_offset_m"),
-        formation_x=fx,
-        formation_y=fy,
-    )
-    robots = {}
-    for rid, over in (data.get("robot") or {}).items():
-        parse_robot_id(rid, f"{source}: [robot.{rid!r}]")
-        if not isinstance(over, dict) or set(over) - {"bias_strafe_frac", "bias_turn_deg_per_m"}:
-            raise ConfigError(f"{source}: [robot.{rid!r}] may set only bias_strafe_frac and bias_turn_deg_per_m")
-        sub = _R(over, f"{source} [robot.{rid!r}]")
-        robots[rid] = RobotOverride(
-            sub.num("bias_strafe_frac", -1.0, 1.0) if "bias_strafe_frac" in over else None,
-            math.radians(sub.num("bias_turn_deg_per_m", -360.0, 360.0)) if "bias_turn_deg_per_m" in over else None,
-        )
+    f = _config.check(data, FieldFile, source, error=ConfigError)
+    ph, ex, od, lo, cam, rf = f.physics, f.execution, f.odometry, f.localization, f.camera, f.referee
     return FieldConfig(
-        physics=physics,
-        execution=execution,
-        odometry=odometry,
-        localization=loc,
-        head_noise=math.radians(r.nonneg("head.measure_noise_deg")),
-        camera=camera,
-        kick=kick,
-        models=models,
-        referee=referee,
-        lockstep_deadline_s=r.pos("lockstep.deadline_s"),
-        watchdog_s=r.pos("realtime.watchdog_s"),
-        camera_phase_spread=r.frac("realtime.camera_phase_spread_frac"),
-        robots=robots,
+        physics=PhysicsConfig(
+            step_hz=ph.step_hz,
+            substeps=ph.substeps,
+            iterations=ph.iterations,
+            ball_deceleration=ph.ball_deceleration_m_s2,
+            ball_stop_speed=ph.ball_stop_speed_m_s,
+            ball_max_speed=ph.ball_max_speed_m_s,
+            ball_friction=ph.ball_friction,
+            restitution_wall=ph.restitution_wall,
+            restitution_robot=ph.restitution_robot,
+            restitution_post=ph.restitution_post,
+            restitution_net=ph.restitution_net,
+            robot_friction=ph.robot_friction,
+            robot_corner_radius=ph.robot_corner_radius_m,
+            wall_thickness=ph.wall_thickness_m,
+            collision_slop=ph.collision_slop_m,
+        ),
+        execution=ExecutionConfig(
+            forward_noise_frac=ex.forward_noise_frac,
+            strafe_noise_frac=ex.strafe_noise_frac,
+            turn_noise_frac=ex.turn_noise_frac,
+            linear_noise_floor=ex.linear_noise_floor_m_s,
+            turn_noise_floor=math.radians(ex.turn_noise_floor_deg_s),
+            bias_strafe_frac=ex.bias_strafe_frac,
+            bias_turn_per_m=math.radians(ex.bias_turn_deg_per_m),
+        ),
+        odometry=OdometryConfig(
+            scale_error_frac=od.scale_error_frac,
+            trans_noise_frac=od.trans_noise_frac,
+            rot_noise_frac=od.rot_noise_frac,
+            rot_noise_per_m=math.radians(od.rot_noise_deg_per_m),
+            drift_per_m=math.radians(od.drift_deg_per_m),
+        ),
+        localization=LocalizationConfig(
+            sigma_xy=lo.sigma_xy_m,
+            sigma_theta=math.radians(lo.sigma_theta_deg),
+            correlation_time=lo.correlation_time_s,
+        ),
+        head_noise=math.radians(f.head.measure_noise_deg),
+        camera=CameraConfig(
+            pixel_noise_px=cam.pixel_noise_px,
+            area_noise_frac=cam.area_noise_frac,
+            miss_rate=cam.miss_rate,
+            min_area_px=cam.min_area_px,
+            near_plane=cam.near_plane_m,
+            occluders=frozenset(cam.occluders),
+        ),
+        kick=KickConfig(direction_noise=math.radians(f.kick.direction_noise_deg), speed_noise_frac=f.kick.speed_noise_frac),
+        models={name: _model(m, name, source) for name, m in f.model.items()},
+        referee=RefereeConfig(
+            initial_s=rf.initial_s,
+            ready_s=rf.ready_s,
+            set_s=rf.set_s,
+            match_duration_s=rf.match_duration_s,
+            kickoff_team=rf.kickoff_team,
+            kickoff_distance=rf.kickoff_distance_m,
+            leave_field_margin=rf.leave_field_margin_m,
+            penalty_s=rf.penalty_s,
+            penalty_reentry_x=rf.penalty_reentry_x_m,
+            min_placement_distance=rf.min_placement_distance_m,
+            placement_attempts=rf.placement_attempts,
+            goal_area_length=rf.spl.goal_area_length_m,
+            goal_area_width=rf.spl.goal_area_width_m,
+            kick_in_offset=rf.spl.kick_in_offset_m,
+            formation_x=tuple(rf.formation.x_frac),
+            formation_y=tuple(rf.formation.y_frac),
+        ),
+        lockstep_deadline_s=f.lockstep.deadline_s,
+        watchdog_s=f.realtime.watchdog_s,
+        camera_phase_spread=f.realtime.camera_phase_spread_frac,
+        robots={
+            rid: RobotOverride(
+                o.bias_strafe_frac,
+                None if o.bias_turn_deg_per_m is None else math.radians(o.bias_turn_deg_per_m),
+            )
+            for rid, o in f.robot.items()
+        },
         source=source,
     )
 
 
 def parse_robot_id(text: str, where: str = "robot id") -> tuple[str, int]:
     """``"blue/1"`` -> ``("blue", 1)``; raise :class:`ConfigError` otherwise."""
-    team, sep, num = str(text).partition("/")
-    if not sep or team not in ("blue", "red") or not num.isdigit() or not 1 <= int(num) <= 11:
+    rid = _robot_id(text)
+    if rid is None:
         raise ConfigError(f"{where}: {text!r} is not a robot id of the form blue/1 .. red/11")
-    return team, int(num)
+    return rid
 
 
 def default_config_text() -> str:
