@@ -33,17 +33,18 @@ import math
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
+from msgspec import Meta
 
 from team_runtime import config as _config
-from team_runtime.config import Schema
+from team_runtime.config import IntRange, NonNegative, Schema
 from team_runtime.geometry import wrap_angle
 from team_runtime.messages import GameState
 from team_runtime.specs import PitchSpec, RobotSpec, load_pitch, load_robot
 
-from .config import ConfigError, parse_robot_id
+from .config import parse_robot_id
 from .referee import Rules
 
 Value = tuple[float, float]  #: a uniform range; a fixed value has lo == hi
@@ -54,14 +55,35 @@ class ScenarioError(_config.ConfigError):
 
 
 # ---------------------------------------------------------------- file schema
-# The keys a scenario file may hold; placement rules, ranges and references
-# are checked by parse_scenario.
+# The keys a scenario file may hold, their types, ranges and the cross-key
+# rules (one placement form, references to robots that exist, a match takes
+# [teams]); parse_scenario only converts units and assembles.
 
-Range = float | list[float]  #: a value, or a uniform range [lo, hi]
+#: a value, or a uniform range [lo, hi] (lo <= hi, checked by the table holding it)
+Range = float | Annotated[list[float], Meta(min_length=2, max_length=2)]
+
+
+def _check_ranges(table: Any) -> None:
+    for k in table.__struct_fields__:
+        v = getattr(table, k)
+        if k != "between" and isinstance(v, list) and v[0] > v[1]:
+            raise ValueError(f"{k}: range [{v[0]}, {v[1]}] must be finite with lo <= hi")
+
+
+def _check_placement(p: Any) -> None:
+    """Exactly one placement form, with the keys it needs."""
+    forms = [k for k in ("x", "relative_to", "between") if getattr(p, k) is not None]
+    if len(forms) != 1:
+        raise ValueError(f"give exactly one of x/y, relative_to, between (got {forms or 'none'})")
+    needs = {"x": ("y",), "relative_to": ("distance", "bearing_deg"), "between": ("fraction",)}[forms[0]]
+    for k in needs:
+        if getattr(p, k) is None:
+            raise ValueError(f"{forms[0]} needs {k!r}")
+    _check_ranges(p)
 
 
 class TeamFile(Schema):
-    count: int  #: 1..11
+    count: IntRange(1, 11)
     model: str  #: robot spec name
 
 
@@ -71,42 +93,49 @@ class BallFile(Schema):
     relative_to: str | None = None  #: a robot id
     distance: Range | None = None  #: m
     bearing_deg: Range | None = None
-    between: list[str] | None = None  #: two references
+    between: Annotated[list[str], Meta(min_length=2, max_length=2)] | None = None  #: two references
     fraction: Range | None = None  #: along the segment
     lateral: Range | None = None  #: m, left of the segment
     vx: Range | None = None  #: m/s
     vy: Range | None = None
 
+    def __post_init__(self) -> None:
+        _check_placement(self)
+
 
 class ScenarioRobotFile(Schema):
     id: str  #: blue/1 .. red/11
-    model: str | None = None
-    role: str | None = None
+    model: str  #: a robot name or TOML path
+    role: str = ""
     x: Range | None = None
     y: Range | None = None
     relative_to: str | None = None
     distance: Range | None = None
     bearing_deg: Range | None = None
-    between: list[str] | None = None
+    between: Annotated[list[str], Meta(min_length=2, max_length=2)] | None = None
     fraction: Range | None = None
     lateral: Range | None = None
-    theta_deg: Range | None = None
+    theta_deg: Range = 0.0
     face: str | None = None  #: goal_opponent, goal_own, ball or a robot id
-    head_pan_deg: Range | None = None
-    head_nod_deg: Range | None = None
+    head_pan_deg: Range = 0.0
+    head_nod_deg: Range = 0.0
     bias_strafe_frac: float | None = None
     bias_turn_deg_per_m: float | None = None
+
+    def __post_init__(self) -> None:
+        parse_robot_id(self.id, "id")
+        _check_placement(self)
 
 
 class ScenarioFile(Schema):
     """``field_server/scenarios/*.toml`` (and a user's scenario file)."""
 
-    name: str | None = None
+    name: str | None = None  #: default: the file's stem
     description: str = ""
     source: str = ""  #: where the scenario comes from (paper, section)
-    mode: str = "scenario"  #: scenario or match
+    mode: Literal["scenario", "match"] = "scenario"
     pitch: str | None = None
-    start_state: str | None = None
+    start_state: GameState | None = None  #: default: initial for a match, playing for a scenario
     on_goal: str | None = None
     on_out: str | None = None
     duration_s: float | None = None
@@ -115,7 +144,36 @@ class ScenarioFile(Schema):
     ball: BallFile | None = None
     robots: list[ScenarioRobotFile] | None = None
     teams: dict[str, TeamFile] | None = None
-    min_separation_m: float | None = None
+    min_separation_m: NonNegative | None = None
+
+    def __post_init__(self) -> None:
+        if self.mode == "match":
+            if not self.teams:
+                raise ValueError("a match needs [teams] with blue/red = {count, model}")
+            for team in self.teams:
+                if team not in ("blue", "red"):
+                    raise ValueError(f"[teams.{team}]: expected blue/red = {{count = N, model = NAME}}")
+            if self.robots is not None:
+                raise ValueError("a match takes [teams], not [[robots]]")
+            ids = [f"{t}/{n}" for t, spec in self.teams.items() for n in range(1, spec.count + 1)]
+            robots: list[ScenarioRobotFile] = []
+        else:
+            if not self.robots:
+                raise ValueError("a scenario needs at least one [[robots]] entry")
+            robots = self.robots
+            ids = ["%s/%d" % parse_robot_id(r.id) for r in robots]
+        if len(set(ids)) != len(ids):
+            raise ValueError("duplicate robot ids")
+        names = set(ids) | {"ball"}
+        placed = ([("ball", self.ball)] if self.ball is not None else []) + list(zip(ids, robots))
+        for who, p in placed:
+            refs = [p.relative_to] if p.relative_to is not None else list(p.between or ())
+            for ref in refs:
+                if ref not in names or ref == who:
+                    raise ValueError(f"{who} is placed relative to {ref!r}, which is not another robot or the ball")
+        for who, r in zip(ids, robots):
+            if r.face is not None and r.face not in names | {"goal_opponent", "goal_own"}:
+                raise ValueError(f"{who} faces {r.face!r}, which is not a robot, the ball or goal_opponent/goal_own")
 
 
 @dataclass(frozen=True)
@@ -210,164 +268,73 @@ def shipped_scenarios() -> list[str]:
     return sorted(r.name.removesuffix(".toml") for r in _DIR.iterdir() if r.name.endswith(".toml"))
 
 
-def _value(v: Any, where: str, scale: float = 1.0) -> Value:
-    if isinstance(v, bool):
-        raise ScenarioError(f"{where}: expected a number or [lo, hi], got {v!r}")
-    if isinstance(v, (int, float)):
-        if not math.isfinite(v):
-            raise ScenarioError(f"{where}: must be finite, got {v!r}")
-        return (float(v) * scale, float(v) * scale)
-    if isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-        lo, hi = float(v[0]), float(v[1])
-        if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
-            raise ScenarioError(f"{where}: range [{lo}, {hi}] must be finite with lo <= hi")
-        return (lo * scale, hi * scale)
-    raise ScenarioError(f"{where}: expected a number or [lo, hi], got {v!r}")
+def _value(v: float | list[float], scale: float = 1.0) -> Value:
+    """A checked number or ``[lo, hi]`` as ``(lo, hi)``, times ``scale``."""
+    lo, hi = (v, v) if isinstance(v, (int, float)) else v
+    return (float(lo) * scale, float(hi) * scale)
 
 
-def _placement(d: dict, where: str) -> Placement:
+def _placement(p: BallFile | ScenarioRobotFile) -> Placement:
     deg = math.pi / 180.0
-    forms = [k for k in ("x", "relative_to", "between") if k in d]
-    if len(forms) != 1:
-        raise ScenarioError(f"{where}: give exactly one of x/y, relative_to, between (got {forms or 'none'})")
-    if "x" in d:
-        if "y" not in d:
-            raise ScenarioError(f"{where}: 'x' needs 'y'")
-        return Placement(x=_value(d["x"], f"{where}.x"), y=_value(d["y"], f"{where}.y"))
-    if "relative_to" in d:
-        ref = d["relative_to"]
-        if not isinstance(ref, str):
-            raise ScenarioError(f"{where}.relative_to: expected a robot id or 'ball'")
-        for k in ("distance", "bearing_deg"):
-            if k not in d:
-                raise ScenarioError(f"{where}: relative_to needs '{k}'")
-        return Placement(relative_to=ref, distance=_value(d["distance"], f"{where}.distance"), bearing=_value(d["bearing_deg"], f"{where}.bearing_deg", deg))
-    b = d["between"]
-    if not (isinstance(b, list) and len(b) == 2 and all(isinstance(x, str) for x in b)):
-        raise ScenarioError(f"{where}.between: expected two names")
-    if "fraction" not in d:
-        raise ScenarioError(f"{where}: between needs 'fraction'")
-    return Placement(between=(b[0], b[1]), fraction=_value(d["fraction"], f"{where}.fraction"), lateral=_value(d.get("lateral", 0.0), f"{where}.lateral"))
-
-
-_TOP_KEYS = {
-    "name", "description", "source", "mode", "pitch", "start_state", "on_goal", "on_out", "duration_s",
-    "penalties", "kickoff_team", "ball", "robots", "teams", "min_separation_m",
-}
-_ROBOT_KEYS = {
-    "id", "model", "role", "x", "y", "relative_to", "distance", "bearing_deg", "between", "fraction", "lateral",
-    "theta_deg", "face", "head_pan_deg", "head_nod_deg", "bias_strafe_frac", "bias_turn_deg_per_m",
-}
-_BALL_KEYS = {"x", "y", "relative_to", "distance", "bearing_deg", "between", "fraction", "lateral", "vx", "vy"}
+    if p.x is not None:
+        return Placement(x=_value(p.x), y=_value(p.y))
+    if p.relative_to is not None:
+        return Placement(relative_to=p.relative_to, distance=_value(p.distance), bearing=_value(p.bearing_deg, deg))
+    return Placement(between=(p.between[0], p.between[1]), fraction=_value(p.fraction), lateral=_value(p.lateral if p.lateral is not None else 0.0))
 
 
 def parse_scenario(data: dict, source: str) -> Scenario:
-    """Build a :class:`Scenario` from parsed TOML ``data`` (``source`` names it in errors)."""
-    unknown = set(data) - _TOP_KEYS
-    if unknown:
-        raise ScenarioError(f"{source}: unknown key(s) {sorted(unknown)}")
+    """Build a :class:`Scenario` from parsed TOML ``data`` (``source`` names it in errors), checked by :class:`ScenarioFile`."""
+    f = _config.check(data, ScenarioFile, source, error=ScenarioError)
     deg = math.pi / 180.0
-    mode = data.get("mode", "scenario")
-    if mode not in ("scenario", "match"):
-        raise ScenarioError(f"{source}: mode must be 'scenario' or 'match', got {mode!r}")
-    try:
-        start = GameState(data.get("start_state", "initial" if mode == "match" else "playing"))
-    except ValueError:
-        raise ScenarioError(f"{source}: start_state {data.get('start_state')!r} is not one of {[s.value for s in GameState]}") from None
+    match = f.mode == "match"
     try:
         rules = Rules(
-            start_state=start,
-            on_goal=data.get("on_goal", "kickoff" if mode == "match" else "finish"),
-            on_out=data.get("on_out", "place" if mode == "match" else "finish"),
-            duration_s=float(data["duration_s"]) if "duration_s" in data else None,
-            penalties=bool(data.get("penalties", mode == "match")),
-            kickoff_team=data.get("kickoff_team", "blue"),
+            start_state=f.start_state if f.start_state is not None else GameState.INITIAL if match else GameState.PLAYING,
+            on_goal=f.on_goal if f.on_goal is not None else "kickoff" if match else "finish",
+            on_out=f.on_out if f.on_out is not None else "place" if match else "finish",
+            duration_s=f.duration_s,
+            penalties=f.penalties if f.penalties is not None else match,
+            kickoff_team=f.kickoff_team if f.kickoff_team is not None else "blue",
         )
     except (ValueError, TypeError) as exc:
         raise ScenarioError(f"{source}: {exc}") from None
     robots: list[ScenarioRobot] = []
-    if mode == "match":
-        teams = data.get("teams")
-        if not isinstance(teams, dict) or not teams:
-            raise ScenarioError(f"{source}: a match needs [teams] with blue/red = {{count, model}}")
-        for team, spec in teams.items():
-            if team not in ("blue", "red") or not isinstance(spec, dict):
-                raise ScenarioError(f"{source}: teams.{team}: expected blue/red = {{count = N, model = NAME}}")
-            count, model = spec.get("count"), spec.get("model")
-            if not isinstance(count, int) or isinstance(count, bool) or not 1 <= count <= 11 or not isinstance(model, str):
-                raise ScenarioError(f"{source}: teams.{team}: count must be 1..11 and model a robot name")
-            for n in range(1, count + 1):
-                robots.append(ScenarioRobot(team, n, model, Placement()))
-        if "robots" in data:
-            raise ScenarioError(f"{source}: a match takes [teams], not [[robots]]")
+    if match:
+        for team, spec in (f.teams or {}).items():
+            robots += [ScenarioRobot(team, n, spec.model, Placement()) for n in range(1, spec.count + 1)]
     else:
-        raw = data.get("robots")
-        if not isinstance(raw, list) or not raw:
-            raise ScenarioError(f"{source}: a scenario needs at least one [[robots]] entry")
-        for i, r in enumerate(raw):
-            where = f"{source} robots[{i}]"
-            if not isinstance(r, dict):
-                raise ScenarioError(f"{where}: expected a table")
-            bad = set(r) - _ROBOT_KEYS
-            if bad:
-                raise ScenarioError(f"{where}: unknown key(s) {sorted(bad)}")
-            try:
-                team, number = parse_robot_id(r.get("id", ""), where)
-            except ConfigError as exc:
-                raise ScenarioError(str(exc)) from None
-            if not isinstance(r.get("model"), str):
-                raise ScenarioError(f"{where}: 'model' (robot name or TOML path) is required")
-            face = r.get("face")
-            if face is not None and not isinstance(face, str):
-                raise ScenarioError(f"{where}.face: expected a name")
+        for r in f.robots or ():
+            team, number = parse_robot_id(r.id)
             robots.append(
                 ScenarioRobot(
-                    team, number, r["model"], _placement(r, where),
-                    theta=_value(r.get("theta_deg", 0.0), f"{where}.theta_deg", deg),
-                    face=face,
-                    head_pan=_value(r.get("head_pan_deg", 0.0), f"{where}.head_pan_deg", deg),
-                    head_nod=_value(r.get("head_nod_deg", 0.0), f"{where}.head_nod_deg", deg),
-                    bias_strafe_frac=float(r["bias_strafe_frac"]) if "bias_strafe_frac" in r else None,
-                    bias_turn_per_m=float(r["bias_turn_deg_per_m"]) * deg if "bias_turn_deg_per_m" in r else None,
-                    role=str(r.get("role", "")),
+                    team, number, r.model, _placement(r),
+                    theta=_value(r.theta_deg, deg),
+                    face=r.face,
+                    head_pan=_value(r.head_pan_deg, deg),
+                    head_nod=_value(r.head_nod_deg, deg),
+                    bias_strafe_frac=r.bias_strafe_frac,
+                    bias_turn_per_m=r.bias_turn_deg_per_m * deg if r.bias_turn_deg_per_m is not None else None,
+                    role=r.role,
                 )
             )
-    ids = [r.rid for r in robots]
-    if len(set(ids)) != len(ids):
-        raise ScenarioError(f"{source}: duplicate robot ids")
-    names = {r.name for r in robots} | {"ball"}
-    ball = Placement(x=(0.0, 0.0), y=(0.0, 0.0))
-    bvx = bvy = (0.0, 0.0)
-    if "ball" in data:
-        b = data["ball"]
-        bad = set(b) - _BALL_KEYS
-        if bad:
-            raise ScenarioError(f"{source} [ball]: unknown key(s) {sorted(bad)}")
-        ball = _placement(b, f"{source} [ball]")
-        bvx = _value(b.get("vx", 0.0), f"{source} ball.vx")
-        bvy = _value(b.get("vy", 0.0), f"{source} ball.vy")
-    for who, p in [("ball", ball)] + [(r.name, r.place) for r in robots]:
-        for ref in p.refs():
-            if ref not in names or ref == who:
-                raise ScenarioError(f"{source}: {who} is placed relative to {ref!r}, which is not another robot or the ball")
-    for r in robots:
-        if r.face is not None and r.face not in names | {"goal_opponent", "goal_own"}:
-            raise ScenarioError(f"{source}: {r.name} faces {r.face!r}, which is not a robot, the ball or goal_opponent/goal_own")
-    sep = data.get("min_separation_m")
-    if sep is not None and (isinstance(sep, bool) or not isinstance(sep, (int, float)) or sep < 0):
-        raise ScenarioError(f"{source}: min_separation_m must be a number >= 0")
+    ball, bvx, bvy = Placement(x=(0.0, 0.0), y=(0.0, 0.0)), (0.0, 0.0), (0.0, 0.0)
+    if f.ball is not None:
+        ball = _placement(f.ball)
+        bvx = _value(f.ball.vx if f.ball.vx is not None else 0.0)
+        bvy = _value(f.ball.vy if f.ball.vy is not None else 0.0)
     return Scenario(
-        name=str(data.get("name", Path(source).stem)),
-        description=str(data.get("description", "")),
-        source=str(data.get("source", "")),
-        mode=mode,
-        pitch=data.get("pitch"),
+        name=f.name if f.name is not None else Path(source).stem,
+        description=f.description,
+        source=f.source,
+        mode=f.mode,
+        pitch=f.pitch,
         rules=rules,
         robots=tuple(robots),
         ball=ball,
         ball_vx=bvx,
         ball_vy=bvy,
-        min_separation=float(sep) if sep is not None else None,
+        min_separation=f.min_separation_m,
         file=source,
     )
 
@@ -383,7 +350,6 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         if not (_DIR / f"{name_or_path}.toml").is_file():
             raise ScenarioError(f"unknown scenario {str(name_or_path)!r}; shipped: {', '.join(shipped_scenarios())}")
         data, source = _config.read_resource("field_server", f"scenarios/{name_or_path}.toml", error=ScenarioError)
-    _config.check(data, ScenarioFile, source, error=ScenarioError)
     return parse_scenario(data, source)
 
 

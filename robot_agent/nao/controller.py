@@ -31,7 +31,6 @@ import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
 
 from team_runtime.geometry import HEAD_MIN_RANGE, head_angles, to_robot, wrap_angle
 from team_runtime.messages import BallEstimate, Command, Kick, Perception, Pose2D

@@ -260,9 +260,13 @@ def _walk(data: Any, tp: Any, path: tuple[str | int, ...], source: str, error: t
                 _walk(v, vt, path + (i,), source, error)
             return
     if origin in (typing.Union, types.UnionType):
-        structs = [a for a in typing.get_args(base) if _is_struct(_strip(a))]
+        arms = [a for a in typing.get_args(base) if a is not type(None)]
+        structs = [a for a in arms if _is_struct(_strip(a))]
         if len(structs) == 1 and isinstance(data, dict):
             _walk(data, structs[0], path, source, error)
+            return
+        if len(arms) == 1:  # an optional value: what it is when given
+            _walk(data, arms[0], path, source, error)
             return
     try:
         msgspec.convert(data, tp)
