@@ -51,10 +51,11 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from field_server.scenario import ScenarioError, load_scenario
 from team_runtime import config as _config
+from team_runtime.config import IntRange, NonNegative, NonNegativeInt, Positive
 from team_runtime import security as S
 from team_runtime.bus import BusConfig, free_port, secure_config
 from team_runtime.messages import MAX_ROBOT_NUMBER
@@ -83,14 +84,18 @@ class MatchFileError(_config.ConfigError):
 # flags without the dashes, e.g. wait_timeout = 30.0 -> --wait-timeout 30.0).
 
 
+RESTART_WHEN = ("never", "on-failure", "always")
+Restart = Literal[RESTART_WHEN]  #: when an agent that ended is started again
+
+
 class MatchTableFile(_config.Schema):
     scenario: str  #: shipped name or a TOML path (relative to the match file)
-    duration_s: float  #: simulated seconds, > 0
+    duration_s: Positive  #: simulated seconds
     field: str = "match"  #: field name (key prefix)
     pitch: str = "four-legged"
-    mode: str = "lockstep"  #: lockstep or realtime
+    mode: Literal["lockstep", "realtime"] = "lockstep"
     seed: int = 0
-    port: int = 0  #: router port on 127.0.0.1; 0 picks a free one
+    port: IntRange(0, 65535) = 0  #: router port on 127.0.0.1; 0 picks a free one
     # field-server options passed through
     robots: str | None = None
     config: str | None = None  #: field-server TOML over field_server/field.toml
@@ -101,17 +106,17 @@ class MatchTableFile(_config.Schema):
     wait_agents: int | None = None
     wait_timeout: float | None = None  #: s
     # supervision of the agents (each [[agent]] may override)
-    restart: str = "on-failure"  #: never | on-failure | always
-    max_restarts: int = 3  #: restarts of one agent in a match at most
-    restart_backoff_s: float = 0.5  #: wall seconds before the first restart; doubles with each further one
+    restart: Restart = "on-failure"
+    max_restarts: NonNegativeInt = 3  #: restarts of one agent in a match at most
+    restart_backoff_s: NonNegative = 0.5  #: wall seconds before the first restart; doubles with each further one
 
 
 class AgentTableFile(_config.Schema):
-    team: str
-    number: int
+    team: Literal[TEAMS]
+    number: IntRange(1, MAX_ROBOT_NUMBER)
     model: str = "aibo-ers7"
     casebase: str | None = None  #: SQLite casebase (relative to the match file)
-    mode: str = "play"  #: learn, demonstrate, play or expert
+    mode: Literal[AGENT_MODES] = "play"
     # agent options passed through
     hierarchy: str | None = None
     discretization: str | None = None
@@ -119,15 +124,14 @@ class AgentTableFile(_config.Schema):
     behaviour: str | None = None
     stats_out: str | None = None
     # supervision (default: the [match] values)
-    restart: str | None = None
-    max_restarts: int | None = None
-    restart_backoff_s: float | None = None
+    restart: Restart | None = None
+    max_restarts: NonNegativeInt | None = None
+    restart_backoff_s: NonNegative | None = None
 
 
 #: [match] keys passed to the field server as options, [[agent]] keys passed to the agent
 FIELD_PASS_THROUGH = ("robots", "config", "ticks", "deadline", "watchdog", "speed", "wait_agents", "wait_timeout")
 AGENT_PASS_THROUGH = ("hierarchy", "discretization", "teleop", "behaviour", "stats_out")
-RESTART_WHEN = ("never", "on-failure", "always")
 #: what a launch writes into its output folder and replaces on the next run (recordings are never replaced)
 LAUNCH_OWNED = ("agents", "summary.json", "credentials")
 CREDENTIALS_DIR = "credentials"  #: generated Zenoh users of a secured launch (files 0600) inside its output folder
@@ -145,6 +149,13 @@ class MatchFile(_config.Schema):
     match: MatchTableFile
     agent: list[AgentTableFile] = []
     security: SecurityTableFile | None = None
+
+    def __post_init__(self) -> None:
+        seen = set()
+        for i, a in enumerate(self.agent):
+            if (a.team, a.number) in seen:
+                raise ValueError(f"[agent #{i + 1}]: robot {a.team}/{a.number} appears twice")
+            seen.add((a.team, a.number))
 
 
 @dataclass(frozen=True)
@@ -221,36 +232,18 @@ def load_security(p: Path, table: "SecurityTableFile | None") -> SecuritySpec:
 def load_match(path: str | Path) -> MatchSpec:
     """Read and check a whole match file before anything starts.
 
-    Every key is known (the schema), and every value is usable: teams and
-    shirt numbers, robot models and the pitch (their spec files load),
-    the scenario (it loads), modes and restart policies.  The first problem
+    Every key is known and every value in range (the schema: teams, shirt
+    numbers, modes, restart policies, no robot twice); here the robot models
+    and the pitch (their spec files load) and the scenario (it loads).  The first problem
     found is raised as a :class:`MatchFileError` naming the file and entry.
     """
     p = Path(path)
     f = _config.load(p, MatchFile, error=MatchFileError)
     m = f.match
-    if m.mode not in ("lockstep", "realtime"):
-        raise MatchFileError(f"{p}: [match].mode must be lockstep or realtime, got {m.mode!r}")
-    if not m.duration_s > 0:
-        raise MatchFileError(f"{p}: [match].duration_s must be > 0, got {m.duration_s}")
-    if not 0 <= m.port <= 65535:
-        raise MatchFileError(f"{p}: [match].port must be 0..65535, got {m.port}")
-    default_policy = RestartPolicy(m.restart, m.max_restarts, m.restart_backoff_s)
-    _check_policy(p, "[match]", default_policy)
     agents = []
-    seen = set()
     models: dict[str, None] = {}
     for i, a in enumerate(f.agent):
-        where = f"[[agent]] #{i + 1}"
-        if a.team not in TEAMS:
-            raise MatchFileError(f"{p}: {where}.team must be one of {', '.join(TEAMS)}, got {a.team!r}")
-        if not 1 <= a.number <= MAX_ROBOT_NUMBER:
-            raise MatchFileError(f"{p}: {where}.number must be 1..{MAX_ROBOT_NUMBER}, got {a.number}")
-        if (a.team, a.number) in seen:
-            raise MatchFileError(f"{p}: {where}: robot {a.team}/{a.number} appears twice")
-        seen.add((a.team, a.number))
-        if a.mode not in AGENT_MODES:
-            raise MatchFileError(f"{p}: {where}.mode must be one of {', '.join(AGENT_MODES)}, got {a.mode!r}")
+        where = f"[agent #{i + 1}]"
         if a.model not in models:
             try:
                 load_robot(a.model)
@@ -263,7 +256,6 @@ def load_match(path: str | Path) -> MatchSpec:
         policy = RestartPolicy(a.restart if a.restart is not None else m.restart,
                                a.max_restarts if a.max_restarts is not None else m.max_restarts,
                                a.restart_backoff_s if a.restart_backoff_s is not None else m.restart_backoff_s)
-        _check_policy(p, where, policy)
         extra = {k: getattr(a, k) for k in AGENT_PASS_THROUGH if getattr(a, k) is not None}
         agents.append(AgentSpec(a.team, a.number, a.model, cb, a.mode, extra, policy))
     try:
@@ -290,15 +282,6 @@ def load_match(path: str | Path) -> MatchSpec:
         source=p,
         security=load_security(p, f.security),
     )
-
-
-def _check_policy(p: Path, where: str, policy: "RestartPolicy") -> None:
-    if policy.when not in RESTART_WHEN:
-        raise MatchFileError(f"{p}: {where}.restart must be one of {', '.join(RESTART_WHEN)}, got {policy.when!r}")
-    if policy.max_restarts < 0:
-        raise MatchFileError(f"{p}: {where}.max_restarts must be >= 0, got {policy.max_restarts}")
-    if not policy.backoff_s >= 0:
-        raise MatchFileError(f"{p}: {where}.restart_backoff_s must be >= 0, got {policy.backoff_s}")
 
 
 def _opts(extra: dict[str, Any]) -> list[str]:

@@ -56,9 +56,9 @@ def test_match_file_parsed_and_commands_built(tmp_path):
     "text,words",
     [
         ("[match]\nscenario='x'\n", "duration_s"),
-        ("[match]\nscenario='x'\nduration_s=1\nmode='fast'\n", "lockstep or realtime"),
-        ("[match]\nscenario='x'\nduration_s=1\n[[agent]]\nteam='blue'\nnumber=1\nmode='dance'\n", "mode must be one of"),
-        ("[match]\nscenario='x'\nduration_s=1\n[[agent]]\nteam='blue'\nnumber=1\n[[agent]]\nteam='blue'\nnumber=1\n", "appears twice"),
+        ("[match]\nscenario='x'\nduration_s=1\nmode='fast'\n", r"\[match\]\.mode = 'fast': must be one of 'lockstep', 'realtime'"),
+        ("[match]\nscenario='x'\nduration_s=1\n[[agent]]\nteam='blue'\nnumber=1\nmode='dance'\n", r"\[agent #1\]\.mode = 'dance': must be one of"),
+        ("[match]\nscenario='x'\nduration_s=1\n[[agent]]\nteam='blue'\nnumber=1\n[[agent]]\nteam='blue'\nnumber=1\n", r"\[agent #2\]: robot blue/1 appears twice"),
         ("not toml [", "not valid TOML"),
     ],
 )
