@@ -361,85 +361,23 @@ def _model(m: ModelFile, name: str, source: str) -> ModelParams:
 
 def _build(data: dict, source: str) -> FieldConfig:
     f = _config.check(data, FieldFile, source, error=ConfigError)
-    ph, ex, od, lo, cam, rf = f.physics, f.execution, f.odometry, f.localization, f.camera, f.referee
+    rf = f.referee
     return FieldConfig(
-        physics=PhysicsConfig(
-            step_hz=ph.step_hz,
-            substeps=ph.substeps,
-            iterations=ph.iterations,
-            ball_deceleration=ph.ball_deceleration_m_s2,
-            ball_stop_speed=ph.ball_stop_speed_m_s,
-            ball_max_speed=ph.ball_max_speed_m_s,
-            ball_friction=ph.ball_friction,
-            restitution_wall=ph.restitution_wall,
-            restitution_robot=ph.restitution_robot,
-            restitution_post=ph.restitution_post,
-            restitution_net=ph.restitution_net,
-            robot_friction=ph.robot_friction,
-            robot_corner_radius=ph.robot_corner_radius_m,
-            wall_thickness=ph.wall_thickness_m,
-            collision_slop=ph.collision_slop_m,
-        ),
-        execution=ExecutionConfig(
-            forward_noise_frac=ex.forward_noise_frac,
-            strafe_noise_frac=ex.strafe_noise_frac,
-            turn_noise_frac=ex.turn_noise_frac,
-            linear_noise_floor=ex.linear_noise_floor_m_s,
-            turn_noise_floor=math.radians(ex.turn_noise_floor_deg_s),
-            bias_strafe_frac=ex.bias_strafe_frac,
-            bias_turn_per_m=math.radians(ex.bias_turn_deg_per_m),
-        ),
-        odometry=OdometryConfig(
-            scale_error_frac=od.scale_error_frac,
-            trans_noise_frac=od.trans_noise_frac,
-            rot_noise_frac=od.rot_noise_frac,
-            rot_noise_per_m=math.radians(od.rot_noise_deg_per_m),
-            drift_per_m=math.radians(od.drift_deg_per_m),
-        ),
-        localization=LocalizationConfig(
-            sigma_xy=lo.sigma_xy_m,
-            sigma_theta=math.radians(lo.sigma_theta_deg),
-            correlation_time=lo.correlation_time_s,
-        ),
+        physics=_config.build(PhysicsConfig, f.physics),
+        execution=_config.build(ExecutionConfig, f.execution),
+        odometry=_config.build(OdometryConfig, f.odometry),
+        localization=_config.build(LocalizationConfig, f.localization),
         head_noise=math.radians(f.head.measure_noise_deg),
-        camera=CameraConfig(
-            pixel_noise_px=cam.pixel_noise_px,
-            area_noise_frac=cam.area_noise_frac,
-            miss_rate=cam.miss_rate,
-            min_area_px=cam.min_area_px,
-            near_plane=cam.near_plane_m,
-            occluders=frozenset(cam.occluders),
-        ),
-        kick=KickConfig(direction_noise=math.radians(f.kick.direction_noise_deg), speed_noise_frac=f.kick.speed_noise_frac),
+        camera=_config.build(CameraConfig, f.camera, occluders=frozenset(f.camera.occluders)),
+        kick=_config.build(KickConfig, f.kick),
         models={name: _model(m, name, source) for name, m in f.model.items()},
-        referee=RefereeConfig(
-            initial_s=rf.initial_s,
-            ready_s=rf.ready_s,
-            set_s=rf.set_s,
-            match_duration_s=rf.match_duration_s,
-            kickoff_team=rf.kickoff_team,
-            kickoff_distance=rf.kickoff_distance_m,
-            leave_field_margin=rf.leave_field_margin_m,
-            penalty_s=rf.penalty_s,
-            penalty_reentry_x=rf.penalty_reentry_x_m,
-            min_placement_distance=rf.min_placement_distance_m,
-            placement_attempts=rf.placement_attempts,
-            goal_area_length=rf.spl.goal_area_length_m,
-            goal_area_width=rf.spl.goal_area_width_m,
-            kick_in_offset=rf.spl.kick_in_offset_m,
-            formation_x=tuple(rf.formation.x_frac),
-            formation_y=tuple(rf.formation.y_frac),
+        referee=_config.build(
+            RefereeConfig, rf, rf.spl, formation_x=tuple(rf.formation.x_frac), formation_y=tuple(rf.formation.y_frac)
         ),
         lockstep_deadline_s=f.lockstep.deadline_s,
         watchdog_s=f.realtime.watchdog_s,
         camera_phase_spread=f.realtime.camera_phase_spread_frac,
-        robots={
-            rid: RobotOverride(
-                o.bias_strafe_frac,
-                None if o.bias_turn_deg_per_m is None else math.radians(o.bias_turn_deg_per_m),
-            )
-            for rid, o in f.robot.items()
-        },
+        robots={rid: _config.build(RobotOverride, o) for rid, o in f.robot.items()},
         source=source,
     )
 

@@ -79,13 +79,15 @@ class WorldBallFile(Schema):
 
 
 class WorldRobotsFile(Schema):
-    associate_m: Positive
-    smoothing: Fraction
-    stale_after_s: Positive
-    visible_margin: Range(0.0, 0.5)
-    max_visible_m: Positive
-    misses_to_drop: IntRange(1, 10_000)
-    share_max_age_s: Positive
+    """``[robots]``: the tracks of the robots seen (the file says what each number does)."""
+
+    associate_m: Positive  #: a same-team sighting this close updates a track
+    smoothing: Fraction  #: of a track's position by a new own-camera sighting
+    stale_after_s: Positive  #: a track not confirmed for this long is dropped
+    visible_margin: Range(0.0, 0.5)  #: normalized image units
+    max_visible_m: Positive  #: a track nearer than this should be in view
+    misses_to_drop: IntRange(1, 10_000)  #: frames in a row not seen while in view
+    share_max_age_s: Positive  #: own sightings at most this old are shared
     same_robot_m: Positive
 
 
@@ -108,38 +110,40 @@ class RecorderFile(Schema):
 
 
 class ExpertFile(Schema):
-    speed_fraction: Fraction
-    min_forward_fraction: Fraction
-    slow_radius_m: Positive
+    """``[expert]``: the scripted expert's approach, avoidance, memory and search (m, deg, s, fractions of walk limits)."""
+
+    speed_fraction: Fraction  #: cruise forward speed, of walk.forward_max
+    min_forward_fraction: Fraction  #: forward speed close to the ball, of the cruise speed
+    slow_radius_m: Positive  #: start slowing down within this ball distance
     reach_m: Positive
     reach_bearing_deg: Range(0.0, 180.0)
-    turn_gain: Positive
-    turn_in_place_deg: Range(0.0, 180.0)
-    back_fraction: Fraction
-    strafe_gain: Range(0.0, 10.0)
+    turn_gain: Positive  #: rad/s of turn per rad of heading error
+    turn_in_place_deg: Range(0.0, 180.0)  #: beyond this heading error: walk along the field, face the target
+    back_fraction: Fraction  #: of walk.backward_max when walking along a field that points back
+    strafe_gain: Range(0.0, 10.0)  #: of walk.strafe_max per unit sine of the heading error
     side_offset_max_m: Range(0.0, 10.0)
-    side_offset_gain: Range(0.0, 10.0)
-    rival_consider_m: Positive
-    side_hysteresis_m: Range(0.0, 10.0)
+    side_offset_gain: Range(0.0, 10.0)  #: offset per metre of ball distance
+    rival_consider_m: Positive  #: a rival this close to the ball decides the approach side
+    side_hysteresis_m: Range(0.0, 10.0)  #: a robot nearer than this to the line keeps the side chosen before
     repulse_influence_m: Positive
     repulse_gain: Range(0.0, 100.0)
     block_gap_m: Range(0.0, 10.0)
     wall_clearance_m: Positive
     tangential_fraction: Range(0.0, 10.0)
-    robot_radius_m: Positive
+    robot_radius_m: Positive  #: of every robot: half the diagonal of the Aibo footprint 0.32 x 0.18 m (robot spec)
     memory_s: Positive
-    max_robot_range_m: Positive
-    associate_m: Positive
+    max_robot_range_m: Positive  #: sightings beyond this are ignored
+    associate_m: Positive  #: a new sighting this close to a remembered robot replaces it
     occlusion_margin_m: Range(0.0, 10.0)
     visible_margin: Range(0.0, 0.5)
     look_ahead_margin_deg: Range(0.0, 90.0)
     peek_bearing_deg: Range(0.0, 180.0)
     peek_range_m: Positive
-    peek_strafe_fraction: Fraction
-    peek_beyond_m: Positive
-    peek_max_s: Positive
+    peek_strafe_fraction: Fraction  #: of walk.strafe_max
+    peek_beyond_m: Positive  #: the head looks this far past the robot ahead
+    peek_max_s: Positive  #: then give up peeking and search (head sweep, body turn)
     relocate_after_s: Positive
-    relocate_radius_m: Positive
+    relocate_radius_m: Positive  #: close enough to the centre spot: search there
 
 
 class TeleopFile(Schema):

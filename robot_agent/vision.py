@@ -107,28 +107,12 @@ def load_vision_config(path: str | Path | None = None) -> VisionConfig:
     from .schemas import VisionFile
 
     f, source = _config.load_file(path, "robot_agent", "vision.toml", VisionFile, error=ConfigError)
-    cm, tr, se = f.camera_model, f.tracking, f.search
+    cm = f.camera_model
     grid = np.geomspace(cm.robot_range_min_m, cm.robot_range_max_m, cm.robot_range_steps)
     grid.setflags(write=False)
-    return VisionConfig(
-        robot_centroid_height_fraction=cm.robot_centroid_height_fraction,
-        robot_cross_section_fraction=cm.robot_cross_section_fraction,
-        max_plane_range=cm.max_plane_range_m,
-        robot_range_grid=grid,
-        robot_v_sigma=cm.robot_v_sigma,
-        robot_log_area_sigma=cm.robot_log_area_sigma,
-        robot_edge_margin=cm.robot_edge_margin,
-        gain=tr.gain,
-        idle_nod=math.radians(tr.idle_nod_deg),
-        reach_tolerance=math.radians(tr.reach_tolerance_deg),
-        sweep_speed=math.radians(se.sweep_speed_deg_s),
-        pan_fraction=se.pan_fraction,
-        nod_levels=tuple(math.radians(x) for x in se.nod_levels_deg),
-        turn_fraction=se.turn_fraction,
-        turn_delay=se.turn_delay_s,
-        focus=dict(f.focus),
-        camera_forward=dict(f.camera_forward_m),
-        source=source,
+    return _config.build(
+        VisionConfig, cm, f.tracking, f.search,
+        robot_range_grid=grid, focus=dict(f.focus), camera_forward=dict(f.camera_forward_m), source=source,
     )
 
 

@@ -135,30 +135,7 @@ class WorldConfig:
 def load_world_config(path: str | Path | None = None) -> WorldConfig:
     """Load ``world.toml`` (the shipped one when ``path`` is None); ranges are :class:`~robot_agent.schemas.WorldFile`'s."""
     f, source = _config.load_file(path, "robot_agent", "world.toml", WorldFile, error=ConfigError)
-    p, b, r, t = f.pose, f.ball, f.robots, f.team
-    return WorldConfig(
-        loc_sigma_xy=p.loc_sigma_xy_m,
-        loc_sigma_theta=math.radians(p.loc_sigma_theta_deg),
-        odom_sigma_xy_floor=p.odom_sigma_xy_floor_m,
-        odom_sigma_xy_fraction=p.odom_sigma_xy_fraction,
-        odom_sigma_theta_floor=math.radians(p.odom_sigma_theta_floor_deg),
-        odom_sigma_theta_fraction=p.odom_sigma_theta_fraction,
-        odom_sigma_theta_per_m=math.radians(p.odom_sigma_theta_per_m_deg),
-        gate_chi2=p.gate_chi2,
-        relocalize_after=p.relocalize_after,
-        mate_ball_max_age=b.mate_ball_max_age_s,
-        associate=r.associate_m,
-        smoothing=r.smoothing,
-        stale_after=r.stale_after_s,
-        visible_margin=r.visible_margin,
-        max_visible=r.max_visible_m,
-        misses_to_drop=r.misses_to_drop,
-        share_max_age=r.share_max_age_s,
-        same_robot=r.same_robot_m,
-        mate_stale_after=t.mate_stale_after_s,
-        rivals=dict(t.rivals),
-        source=source,
-    )
+    return _config.build(WorldConfig, f.pose, f.ball, f.robots, f.team, rivals=dict(f.team.rivals), source=source)
 
 
 # --------------------------------------------------------------------------- representations

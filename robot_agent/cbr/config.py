@@ -16,7 +16,6 @@ the file and the key.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -237,35 +236,14 @@ class CbrConfig:
 def load_config(path: str | Path | None = None) -> CbrConfig:
     """Load ``cbr.toml`` (the shipped one by default); ranges are :class:`CbrFile`'s."""
     f, source = load_cbr_file(path, "cbr.toml", CbrFile)
-    rt, at, et, mt, st = f.retrieval, f.adapt, f.efficiency, f.maintain, f.store
     return CbrConfig(
-        retrieval=RetrievalConfig(tie_tolerance=rt.tie_tolerance, min_candidates=rt.min_candidates, dtype=rt.dtype),
-        adapt=AdaptConfig(
-            distance_exact=at.distance_exact,
-            distance_full=at.distance_full,
-            attraction_gain=at.attraction_gain,
-            repulsion_gain=at.repulsion_gain,
-            repulsion_range=at.repulsion_range,
-            repulsion_rho_min=at.repulsion_rho_min,
-            repulsion_max=at.repulsion_max,
-            turn_full_angle=math.radians(at.turn_full_angle_deg),
-        ),
-        efficiency=EfficiencyConfig(
-            smoothness_gain=et.smoothness_gain,
-            safety_gain=et.safety_gain,
-            directness_gain=et.directness_gain,
-            decision_period=et.decision_period_s,
-            trajectory_half_angle=math.radians(et.trajectory_half_angle_deg),
-        ),
+        retrieval=_config.build(RetrievalConfig, f.retrieval),
+        adapt=_config.build(AdaptConfig, f.adapt),
+        efficiency=_config.build(EfficiencyConfig, f.efficiency),
         eta_threshold=f.retain.eta_threshold,
         motion_levels=f.vote.motion_levels,
-        maintain=MaintainConfig(
-            null_motion_epsilon=mt.null_motion_epsilon,
-            oscillation_distance=mt.oscillation_distance,
-            oscillation_cosine=mt.oscillation_cosine,
-            oscillation_window=mt.oscillation_window,
-        ),
-        store=StoreConfig(synchronous=st.synchronous, busy_timeout_ms=st.busy_timeout_ms),
+        maintain=_config.build(MaintainConfig, f.maintain),
+        store=_config.build(StoreConfig, f.store),
         source=source,
     )
 

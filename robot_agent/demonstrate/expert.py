@@ -73,6 +73,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from team_runtime import config as _config
 from team_runtime.geometry import angle_distance, to_field, to_robot
 from team_runtime.messages import Command, ObjectKind, Perception, Pose2D
 from team_runtime.specs import PitchSpec, RobotSpec
@@ -132,41 +133,7 @@ class ExpertConfig:
 
 def load_expert_config(path: str | Path | None = None) -> ExpertConfig:
     """``[expert]`` of ``demonstrate.toml`` (the shipped one when ``path`` is None); ranges are :class:`~robot_agent.schemas.ExpertFile`'s."""
-    e = load_demonstrate_file(path).expert
-    return ExpertConfig(
-        speed_fraction=e.speed_fraction,
-        min_forward_fraction=e.min_forward_fraction,
-        slow_radius=e.slow_radius_m,
-        reach=e.reach_m,
-        reach_bearing=math.radians(e.reach_bearing_deg),
-        turn_gain=e.turn_gain,
-        turn_in_place=math.radians(e.turn_in_place_deg),
-        back_fraction=e.back_fraction,
-        strafe_gain=e.strafe_gain,
-        side_offset_max=e.side_offset_max_m,
-        side_offset_gain=e.side_offset_gain,
-        rival_consider=e.rival_consider_m,
-        side_hysteresis=e.side_hysteresis_m,
-        repulse_influence=e.repulse_influence_m,
-        repulse_gain=e.repulse_gain,
-        block_gap=e.block_gap_m,
-        wall_clearance=e.wall_clearance_m,
-        tangential_fraction=e.tangential_fraction,
-        robot_radius=e.robot_radius_m,
-        memory=e.memory_s,
-        max_robot_range=e.max_robot_range_m,
-        associate=e.associate_m,
-        occlusion_margin=e.occlusion_margin_m,
-        visible_margin=e.visible_margin,
-        look_ahead_margin=math.radians(e.look_ahead_margin_deg),
-        peek_bearing=math.radians(e.peek_bearing_deg),
-        peek_range=e.peek_range_m,
-        peek_strafe_fraction=e.peek_strafe_fraction,
-        peek_beyond=e.peek_beyond_m,
-        peek_max=e.peek_max_s,
-        relocate_after=e.relocate_after_s,
-        relocate_radius=e.relocate_radius_m,
-    )
+    return _config.build(ExpertConfig, load_demonstrate_file(path).expert)
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import IO, Iterable
 
+from team_runtime import config as _config
 from team_runtime.messages import Command, Kick, ObjectKind, Perception
 from team_runtime.specs import PitchSpec, RobotSpec, WalkSpec
 
@@ -111,12 +112,7 @@ class TeleopConfig:
 
 def load_teleop_config(path: str | Path | None = None) -> TeleopConfig:
     """``[teleop]`` of ``demonstrate.toml``; ranges are :class:`~robot_agent.schemas.TeleopFile`'s."""
-    t = load_demonstrate_file(path).teleop
-    return TeleopConfig(
-        forward_step_fraction=t.forward_step_fraction,
-        strafe_step_fraction=t.strafe_step_fraction,
-        turn_step_fraction=t.turn_step_fraction,
-    )
+    return _config.build(TeleopConfig, load_demonstrate_file(path).teleop)
 
 
 @dataclass(frozen=True)

@@ -25,6 +25,7 @@ The data files of the foundation itself live beside this module:
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import enum
 import math
@@ -54,6 +55,7 @@ __all__ = [
     "load",
     "load_resource",
     "load_file",
+    "build",
     "read",
     "read_resource",
     "resource_name",
@@ -145,6 +147,58 @@ def load_file(path: str | Path | None, package: str, resource: str, schema: type
     """
     data, source = read_resource(package, resource, error=error) if path is None else read(Path(path), error=error)
     return check(data, schema, source, error=error), source
+
+
+# ----------------------------------------------------------------- building
+
+#: unit suffixes a key carries and its dataclass field drops, longest first
+_UNIT_TAILS = ("_m_s2", "_m_s", "_m", "_s")
+
+
+def _field_names(key: str) -> tuple[tuple[str, bool], ...]:
+    """The dataclass field names ``key`` may fill, with whether its value is degrees (to radians).
+
+    ``reach_m`` -> ``reach``; ``idle_nod_deg`` -> ``idle_nod`` (rad); ``sweep_speed_deg_s`` ->
+    ``sweep_speed`` (rad/s); ``bias_turn_deg_per_m`` -> ``bias_turn_per_m`` (rad/m).
+    """
+    out = [(key, False)]
+    parts = key.split("_")
+    deg = "deg" in parts
+    if deg:
+        parts.remove("deg")
+    base = "_".join(parts)
+    if deg:
+        out.append((base, True))
+    for tail in _UNIT_TAILS:
+        if base.endswith(tail) and len(base) > len(tail):
+            out.append((base[: -len(tail)], deg))
+            break
+    return tuple(out)
+
+
+def build(cls: type[T], *tables: Any, **given: Any) -> T:
+    """``cls(...)`` (a dataclass) from checked tables by the project's naming rule.
+
+    A field takes ``given`` if named there, else the value of the first of
+    ``tables`` with a key of its name, or of its name plus a unit
+    (:func:`_field_names`): degrees become radians, lists tuples.  So a
+    loader lists only what it computes itself.
+    """
+    values = dict(given)
+    wanted = {f.name for f in dataclasses.fields(cls)} - set(values)  # type: ignore[arg-type]
+    for table in tables:
+        for key in table.__struct_fields__:
+            for name, deg in _field_names(key):
+                if name in wanted:
+                    v = getattr(table, key)
+                    if isinstance(v, list):
+                        v = tuple(math.radians(x) for x in v) if deg else tuple(v)
+                    elif deg:
+                        v = math.radians(v)
+                    values[name] = v
+                    wanted.discard(name)
+                    break
+    return cls(**values)
 
 
 # ----------------------------------------------------------------- checking
@@ -275,7 +329,9 @@ def _walk(data: Any, tp: Any, path: tuple[str | int, ...], source: str, error: t
         sub = text.split(" - at `$", 1)[1].rstrip("`") if " - at `$" in text else ""
         choices = _choices(base)
         what = f"must be one of {', '.join(map(repr, choices))}" if choices and not sub else _describe(text)
-        raise error(f"{source}: {where}{sub} = {_show(data)}: {what}") from None
+        item = re.fullmatch(r"\[(\d+)\]", sub)
+        shown = data[int(item.group(1))] if item and isinstance(data, list) else data
+        raise error(f"{source}: {where}{sub} = {_show(shown)}: {what}") from None
     for v in data if isinstance(data, list) else [data]:
         if isinstance(v, float) and not math.isfinite(v):
             raise error(f"{source}: {where} = {v!r}: must be finite")

@@ -183,3 +183,141 @@ def test_every_shipped_toml_loads_through_its_schema(rel):
     schema = _schema_for(rel)
     assert schema is not None, f"{rel} has no schema"
     load(ROOT / rel, schema, name=rel)
+
+
+# ------------------------------------------------------------------ ranges in the schemas
+# One case per config family: a shipped file with one value out of range (or two keys
+# that contradict each other) fails in its package loader with the schema's message,
+# naming the file and the key path, raised as the package's own error class.
+
+
+def _loaders():
+    from field_server.config import load_config as load_field
+    from field_server.scenario import load_scenario
+    from robot_agent.cbr.config import load_config as load_cbr
+    from robot_agent.cbr.discretize import Discretizer
+    from robot_agent.cbr.layout import load_behaviours
+    from robot_agent.demonstrate.expert import load_expert_config
+    from robot_agent.demonstrate.teleop import load_teleop_config
+    from robot_agent.hierarchy import load_hierarchy_config
+    from robot_agent.nao.config import load_nao_config
+    from robot_agent.nao.rules import load_rules
+    from robot_agent.process import load_agent_config
+    from robot_agent.tracking.config import load_tracker_config
+    from robot_agent.vision import load_vision_config
+    from robot_agent.world import load_world_config
+    from team_runtime.apps.experiments.common import load_config as load_experiment
+    from team_runtime.apps.launcher import load_match
+    from team_runtime.specs import load_pitch, load_robot
+
+    return {
+        "robot": (load_robot, "SpecError"),
+        "pitch": (load_pitch, "SpecError"),
+        "field": (load_field, "ConfigError"),
+        "scenario": (load_scenario, "ScenarioError"),
+        "cbr": (load_cbr, "ConfigError"),
+        "discretization": (lambda p: Discretizer.preset("coarse", p), "ConfigError"),
+        "behaviours": (load_behaviours, "ConfigError"),
+        "tracker": (load_tracker_config, "TrackerConfigError"),
+        "nao": (load_nao_config, "NaoConfigError"),
+        "rules": (lambda p: load_rules(load_nao_config(), p), "NaoConfigError"),
+        "vision": (load_vision_config, "ConfigError"),
+        "world": (load_world_config, "ConfigError"),
+        "expert": (load_expert_config, "ConfigError"),
+        "teleop": (load_teleop_config, "ConfigError"),
+        "hierarchy": (load_hierarchy_config, "HierarchyConfigError"),
+        "agent": (load_agent_config, "ConfigError"),
+        "match": (load_match, "MatchFileError"),
+        "experiments": (lambda p: load_experiment("fig10", p), "ExperimentError"),
+    }
+
+
+RANGE_CASES = [
+    ("robot", "team_runtime/config/robots/nao.toml", "forward_max_m_s = 0.25", "forward_max_m_s = -0.25",
+     "[walk].forward_max_m_s = -0.25: must be float > 0.0"),
+    ("pitch", "team_runtime/config/pitches/spl.toml", "length_m = 9.0", "length_m = 0.0",
+     "length_m = 0.0: must be float > 0.0"),
+    ("field", "field_server/field.toml", "bias_strafe_frac = 0.0", "bias_strafe_frac = 1.5",
+     "[execution].bias_strafe_frac = 1.5: must be float <= 1.0"),
+    ("field", "field_server/field.toml", "x_frac = [-0.92,", "x_frac = [0.92,",
+     "[referee.formation].x_frac[0] = 0.92: must be float <= 0.0"),
+    ("scenario", "field_server/scenarios/p1_ball_alone.toml", "x = [-2.3, 0.5]", "x = [0.5, -2.3]",
+     "[robots #1]: x: range [0.5, -2.3] must be finite with lo <= hi"),
+    ("cbr", "robot_agent/cbr/config/cbr.toml", "distance_full = 0.2", "distance_full = 0.005",
+     "[adapt]: distance_full must be > distance_exact"),
+    ("discretization", "robot_agent/cbr/config/discretization.toml", "clipped = [0.5]", "clipped = [0.5, 0.25]",
+     "[coarse]: clipped edges must be strictly increasing"),
+    ("behaviours", "robot_agent/cbr/config/behaviours.toml", "area_max = { ball = 0.25,", "area_max = { ball = 1.5,",
+     "[seek_ball.area_max].ball = 1.5: must be float <= 1.0"),
+    ("tracker", "robot_agent/tracking/tracker.toml", "accel_sigma_m_s2 = 0.5", "accel_sigma_m_s2 = 0.0",
+     "[process].accel_sigma_m_s2 = 0.0: must be float > 0.0"),
+    ("nao", "robot_agent/nao/nao.toml", "momentum = 0.7", "momentum = 1.0",
+     "[mlp].momentum = 1.0: must be float < 1.0"),
+    ("rules", "robot_agent/nao/rules.toml", 'id = "role-2"', 'id = "role-1"',
+     "[role #2].id = 'role-1': duplicate rule id"),
+    ("vision", "robot_agent/vision.toml", "robot_range_min_m = 0.1", "robot_range_min_m = 9.0",
+     "[camera_model]: robot_range_min_m must be below robot_range_max_m"),
+    ("world", "robot_agent/world.toml", "misses_to_drop = 5", "misses_to_drop = 0",
+     "[robots].misses_to_drop = 0: must be int >= 1"),
+    ("expert", "robot_agent/demonstrate/demonstrate.toml", "reach_bearing_deg = 30.0", "reach_bearing_deg = 200.0",
+     "[expert].reach_bearing_deg = 200.0: must be float <= 180.0"),
+    ("teleop", "robot_agent/demonstrate/demonstrate.toml", "forward_step_fraction = 0.25", "forward_step_fraction = 0.0",
+     "[teleop].forward_step_fraction = 0.0: must be float >= 0.001"),
+    ("hierarchy", "robot_agent/config/hierarchy.toml", 'lower = ["seek_ball"', 'lower = ["kick"',
+     "[module #4].lower: module 'play' lists unknown lower module 'kick'"),
+    ("agent", "robot_agent/agent.toml", "latency_window = 32", "latency_window = 0",
+     "[telemetry].latency_window = 0: must be int >= 1"),
+    ("match", "team_runtime/apps/matches/aibo_3v3.toml", "port = 0 ", "port = 70000 ",
+     "[match].port = 70000: must be int <= 65535"),
+    ("experiments", "team_runtime/apps/experiments/experiments.toml", "repeats = 2", "repeats = 0",
+     "[fig10].repeats = 0: must be int >= 1"),
+]
+
+
+@pytest.mark.parametrize("family,rel,old,new,message", RANGE_CASES, ids=[f"{c[0]}-{i}" for i, c in enumerate(RANGE_CASES)])
+def test_range_errors_come_from_the_schema_with_the_key_path(tmp_path, family, rel, old, new, message):
+    loader, error = _loaders()[family]
+    text = (ROOT / rel).read_text()
+    assert old in text, f"{rel} no longer holds {old!r}"
+    p = tmp_path / Path(rel).name
+    p.write_text(text.replace(old, new, 1))
+    with pytest.raises(ConfigError) as exc:
+        loader(p)
+    assert type(exc.value).__name__ == error
+    assert str(exc.value) == f"{p}: {message}"
+
+
+def test_every_config_family_has_a_range_case():
+    assert {c[0] for c in RANGE_CASES} == set(_loaders())
+
+
+def test_build_fills_a_dataclass_by_the_unit_naming_rule():
+    import dataclasses
+    import math
+
+    from team_runtime.config import build
+
+    class Table(Schema):
+        reach_m: float
+        idle_nod_deg: float
+        sweep_speed_deg_s: float
+        bias_turn_deg_per_m: float
+        nod_levels_deg: list[float]
+        initial_s: float
+        gain: float
+
+    @dataclasses.dataclass(frozen=True)
+    class Built:
+        reach: float  #: m
+        idle_nod: float  #: rad
+        sweep_speed: float  #: rad/s
+        bias_turn_per_m: float  #: rad/m
+        nod_levels: tuple[float, ...]  #: rad
+        initial_s: float  #: the exact name wins over the name without its unit
+        gain: float
+        source: str
+
+    t = Table(0.26, 10.0, 120.0, 5.0, [10.0, 40.0], 3.0, 0.5)
+    b = build(Built, t, source="x.toml", gain=1.0)
+    assert b == Built(0.26, math.radians(10.0), math.radians(120.0), math.radians(5.0),
+                      (math.radians(10.0), math.radians(40.0)), 3.0, 1.0, "x.toml")
