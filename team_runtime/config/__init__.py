@@ -319,7 +319,7 @@ def _walk(data: Any, tp: Any, path: tuple[str | int, ...], source: str, error: t
         if len(structs) == 1 and isinstance(data, dict):
             _walk(data, structs[0], path, source, error)
             return
-        if len(arms) == 1:  # an optional value: what it is when given
+        if len(arms) == 1 and data is not None:  # an optional value: what it is when given
             _walk(data, arms[0], path, source, error)
             return
     try:
