@@ -9,7 +9,8 @@ file over them (missing keys fall back to the defaults) and then a dict of
 
 Angles are degrees in the file and radians in the dataclasses.  A wrong type,
 a non-finite or out-of-range value or an unknown section raises
-:class:`ConfigError` naming the file and the dotted key.
+:class:`ConfigError` naming the file and the key path (the checks are
+:class:`FieldFile`'s).
 """
 
 from __future__ import annotations
