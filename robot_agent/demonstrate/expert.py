@@ -73,6 +73,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from team_runtime import config as _config
 from team_runtime.geometry import angle_distance, to_field, to_robot
 from team_runtime.messages import Command, ObjectKind, Perception, Pose2D
 from team_runtime.specs import PitchSpec, RobotSpec
@@ -85,10 +86,9 @@ from ..vision import (
     load_vision_config,
     point_to_image,
     range_from_area,
-    read_toml,
     robot_from_image,
 )
-from ..schemas import DemonstrateFile
+from .config import load_demonstrate_file
 
 __all__ = ["ExpertConfig", "load_expert_config", "ScriptedExpert", "Percept"]
 
@@ -132,41 +132,8 @@ class ExpertConfig:
 
 
 def load_expert_config(path: str | Path | None = None) -> ExpertConfig:
-    e = read_toml(path, "robot_agent.demonstrate", "demonstrate.toml", DemonstrateFile).sub("expert")
-    return ExpertConfig(
-        speed_fraction=e.number("speed_fraction", 0.0, 1.0),
-        min_forward_fraction=e.number("min_forward_fraction", 0.0, 1.0),
-        slow_radius=e.positive("slow_radius_m"),
-        reach=e.positive("reach_m"),
-        reach_bearing=e.angle("reach_bearing_deg", 0.0, 180.0),
-        turn_gain=e.positive("turn_gain"),
-        turn_in_place=e.angle("turn_in_place_deg", 0.0, 180.0),
-        back_fraction=e.number("back_fraction", 0.0, 1.0),
-        strafe_gain=e.number("strafe_gain", 0.0, 10.0),
-        side_offset_max=e.number("side_offset_max_m", 0.0, 10.0),
-        side_offset_gain=e.number("side_offset_gain", 0.0, 10.0),
-        rival_consider=e.positive("rival_consider_m"),
-        side_hysteresis=e.number("side_hysteresis_m", 0.0, 10.0),
-        repulse_influence=e.positive("repulse_influence_m"),
-        repulse_gain=e.number("repulse_gain", 0.0, 100.0),
-        block_gap=e.number("block_gap_m", 0.0, 10.0),
-        wall_clearance=e.positive("wall_clearance_m"),
-        tangential_fraction=e.number("tangential_fraction", 0.0, 10.0),
-        robot_radius=e.positive("robot_radius_m"),
-        memory=e.positive("memory_s"),
-        max_robot_range=e.positive("max_robot_range_m"),
-        associate=e.positive("associate_m"),
-        occlusion_margin=e.number("occlusion_margin_m", 0.0, 10.0),
-        visible_margin=e.number("visible_margin", 0.0, 0.5),
-        look_ahead_margin=e.angle("look_ahead_margin_deg", 0.0, 90.0),
-        peek_bearing=e.angle("peek_bearing_deg", 0.0, 180.0),
-        peek_range=e.positive("peek_range_m"),
-        peek_strafe_fraction=e.number("peek_strafe_fraction", 0.0, 1.0),
-        peek_beyond=e.positive("peek_beyond_m"),
-        peek_max=e.positive("peek_max_s"),
-        relocate_after=e.positive("relocate_after_s"),
-        relocate_radius=e.positive("relocate_radius_m"),
-    )
+    """``[expert]`` of ``demonstrate.toml`` (the shipped one when ``path`` is None); ranges are :class:`~robot_agent.schemas.ExpertFile`'s."""
+    return _config.build(ExpertConfig, load_demonstrate_file(path).expert)
 
 
 @dataclass(frozen=True)

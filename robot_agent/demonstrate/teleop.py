@@ -39,12 +39,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import IO, Iterable
 
+from team_runtime import config as _config
 from team_runtime.messages import Command, Kick, ObjectKind, Perception
 from team_runtime.specs import PitchSpec, RobotSpec, WalkSpec
 
 from ..errors import require_spec
-from ..vision import ActiveVision, VisionConfig, read_toml
-from ..schemas import DemonstrateFile
+from ..vision import ActiveVision, VisionConfig
+from .config import load_demonstrate_file
 
 __all__ = [
     "KEYS",
@@ -110,12 +111,8 @@ class TeleopConfig:
 
 
 def load_teleop_config(path: str | Path | None = None) -> TeleopConfig:
-    t = read_toml(path, "robot_agent.demonstrate", "demonstrate.toml", DemonstrateFile).sub("teleop")
-    return TeleopConfig(
-        forward_step_fraction=t.number("forward_step_fraction", 1e-3, 1.0),
-        strafe_step_fraction=t.number("strafe_step_fraction", 1e-3, 1.0),
-        turn_step_fraction=t.number("turn_step_fraction", 1e-3, 1.0),
-    )
+    """``[teleop]`` of ``demonstrate.toml``; ranges are :class:`~robot_agent.schemas.TeleopFile`'s."""
+    return _config.build(TeleopConfig, load_demonstrate_file(path).teleop)
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,9 @@ The data files of the foundation itself live beside this module:
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
+import enum
 import math
 import re
 import tomllib
@@ -47,9 +49,13 @@ __all__ = [
     "PositiveInt",
     "NonNegativeInt",
     "Angle180",
+    "Range",
+    "IntRange",
     "check",
     "load",
     "load_resource",
+    "load_file",
+    "build",
     "read",
     "read_resource",
     "resource_name",
@@ -79,6 +85,16 @@ PositiveInt = Annotated[int, msgspec.Meta(ge=1)]
 NonNegativeInt = Annotated[int, msgspec.Meta(ge=0)]
 #: an angle in degrees within [-180, 180]
 Angle180 = Annotated[float, msgspec.Meta(ge=-180.0, le=180.0)]
+
+
+def Range(lo: float, hi: float) -> Any:  # noqa: N802 - a type alias factory
+    """float in ``[lo, hi]``: ``Range(0.0, 0.5)``."""
+    return Annotated[float, msgspec.Meta(ge=lo, le=hi)]
+
+
+def IntRange(lo: int, hi: int) -> Any:  # noqa: N802 - a type alias factory
+    """int in ``[lo, hi]``."""
+    return Annotated[int, msgspec.Meta(ge=lo, le=hi)]
 
 
 # ----------------------------------------------------------------- reading
@@ -122,6 +138,67 @@ def load_resource(package: str, resource: str, schema: type[T], *, error: type[C
     """Read ``resource`` shipped in ``package`` and validate it against ``schema``."""
     data, source = read_resource(package, resource, error=error)
     return check(data, schema, source, error=error)
+
+
+def load_file(path: str | Path | None, package: str, resource: str, schema: type[T], *, error: type[ConfigError] = ConfigError) -> tuple[T, str]:
+    """``(struct, source)`` of the TOML file at ``path``, or of ``resource`` shipped in ``package`` when ``path`` is None.
+
+    The loaders that take "a user file or the shipped one" all go through this.
+    """
+    data, source = read_resource(package, resource, error=error) if path is None else read(Path(path), error=error)
+    return check(data, schema, source, error=error), source
+
+
+# ----------------------------------------------------------------- building
+
+#: unit suffixes a key carries and its dataclass field drops, longest first
+_UNIT_TAILS = ("_m_s2", "_m_s", "_m", "_s")
+
+
+def _field_names(key: str) -> tuple[tuple[str, bool], ...]:
+    """The dataclass field names ``key`` may fill, with whether its value is degrees (to radians).
+
+    ``reach_m`` -> ``reach``; ``idle_nod_deg`` -> ``idle_nod`` (rad); ``sweep_speed_deg_s`` ->
+    ``sweep_speed`` (rad/s); ``bias_turn_deg_per_m`` -> ``bias_turn_per_m`` (rad/m).
+    """
+    out = [(key, False)]
+    parts = key.split("_")
+    deg = "deg" in parts
+    if deg:
+        parts.remove("deg")
+    base = "_".join(parts)
+    if deg:
+        out.append((base, True))
+    for tail in _UNIT_TAILS:
+        if base.endswith(tail) and len(base) > len(tail):
+            out.append((base[: -len(tail)], deg))
+            break
+    return tuple(out)
+
+
+def build(cls: type[T], *tables: Any, **given: Any) -> T:
+    """``cls(...)`` (a dataclass) from checked tables by the project's naming rule.
+
+    A field takes ``given`` if named there, else the value of the first of
+    ``tables`` with a key of its name, or of its name plus a unit
+    (:func:`_field_names`): degrees become radians, lists tuples.  So a
+    loader lists only what it computes itself.
+    """
+    values = dict(given)
+    wanted = {f.name for f in dataclasses.fields(cls)} - set(values)  # type: ignore[arg-type]
+    for table in tables:
+        for key in table.__struct_fields__:
+            for name, deg in _field_names(key):
+                if name in wanted:
+                    v = getattr(table, key)
+                    if isinstance(v, list):
+                        v = tuple(math.radians(x) for x in v) if deg else tuple(v)
+                    elif deg:
+                        v = math.radians(v)
+                    values[name] = v
+                    wanted.discard(name)
+                    break
+    return cls(**values)
 
 
 # ----------------------------------------------------------------- checking
@@ -185,6 +262,15 @@ def _show(v: Any) -> str:
     return repr(v)
 
 
+def _choices(tp: Any) -> tuple[Any, ...]:
+    """The allowed values of an enum or ``Literal`` type, else ``()``."""
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        return tuple(m.value for m in tp)
+    if typing.get_origin(tp) is typing.Literal:
+        return typing.get_args(tp)
+    return ()
+
+
 def _walk(data: Any, tp: Any, path: tuple[str | int, ...], source: str, error: type[ConfigError]) -> None:
     """Report the first unknown key, missing key, wrong type or out-of-range value under ``path``."""
     base = _strip(tp)
@@ -210,7 +296,7 @@ def _walk(data: Any, tp: Any, path: tuple[str | int, ...], source: str, error: t
         try:
             msgspec.convert(data, base)
         except msgspec.ValidationError as exc:  # a check of __post_init__: names this table
-            raise error(f"{source}: {where}: {_describe(str(exc))}") from None
+            raise error(f"{source}: {where + ': ' if path else ''}{_describe(str(exc))}") from None
         return
     if origin is dict:
         if not isinstance(data, dict):
@@ -228,16 +314,24 @@ def _walk(data: Any, tp: Any, path: tuple[str | int, ...], source: str, error: t
                 _walk(v, vt, path + (i,), source, error)
             return
     if origin in (typing.Union, types.UnionType):
-        structs = [a for a in typing.get_args(base) if _is_struct(_strip(a))]
+        arms = [a for a in typing.get_args(base) if a is not type(None)]
+        structs = [a for a in arms if _is_struct(_strip(a))]
         if len(structs) == 1 and isinstance(data, dict):
             _walk(data, structs[0], path, source, error)
+            return
+        if len(arms) == 1 and data is not None:  # an optional value: what it is when given
+            _walk(data, arms[0], path, source, error)
             return
     try:
         msgspec.convert(data, tp)
     except msgspec.ValidationError as exc:
         text = str(exc)
         sub = text.split(" - at `$", 1)[1].rstrip("`") if " - at `$" in text else ""
-        raise error(f"{source}: {where}{sub} = {_show(data)}: {_describe(text)}") from None
+        choices = _choices(base)
+        what = f"must be one of {', '.join(map(repr, choices))}" if choices and not sub else _describe(text)
+        item = re.fullmatch(r"\[(\d+)\]", sub)
+        shown = data[int(item.group(1))] if item and isinstance(data, list) else data
+        raise error(f"{source}: {where}{sub} = {_show(shown)}: {what}") from None
     for v in data if isinstance(data, list) else [data]:
         if isinstance(v, float) and not math.isfinite(v):
             raise error(f"{source}: {where} = {v!r}: must be finite")
