@@ -482,9 +482,12 @@ class Launcher:
         return {name: p.returncode for name, p in self.procs.items()}
 
 
+ENDED_BY_US = (0, -signal.SIGTERM, 128 + signal.SIGTERM, None)  #: exit codes of a process our SIGTERM ended
+
+
 def failures(codes: dict[str, int | None]) -> list[str]:
-    """Processes that failed: any non-zero exit other than our own SIGTERM."""
-    return [f"{n} (exit {c})" for n, c in codes.items() if c not in (0, -signal.SIGTERM, None)]
+    """Processes that failed: any non-zero exit other than our own SIGTERM (as a signal, or exit 143)."""
+    return [f"{n} (exit {c})" for n, c in codes.items() if c not in ENDED_BY_US]
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
