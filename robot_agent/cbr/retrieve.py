@@ -396,6 +396,7 @@ class Casebase:
         self._scratch = np.empty(BLOCK_ELEMENTS + layout.n_features, dtype=self._dtype)
         self._levels = None if self._compiled is None else (self._compiled.n_edges + 1).astype(np.intp)
         self.store = store
+        self.revisions: list[dict[str, Any]] = []  #: cases forgotten through this object (:meth:`forget`)
         self._reset()
         self._bulk: tuple[np.ndarray, np.ndarray | None, int] | None = None
         if store is not None:
@@ -662,6 +663,25 @@ class Casebase:
             self._removed.add(i)
         self._plans.clear()
         return len(ids)
+
+    def forget(self, case_id: int, reason: str, *, sim_time: float | None = None, detail: dict[str, Any] | None = None) -> Case:
+        """Remove one case and log why (store-backed: the store's revision log, one transaction).
+
+        In memory the log is :attr:`revisions`; returns the removed case.
+        """
+        case = self.get(int(case_id))
+        if self.store is not None:
+            self.store.forget(case, reason, sim_time=sim_time, detail=detail)
+            store, self.store = self.store, None  # the store already deleted it
+            try:
+                self.remove([case.id])
+            finally:
+                self.store = store
+        else:
+            self.remove([case.id])
+        self.revisions.append({"case_id": case.id, "behaviour": self.layout.name, "action": "forgotten", "reason": reason,
+                               "sim_time": sim_time, "detail": {"case": case.to_dict(), **(detail or {})}})
+        return case
 
     def close(self) -> None:
         if self.store is not None:

@@ -29,6 +29,16 @@ Tables::
 
 ``AUTOINCREMENT`` keeps case ids unique for the file's lifetime: a deleted
 id is never reused.
+
+The revision log (learning by own experience, :mod:`robot_agent.experience`:
+a case forgotten because the robot collided soon after retrieving it) lives
+in a table created with its first entry, so files without it stay valid::
+
+    revisions(seq INTEGER PRIMARY KEY AUTOINCREMENT, case_id INTEGER, behaviour TEXT,
+              action TEXT, reason TEXT, sim_time REAL, detail TEXT)   -- detail: JSON
+
+:meth:`CaseStore.forget` deletes the case and writes its entry (with the
+case itself in ``detail``) in one transaction.
 """
 
 from __future__ import annotations
@@ -50,6 +60,16 @@ SCHEMA_VERSION = 1  #: bump with a migration when the tables change
 APPLICATION_ID = 0x43425231  #: "CBR1" in PRAGMA application_id
 FORMAT = "robot_agent.cbr casebase"
 _SQLITE_MAGIC = b"SQLite format 3\x00"
+
+_REVISIONS = """CREATE TABLE IF NOT EXISTS revisions(
+    seq INTEGER PRIMARY KEY AUTOINCREMENT,
+    case_id INTEGER NOT NULL,
+    behaviour TEXT NOT NULL,
+    action TEXT NOT NULL,
+    reason TEXT NOT NULL,
+    sim_time REAL,
+    detail TEXT NOT NULL
+)"""
 
 _SCHEMA = """
 CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -362,6 +382,41 @@ class CaseStore:
         before = self.count()
         self._tx("DELETE FROM cases WHERE id = ?", ids, many=True)
         return before - self.count()
+
+    def forget(self, case: Case, reason: str, *, action: str = "forgotten", sim_time: float | None = None,
+               detail: dict[str, Any] | None = None) -> None:
+        """Delete ``case`` and log why, in ONE transaction (the revision log of the module docstring)."""
+        if case.id is None:
+            raise CaseError("forget needs a stored case (with an id)")
+        d = {"case": case.to_dict(), **(detail or {})}
+        db = self._db
+        with self._conn.lock:
+            db.execute("BEGIN IMMEDIATE")
+            try:
+                db.execute(_REVISIONS)
+                db.execute("DELETE FROM cases WHERE id = ?", (int(case.id),))
+                db.execute("INSERT INTO revisions(case_id, behaviour, action, reason, sim_time, detail) VALUES (?, ?, ?, ?, ?, ?)",
+                           (int(case.id), case.behaviour, action, reason, sim_time, json.dumps(d)))
+                db.execute("COMMIT")
+            except BaseException:
+                if db.in_transaction:
+                    db.execute("ROLLBACK")
+                raise
+
+    def revisions(self, behaviour: str | None = None) -> list[dict[str, Any]]:
+        """The revision log in order (empty when the file has none)."""
+        if self._db.execute("SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'revisions'").fetchone() is None:
+            return []
+        sql = "SELECT seq, case_id, behaviour, action, reason, sim_time, detail FROM revisions"
+        params: list[Any] = []
+        if behaviour is not None:
+            sql += " WHERE behaviour = ?"
+            params.append(behaviour)
+        out = []
+        for seq, cid, beh, action, reason, t, detail in self._db.execute(sql + " ORDER BY seq", params):
+            out.append({"seq": seq, "case_id": cid, "behaviour": beh, "action": action, "reason": reason, "sim_time": t,
+                        "detail": json.loads(detail)})
+        return out
 
     def count(self, behaviour: str | None = None) -> int:
         if behaviour is None:

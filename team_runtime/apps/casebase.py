@@ -3,6 +3,11 @@
 Human-readable tables by default, ``--json`` for machines.  Nothing is
 deleted unless ``maintain`` is given ``--remove-null-motion`` or ``--vote``.
 
+``show`` also lists the casebase's revision log: the own-experience cases
+that learning forgot (credit assignment, :mod:`robot_agent.experience`: the
+robot collided soon after retrieving them), each with the reason; ``show
+--id N`` of a forgotten case prints why it is gone instead of "no case".
+
 The lead registers this module as the ``casebase`` subcommand through
 :func:`add_arguments` and :func:`main`; it also runs on its own:
 ``python -m team_runtime.apps.casebase stats PATH``.
@@ -87,6 +92,16 @@ def _case_row(cb: Casebase, case) -> list[Any]:
     ]
 
 
+def _revision_json(r: dict[str, Any]) -> dict[str, Any]:
+    return {"reason": r["reason"], "sim_time": r["sim_time"], **r["detail"]}
+
+
+def _revision_row(r: dict[str, Any]) -> list[Any]:
+    case = r["detail"].get("case", {})
+    at = "" if r["sim_time"] is None else f"t {r['sim_time']:.2f} s"
+    return [r["case_id"], r["behaviour"], r["action"], at, case.get("efficiency"), r["reason"]]
+
+
 def _stats(cb: Casebase) -> dict[str, Any]:
     lay = cb.layout
     cases = list(cb)
@@ -155,21 +170,28 @@ def main(args: argparse.Namespace) -> int:
                     if args.limit:
                         cases = cases[: args.limit]
                     rows += [(cb, c) for c in cases]
+                revs = [r for cb in cbs for r in store.revisions(cb.layout.name)]
                 if args.ids:
-                    found = {c.id for _, c in rows}
+                    revs = [r for r in revs if r["case_id"] in args.ids]
+                    found = {c.id for _, c in rows} | {r["case_id"] for r in revs}
                     missing = [i for i in args.ids if i not in found]
                     if missing:
                         print(f"error: {store.path}: no case {missing[0]}", file=sys.stderr)
                         return 1
                 if args.json:
-                    json.dump([c.to_dict() for _, c in rows], out, indent=1)
+                    gone = [{"id": r["case_id"], "behaviour": r["behaviour"], r["action"]: _revision_json(r)} for r in revs]
+                    json.dump([c.to_dict() for _, c in rows] + gone, out, indent=1)
                     print(file=out)
                 else:
                     hdr = ["id", "provenance", "time", "eta", "mask", "pan/nod", "objects", "solution"]
                     for cb in cbs:
                         mine = [_case_row(cb, c) for b, c in rows if b is cb]
-                        print(f"behaviour {cb.layout.name} ({len(cb)} cases; slots {' '.join(s.name for s in cb.layout.slots)})", file=out)
-                        print(_table(mine, hdr), file=out)
+                        if mine or not args.ids:
+                            print(f"behaviour {cb.layout.name} ({len(cb)} cases; slots {' '.join(s.name for s in cb.layout.slots)})", file=out)
+                            print(_table(mine, hdr), file=out)
+                    if revs:
+                        print(f"revision log: {len(revs)} case(s) removed by learning", file=out)
+                        print(_table([_revision_row(r) for r in revs], ["id", "behaviour", "action", "at", "eta", "why"]), file=out)
                 return 0
             if args.casebase_command == "maintain":
                 reps = [maintenance_report(cb, remove_null=args.remove_null_motion, apply_vote=args.vote) for cb in cbs]

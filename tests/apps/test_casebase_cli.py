@@ -83,3 +83,16 @@ def test_cli_errors_name_the_path(tmp_path, capsys):
     assert rc == 2 and "no casebase file" in err and not (tmp_path / "none.sqlite").exists()
     rc, _, err = run(["stats", str(bad.with_name("x.sqlite")), "--behaviour", "seek_ball"], capsys)
     assert rc == 2
+
+
+def test_cli_show_says_why_a_case_was_forgotten(cbfile, capsys):
+    path, ids = cbfile
+    with Casebase.open(path, SB) as cb:
+        cb.forget(ids["fwd"], "own-experience case retrieved 0.40 s before a collision at t = 7.00 s", sim_time=7.0)
+    rc, out, _ = run(["show", str(path)], capsys)
+    assert rc == 0 and "revision log: 1 case(s) removed by learning" in out and "0.40 s before a collision" in out
+    rc, out, _ = run(["show", str(path), "--id", str(ids["fwd"]), "--json"], capsys)
+    (c,) = json.loads(out)
+    assert c["id"] == ids["fwd"] and c["forgotten"]["sim_time"] == 7.0 and "collision" in c["forgotten"]["reason"]
+    rc, out, _ = run(["show", str(path), "--id", str(ids["fwd"])], capsys)
+    assert rc == 0 and "forgotten" in out
