@@ -90,8 +90,8 @@ def test_eq2_blends_the_case_and_the_field_by_distance():
     assert near.motion == case_motion and not near.adapted
     far = adapt(case_motion, 1.0, inst, SB, AIBO)
     assert far.motion == pf and far.w_pf == 1.0
-    mid = adapt(case_motion, 0.1, inst, SB, AIBO)
-    w = adaptation_weight(0.1)
+    mid = adapt(case_motion, 0.03, inst, SB, AIBO)
+    w = adaptation_weight(0.03)
     assert 0 < w < 1 and mid.adapted
     assert mid.motion.as_tuple() == pytest.approx(tuple(p * w + c * (1 - w) for p, c in zip(pf.as_tuple(), case_motion.as_tuple())))
 
