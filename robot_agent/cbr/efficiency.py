@@ -37,7 +37,25 @@ Our reading (the three 1/3 factors are Eq. 3's mean)::
   expected values).
 
 The gains live in ``cbr.toml`` ``[efficiency]``.  :func:`efficiency_of`
-evaluates Eq. 4 from a case instance and an output motion.
+evaluates Eq. 4 from a case instance and an output motion, with three
+choices where the paper is silent (our design, measured in
+``docs/notes/fig11.md``):
+
+* **size is the object's apparent linear size** ``sqrt(area)`` (normalized
+  area -> normalized closeness, proportional to 1/distance; the same proxy
+  the potential field of Eq. 2 uses, :mod:`robot_agent.cbr.adapt`).  With
+  the raw area the directness of a ball 2 m away is ``exp(-10)``: no motion
+  could score well until the ball is within ~0.8 m, so η could not tell a
+  good approach from a bad one in the scenes it is judged in.  Both sizes
+  (obstacle and target) are read the same way.
+* **standing still is not direct**: ``F_dir`` is multiplied by the walking
+  speed as a fraction of ``forward_max`` (clipped to 1); a null or spinning
+  motion approaches nothing (paper §3.3: "any case with a null motion output
+  should be removed from a fully reactive behavior").
+* **a behaviour without a target** (``avoid_robot``) has no directness: η is
+  the mean of the terms its goal defines, smoothness and safety (§3.1:
+  "each behavior may ... be measured by different efficiency metrics"), so
+  its η reaches 1 instead of at most 2/3.
 """
 
 from __future__ import annotations
@@ -58,11 +76,13 @@ from .layout import BehaviourLayout
 class EfficiencyTerms:
     smoothness: float  #: F_sm in [0, 1]
     safety: float  #: F_sf in [0, 1]
-    directness: float  #: F_dir in [0, 1]
+    directness: float | None  #: F_dir in [0, 1]; None for a behaviour without a target
 
     @property
     def eta(self) -> float:
-        """Eq. 3: the mean of the three terms."""
+        """Eq. 3: the mean of the three terms (of the two, for a behaviour without a target)."""
+        if self.directness is None:
+            return (self.smoothness + self.safety) / 2.0
         return (self.smoothness + self.safety + self.directness) / 3.0
 
 
@@ -142,7 +162,7 @@ def efficiency_of(
     previous_motion: MotionVector | None = None,
     cfg: EfficiencyConfig | None = None,
 ) -> EfficiencyTerms:
-    """Eq. 4 for output ``motion`` in the scene ``instance``.
+    """Eq. 4 for output ``motion`` in the scene ``instance`` (sizes as ``sqrt(area)``, see the module docstring).
 
     ``robot``: ``team_runtime.specs.RobotSpec`` (head range, camera, walk
     limits).  ``dir`` is the direction of travel relative to the previous
@@ -150,7 +170,8 @@ def efficiency_of(
     when ``previous_motion`` is given.  Obstacles are the layout's obstacle
     kinds within ``trajectory_half_angle`` of the direction of travel; the
     one with the lowest safety is "the nearer obstacle in the robot
-    trajectory".
+    trajectory".  Directness is scaled by the walking speed (standing still
+    scores 0) and is None for a layout without a target.
     """
     cfg = cfg or default_config().efficiency
     heading = travel_direction(motion, robot.walk, cfg.decision_period)
@@ -163,9 +184,25 @@ def efficiency_of(
             continue
         th = wrap_angle(object_bearing(o, instance.pan, robot) - heading)
         if abs(th) <= cfg.trajectory_half_angle:
-            sf = min(sf, safety(o.area, th, cfg))
-    if target is None:
+            sf = min(sf, safety(apparent_size(o.area), th, cfg))
+    dr: float | None
+    if layout.target is None:
+        dr = None
+    elif target is None:
         dr = 0.0
     else:
-        dr = directness(target.area, wrap_angle(object_bearing(target, instance.pan, robot) - heading), cfg)
+        dr = directness(apparent_size(target.area), wrap_angle(object_bearing(target, instance.pan, robot) - heading), cfg)
+        dr *= walking_speed(motion, robot.walk)
     return EfficiencyTerms(sm, sf, dr)
+
+
+def apparent_size(area: float) -> float:
+    """An object's normalized apparent linear size, ``sqrt(area)`` (our reading of Eq. 4's size)."""
+    return math.sqrt(min(1.0, max(0.0, float(area))))
+
+
+def walking_speed(motion: MotionVector, walk: Any) -> float:
+    """Linear speed of ``motion`` as a fraction of the forward limit, in [0, 1] (0 when standing or spinning)."""
+    vx = motion.translation * (walk.forward_max if motion.translation >= 0 else walk.backward_max)
+    vy = motion.strafe * walk.strafe_max
+    return min(1.0, math.hypot(vx, vy) / walk.forward_max)

@@ -142,7 +142,7 @@ def test_sharp_turn_scores_low():
     back = efficiency_of(inst, MotionVector(0.0, -1.0, 0.0), SB, AIBO)  # reverse
     swerve = efficiency_of(inst, MotionVector(1.0, 0.3, 1.0), SB, AIBO)  # turn at full rate while side-stepping
     for t in (sideways, back, swerve):
-        assert t.smoothness < 0.05 and t.eta < CFG.eta_threshold
+        assert t.smoothness < 0.05 and t.eta < straight.eta - CFG.improvement_margin
     # spinning on the spot changes the direction by turn_max * one decision period: milder, still below straight
     spin = efficiency_of(inst, MotionVector(1.0, 0.0, 0.0), SB, AIBO)
     assert travel_direction(MotionVector(1.0, 0.0, 0.0), AIBO.walk, CFG.efficiency.decision_period) == pytest.approx(
@@ -156,10 +156,30 @@ def test_sharp_turn_scores_low():
 def test_brushing_an_obstacle_scores_low():
     # a big rival right on the path to the ball
     e = efficiency_of(scene(ball=(0.5, 0.4), rivals=[(0.52, 0.6)]), MotionVector(0.0, 1.0, 0.0), SB, AIBO)
-    assert e.safety < 0.05 and e.eta < CFG.eta_threshold
+    free = efficiency_of(scene(ball=(0.5, 0.4)), MotionVector(0.0, 1.0, 0.0), SB, AIBO)
+    assert e.safety < 0.05 and e.eta < free.eta - 0.3  # a third of eta lost: the relative judgment rejects it
     # the same rival far off to the side is safe enough
     side = efficiency_of(scene(ball=(0.5, 0.4), rivals=[(0.0, 0.05)], pan=0.9), MotionVector(0.0, 1.0, 0.0), SB, AIBO)
     assert side.safety > 0.5
+
+
+def test_standing_still_is_not_direct_and_a_far_ball_can_still_score():
+    inst = scene(ball=(0.5, 0.005))  # a ball about 2 m away: normalized area 0.005
+    walk = efficiency_of(inst, MotionVector(0.0, 1.0, 0.0), SB, AIBO)
+    still = efficiency_of(inst, MotionVector(), SB, AIBO)
+    spin = efficiency_of(inst, MotionVector(0.3, 0.0, 0.0), SB, AIBO)
+    assert still.directness == 0.0 and spin.directness == 0.0
+    assert walk.directness > 0.4 and walk.eta > 0.8 > still.eta  # sqrt(area): a good approach scores from afar
+    half = efficiency_of(inst, MotionVector(0.0, 0.5, 0.0), SB, AIBO)
+    assert half.directness == pytest.approx(walk.directness / 2)
+
+
+def test_a_behaviour_without_target_reaches_the_full_range():
+    avoid = behaviour("avoid_robot")
+    assert avoid.target is None
+    inst = InputInstance((("rival1", SceneObject("rival", 0.0, 0.5, 0.05)),), 1.0, 0.5)  # far to the left: off the path
+    e = efficiency_of(inst, MotionVector(0.0, 1.0, 0.0), avoid, AIBO)
+    assert e.directness is None and e.eta == pytest.approx((e.smoothness + e.safety) / 2) and e.eta > 0.9
 
 
 def test_smoothness_against_a_previous_motion():
