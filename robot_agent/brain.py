@@ -244,10 +244,13 @@ class AiboBrain:
         self.counts["episodes"] += 1
 
     def collided(self, sim_time: float) -> None:
-        """A referee collision event for this robot: pending adapted cases failed."""
+        """A referee collision event for this robot: pending adapted cases failed, recently used own cases are forgotten."""
         self.counts["collisions"] += 1
         for lr in self.learners.values():
-            lr.abandon(sim_time, "collision")
+            n = lr.forgotten
+            lr.collided(sim_time)
+            if lr.forgotten > n:
+                self.counts["experience.forgotten"] += lr.forgotten - n
 
     # -------------------------------------------------------------- the loop
 
@@ -416,6 +419,7 @@ class AiboBrain:
             out["recorded"] = self.recorded
         if self.learners:
             out["retained_own_experience"] = {k: lr.retained for k, lr in self.learners.items()}
+            out["forgotten_own_experience"] = {k: lr.forgotten for k, lr in self.learners.items()}
             out["candidates"] = {k: len(lr.events) for k, lr in self.learners.items()}
         if self.retrieval_s:
             lat = percentiles_ms(self.retrieval_s)

@@ -10,6 +10,23 @@ simulated time; the mean η decides: above the retain threshold the case is
 added to the module's casebase — persisted at once when the casebase is
 store-backed (:func:`robot_agent.cbr.retain`).
 
+Two steps where the paper is silent (our design; ``cbr.toml`` ``[retain]``,
+measured in ``docs/notes/fig11.md``):
+
+* **relative judgment**: on the same frames the learner also evaluates η of
+  the retrieved case's own, unadapted motion.  The candidate is retained only
+  when its η also beats that by ``improvement_margin`` (reason ``no_gain``
+  otherwise): an adaptation that changes nothing, or is worse than the case
+  it adapts, is not new knowledge.
+* **credit assignment** (a revise step of its own): the learner remembers
+  which own-experience cases it retrieved while its module drove the robot.
+  When the robot collides, every own-experience case retrieved within
+  ``blame_window_s`` before the collision is forgotten —
+  :meth:`robot_agent.cbr.Casebase.forget` deletes it and logs the reason in
+  the casebase's revision log (``team-runtime casebase show`` lists it) —
+  and an :class:`ExperienceEvent` with reason ``forgotten`` is recorded.
+  Demonstrated cases are never blamed: the demonstration is the teacher.
+
 A candidate is abandoned (not retained) when the module goes inactive (its
 objects left the view) or when the robot collides (a referee event seen by the
 brain), since either means the motion was not a good answer to the scene.
@@ -18,6 +35,7 @@ brain), since either means the motion was not a good answer to the scene.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 from team_runtime.specs import RobotSpec
@@ -36,7 +54,9 @@ class _Candidate:
     motion: MotionVector
     started: float
     distance: float
+    case_motion: MotionVector | None = None  #: the retrieved case's unadapted motion (None: empty casebase)
     etas: list[float] = field(default_factory=list)
+    case_etas: list[float] = field(default_factory=list)  #: η of case_motion on the same frames
 
 
 @dataclass(frozen=True)
@@ -48,7 +68,8 @@ class ExperienceEvent:
     retained: bool
     eta: float
     case_id: int | None
-    reason: str  #: retained, low_eta, inactive, collision
+    reason: str  #: retained, low_eta, no_gain, inactive, collision, reset, forgotten
+    case_eta: float | None = None  #: η of the retrieved case's own motion on the same frames (judged candidates)
 
 
 class ExperienceLearner:
@@ -72,10 +93,37 @@ class ExperienceLearner:
         self.pending: _Candidate | None = None
         self.events: list[ExperienceEvent] = []
         self._prev_motion: MotionVector | None = None
+        cfg = casebase.config
+        self.margin, self.blame_window = cfg.improvement_margin, cfg.blame_window
+        #: own-experience cases of the casebase (the only ones credit assignment may forget)
+        self.own_ids: set[int] = {c.id for c in casebase if c.provenance is Provenance.OWN_EXPERIENCE and c.id is not None}
+        self._recent: deque[tuple[float, int]] = deque()  #: (sim time, case id) of own cases retrieved lately
 
     @property
     def retained(self) -> int:
         return sum(1 for e in self.events if e.retained)
+
+    @property
+    def forgotten(self) -> int:
+        return sum(1 for e in self.events if e.reason == "forgotten")
+
+    def collided(self, sim_time: float) -> list[int]:
+        """The robot collided: abandon the candidate, forget the own cases retrieved within the blame window."""
+        self.abandon(sim_time, "collision")
+        blamed: dict[int, float] = {}
+        for t, cid in self._recent:
+            if 0.0 <= sim_time - t <= self.blame_window:
+                blamed[cid] = t  # the latest retrieval of each case
+        self._recent.clear()
+        for cid, t in sorted(blamed.items()):
+            if cid not in self.own_ids:
+                continue
+            reason = (f"own-experience case retrieved {sim_time - t:.2f} s before a collision at t = {sim_time:.2f} s "
+                      f"(blame window {self.blame_window:g} s)")
+            case = self.casebase.forget(cid, reason, sim_time=sim_time, detail={"retrieved_at": t, "collision_at": sim_time})
+            self.own_ids.discard(cid)
+            self.events.append(ExperienceEvent(self.module, sim_time, False, case.efficiency or 0.0, cid, "forgotten"))
+        return sorted(c for c in blamed if c not in self.own_ids)
 
     def abandon(self, sim_time: float, reason: str) -> None:
         if self.pending is not None:
@@ -87,25 +135,41 @@ class ExperienceLearner:
     def step(self, sim_time: float, out: ReactiveOutput, executed: MotionVector) -> ExperienceEvent | None:
         """Feed one frame: this module's output and the motion the robot executed (normalized)."""
         event = None
+        if out.active and out.retrieval is not None and int(out.retrieval.case_id) in self.own_ids:
+            self._recent.append((sim_time, int(out.retrieval.case_id)))
+        while self._recent and sim_time - self._recent[0][0] > self.blame_window:
+            self._recent.popleft()
         c = self.pending
         if c is not None:
             if not out.active:
                 self.abandon(sim_time, "inactive")
                 c = None
             else:
-                terms = efficiency_of(out.instance, executed, self.layout, self.robot, self._prev_motion, self.casebase.config.efficiency)
-                c.etas.append(terms.eta)
+                ecfg = self.casebase.config.efficiency
+                c.etas.append(efficiency_of(out.instance, executed, self.layout, self.robot, self._prev_motion, ecfg).eta)
+                if c.case_motion is not None:
+                    c.case_etas.append(efficiency_of(out.instance, c.case_motion, self.layout, self.robot, self._prev_motion, ecfg).eta)
                 if sim_time - c.started >= self.window_s and len(c.etas) >= self.min_frames:
-                    eta = sum(c.etas) / len(c.etas)
-                    case = Case(self.layout.name, c.instance, Solution(motion=c.motion), efficiency=min(1.0, max(0.0, eta)),
-                                provenance=Provenance.OWN_EXPERIENCE, timestamp=sim_time)
-                    d = retain(self.casebase, case, case.efficiency)
-                    event = ExperienceEvent(self.module, sim_time, d.retained, d.eta, d.case_id, "retained" if d.retained else "low_eta")
+                    event = self._judge(c, sim_time)
                     self.events.append(event)
                     self.pending = None
         if self.pending is None and event is None and out.active:
             dist = out.retrieval.distance if out.retrieval is not None else math.inf
             if dist > self.novelty_distance and out.adaptation.adapted:
-                self.pending = _Candidate(out.instance, out.motion, sim_time, dist)
+                case_motion = out.adaptation.case_motion if out.retrieval is not None else None
+                self.pending = _Candidate(out.instance, out.motion, sim_time, dist, case_motion)
         self._prev_motion = executed
         return event
+
+    def _judge(self, c: _Candidate, sim_time: float) -> ExperienceEvent:
+        """Retain when η passes the threshold and beats the retrieved case's own η by the margin."""
+        eta = min(1.0, max(0.0, sum(c.etas) / len(c.etas)))
+        base = sum(c.case_etas) / len(c.case_etas) if c.case_etas else None
+        if base is not None and eta <= base + self.margin:
+            return ExperienceEvent(self.module, sim_time, False, eta, None, "no_gain", base)
+        case = Case(self.layout.name, c.instance, Solution(motion=c.motion), efficiency=eta,
+                    provenance=Provenance.OWN_EXPERIENCE, timestamp=sim_time)
+        d = retain(self.casebase, case, eta)
+        if d.retained and d.case_id is not None:
+            self.own_ids.add(d.case_id)
+        return ExperienceEvent(self.module, sim_time, d.retained, d.eta, d.case_id, "retained" if d.retained else "low_eta", base)

@@ -67,6 +67,8 @@ class EfficiencyFile(Schema):
 
 class RetainFile(Schema):
     eta_threshold: Fraction
+    improvement_margin: Annotated[float, msgspec.Meta(ge=0.0, le=1.0)]
+    blame_window_s: NonNegative
 
 
 class VoteFile(Schema):
@@ -281,6 +283,8 @@ class CbrConfig:
     maintain: MaintainConfig
     store: StoreConfig
     source: str
+    improvement_margin: float = 0.0  #: η an adapted case must gain over its retrieved case's motion (``[retain]``)
+    blame_window: float = 0.0  #: s; own-experience cases retrieved this long before a collision are forgotten
 
 
 def load_config(path: str | Path | None = None) -> CbrConfig:
@@ -335,6 +339,8 @@ def load_config(path: str | Path | None = None) -> CbrConfig:
         maintain=maintain,
         store=store,
         source=source,
+        improvement_margin=r.table("retain").number("improvement_margin", lo=0.0, hi=1.0),
+        blame_window=r.table("retain").number("blame_window_s", lo=0.0),
     )
 
 

@@ -1,0 +1,64 @@
+"""Learning by own experience: the relative judgment and credit assignment (robot_agent.experience)."""
+
+from __future__ import annotations
+
+import pytest
+
+from robot_agent.cbr import Case, Casebase, InputInstance, MotionVector, Provenance, SceneObject, Solution, adapt, behaviour
+from robot_agent.experience import ExperienceLearner
+from robot_agent.hierarchy import ReactiveOutput
+from team_runtime.specs import load_robot
+
+AIBO = load_robot("aibo-ers7")
+SB = behaviour("seek_ball")
+
+
+def inst(x: float, area: float = 0.02) -> InputInstance:
+    return InputInstance((("ball", SceneObject("ball", x, 0.6, area)),), 0.5, 0.5)
+
+
+def output(cb: Casebase, instance: InputInstance) -> ReactiveOutput:
+    res = cb.retrieve(instance)
+    ad = adapt(res.solution.motion, res.distance, instance, SB, AIBO, cb.config.adapt)
+    return ReactiveOutput("seek_ball", True, instance, res, ad, ad.motion)
+
+
+def test_a_collision_forgets_the_own_cases_retrieved_just_before_and_logs_why(tmp_path):
+    path = tmp_path / "cb.sqlite"
+    cb = Casebase.open(path, SB)
+    demo = cb.add(Case("seek_ball", inst(0.1), Solution.move(0.0, 1.0, 0.0), provenance=Provenance.DEMONSTRATION))
+    own = cb.add(Case("seek_ball", inst(0.9), Solution.move(0.0, 1.0, 0.0), efficiency=0.8, provenance=Provenance.OWN_EXPERIENCE))
+    old = cb.add(Case("seek_ball", inst(0.5), Solution.move(0.0, 1.0, 0.0), efficiency=0.8, provenance=Provenance.OWN_EXPERIENCE))
+    lr = ExperienceLearner("seek_ball", cb, AIBO)
+    assert lr.own_ids == {own, old} and lr.blame_window == pytest.approx(1.5)
+    fwd = MotionVector(0.0, 1.0, 0.0)
+    lr.step(0.0, output(cb, inst(0.5)), fwd)  # `old`: retrieved 3 s before the collision, outside the window
+    lr.step(1.0, output(cb, inst(0.1)), fwd)  # the demonstration: never blamed
+    lr.step(2.5, output(cb, inst(0.9)), fwd)  # `own`: 0.5 s before
+    assert lr.collided(3.0) == [own]
+    assert own not in cb.ids() and {demo, old} <= set(cb.ids())
+    (ev,) = [e for e in lr.events if e.reason == "forgotten"]
+    assert ev.case_id == own and lr.forgotten == 1
+    cb.close()
+    again = Casebase.open(path, SB)  # the deletion is persisted, with its reason in the revision log
+    assert own not in again.ids()
+    (rev,) = again.store.revisions("seek_ball")
+    assert rev["case_id"] == own and rev["action"] == "forgotten" and "0.50 s before a collision" in rev["reason"]
+    assert rev["detail"]["case"]["provenance"] == "own_experience"
+    again.close()
+
+
+def test_an_adaptation_that_gains_nothing_is_not_retained():
+    cb = Casebase(SB)
+    cb.add(Case("seek_ball", inst(0.1), Solution.move(0.0, 1.0, 0.0), provenance=Provenance.DEMONSTRATION))
+    lr = ExperienceLearner("seek_ball", cb, AIBO, novelty_distance=0.0)
+    scene = inst(0.9)
+    out = output(cb, scene)
+    assert out.adaptation.adapted
+    # the robot keeps doing exactly what the retrieved case says: the judged eta equals the case's own
+    t = 0.0
+    while not lr.events:
+        lr.step(t, out, out.adaptation.case_motion)
+        t += 1 / 30
+    (ev,) = lr.events
+    assert ev.reason == "no_gain" and ev.case_eta == pytest.approx(ev.eta) and len(cb) == 1
