@@ -162,11 +162,15 @@ class AiboBrain:
         hierarchy: str | Path | None = None,
         demo_behaviour: str = DEMO_BEHAVIOUR,
         demonstrator: Any = None,
+        adaptation: bool = True,
     ):
         require_spec(robot, RobotSpec, "robot"), require_spec(pitch, PitchSpec, "pitch")
         self.robot, self.pitch, self.team, self.number, self.mode = robot, pitch, team, number, mode
         self.config = load_hierarchy_config(hierarchy)
         self.hierarchy = Hierarchy.open(self.config, robot, casebase)
+        if not adaptation:  # the closest case's motion as it is (Eq. 2 off): the Fig. 11 before/after evaluation
+            for m in self.hierarchy.reactive:
+                m.adaptation = False
         try:
             self._setup(robot, pitch, mode, demo_behaviour, demonstrator)
         except BaseException:

@@ -249,6 +249,9 @@ class ReactiveModule:
         self.name = decl.name
         self.retrieve_s: deque = deque(maxlen=LATENCY_WINDOW)  #: wall time of each retrieval, s (the newest, for latency reports)
         self.retrievals = 0  #: retrievals so far (all of them, unlike the bounded latency window)
+        #: Eq. 2 on (default); off, the module answers the closest case's motion unchanged (paper 1 §4.2 Fig. 11:
+        #: "the closest case in the CBR was to try to reach the ball in a straight way")
+        self.adaptation = True
 
     def instance(self, p: Perception) -> InputInstance:
         return self.layout.instance_from_camera(p.objects, p.head_pan, p.head_nod, self.robot.head, ROLES)
@@ -268,7 +271,10 @@ class ReactiveModule:
             self.retrievals += 1
         else:
             res = None
-        if res is not None:
+        if res is not None and not self.adaptation:
+            m = res.solution.motion
+            ad = Adaptation(m, 0.0, m, MotionVector())
+        elif res is not None:
             ad = adapt(res.solution.motion, res.distance, inst, self.layout, self.robot, self.casebase.config.adapt)
         else:  # nothing learnt yet: the potential field alone (w_PF = 1)
             pf = potential_field(inst, self.layout, self.robot, self.casebase.config.adapt)

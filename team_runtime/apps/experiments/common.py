@@ -316,10 +316,10 @@ def run_episode(sim, brain, start: Start, noise_seed: int, *, learner: tuple[str
     return ep
 
 
-def make_brain(mode: str, casebase: str | Path | None, learner: tuple[str, int] = ("blue", 1)):
+def make_brain(mode: str, casebase: str | Path | None, learner: tuple[str, int] = ("blue", 1), *, adaptation: bool = True):
 
     return AiboBrain(load_robot("aibo-ers7"), load_pitch("four-legged"), learner[0], learner[1], mode=mode,
-                     casebase=str(casebase) if casebase is not None else None)
+                     casebase=str(casebase) if casebase is not None else None, adaptation=adaptation)
 
 
 def make_sim(scenario: str, seed: int):

@@ -59,6 +59,8 @@ from .common import (
     make_sim,
     parse_rid,
     pick,
+    mean_ci95,
+    paired,
     pitch_axes,
     pyplot,
     run_episode,
@@ -81,6 +83,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_common_arguments(p, NAME, DEFAULT_SEED)
     p.add_argument("--learn-episodes", type=int, default=None, help="episodes of learning by own experience (default from the config)")
     p.add_argument("--eval-seeds", type=int, default=None, help="evaluation draws, before and after (default from the config; >= 10)")
+    p.add_argument("--seeds", default=None, help="comma-separated seeds: one run each into OUT/seed_<s>/, then paired "
+                                                 "statistics over the seeds (OUT/fig11_seeds.json, .png)")
 
 
 def outcome(eps: list[Episode], episode_s: float) -> dict[str, Any]:
@@ -102,11 +106,13 @@ def plot(out: Path, start, before: Episode, after: Episode, ref: Episode, res: d
     fig, axes = plt.subplots(1, 3, figsize=(15.0, 4.9), gridspec_kw={"width_ratios": [1.25, 1.0, 1.0]})
     ax = axes[0]
     pitch_axes(ax)
-    for ep, color, ls, label in [(ref, "tab:green", "--", "scripted expert (reference)"),
-                                 (before, "tab:red", "-", f"before learning ({before.collisions} collisions)"),
-                                 (after, "tab:blue", "-", f"after learning ({after.collisions} collisions)")]:
+    same = before.path == after.path
+    for ep, color, ls, lw, label in [(ref, "tab:green", "--", 1.5, "scripted expert (reference)"),
+                                     (before, "tab:red", "-", 4.0, f"before learning ({before.collisions} collisions)"),
+                                     (after, "tab:blue", ":" if same else "-", 2.0,
+                                      f"after learning ({after.collisions} collisions)" + (" = before" if same else ""))]:
         xs, ys = zip(*ep.path)
-        ax.plot(xs, ys, color=color, ls=ls, lw=2.0, label=label)
+        ax.plot(xs, ys, color=color, ls=ls, lw=lw, label=label)
     draw_scene(ax, start, learner)
     zoom(ax, [before.path, after.path, ref.path], start)
     ax.set_title(f"(a) ball behind a rival: one draw (seed {start.seed})", fontsize=10)
@@ -135,11 +141,104 @@ def plot(out: Path, start, before: Episode, after: Episode, ref: Episode, res: d
         ax.grid(True, axis="y", alpha=0.3)
         ax.legend(fontsize=8)
     axes[2].set_ylim(0, episode_s * 1.08)
-    fig.suptitle("paper 1 Fig. 11: behaviour improvement by learning by own experience", fontsize=11)
+    b, a = res["before"], res["after"]
+    fig.suptitle(f"paper 1 Fig. 11 (ball behind a rival), our run: collisions {sum(e['collisions'] for e in b['per_episode'])} before, "
+                 f"{sum(e['collisions'] for e in a['per_episode'])} after learning; reached {b['reached']}/{b['episodes']} before, "
+                 f"{a['reached']}/{a['episodes']} after (closest case, no adaptation)", fontsize=10)
     return save_figure(fig, out / "fig11.png")
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.seeds is None:
+        return run_seed(args)
+    try:
+        seeds = [int(x) for x in str(args.seeds).split(",") if x.strip()]
+    except ValueError:
+        print(f"experiment fig11: --seeds must be comma-separated integers, got {args.seeds!r}")
+        return 2
+    if not seeds or len(set(seeds)) != len(seeds):
+        print("experiment fig11: --seeds needs distinct seeds")
+        return 2
+    out = Path(args.out)
+    runs = []
+    for sd in seeds:
+        sub = argparse.Namespace(**{**vars(args), "seed": sd, "out": str(out / f"seed_{sd}"), "seeds": None})
+        rc = run_seed(sub)
+        if rc:
+            return rc
+        import json
+
+        runs.append(json.loads((out / f"seed_{sd}" / "fig11.json").read_text()))
+    return pool(out, runs)
+
+
+def pool(out: Path, runs: list[dict[str, Any]]) -> int:
+    """Paired statistics over seeds (each seed: the same draws and noise before and after)."""
+    def per(phase: str, f) -> list[float]:
+        return [f(r["results"][phase]) for r in runs]
+
+    n_eps = [r["results"]["before"]["episodes"] for r in runs]
+    coll_b = per("before", lambda x: sum(e["collisions"] for e in x["per_episode"]))
+    coll_a = per("after", lambda x: sum(e["collisions"] for e in x["per_episode"]))
+    reach_b, reach_a = per("before", lambda x: x["reached"]), per("after", lambda x: x["reached"])
+    tcen_b = per("before", lambda x: x["time_to_ball_censored_s"]["mean"])
+    tcen_a = per("after", lambda x: x["time_to_ball_censored_s"]["mean"])
+    own = [r["learning"]["retained"] for r in runs]
+    share = per("after", lambda x: x["own_experience_retrieval_share"]["mean"] or 0.0)
+    forgotten = [r["learning"]["candidates"].get("forgotten", 0) for r in runs]
+    # own-experience cases answering >= 10 % of one seed's after-retrievals
+    res = {
+        "seeds": [r["seed"] for r in runs],
+        "episodes_per_seed": n_eps,
+        "collisions_per_episode": {"before": mean_ci95(c / n for c, n in zip(coll_b, n_eps)),
+                                   "after": mean_ci95(c / n for c, n in zip(coll_a, n_eps)),
+                                   "paired_change": paired([c / n for c, n in zip(coll_b, n_eps)], [c / n for c, n in zip(coll_a, n_eps)]),
+                                   "pooled_before": sum(coll_b), "pooled_after": sum(coll_a),
+                                   "pooled_ratio": (sum(coll_a) / sum(coll_b)) if sum(coll_b) else None},
+        "reached": {"before": reach_b, "after": reach_a, "paired_change": paired(reach_b, reach_a),
+                    "after_not_below_before_every_seed": all(a >= b for a, b in zip(reach_a, reach_b))},
+        "time_to_ball_censored_s": {"before": mean_ci95(tcen_b), "after": mean_ci95(tcen_a), "paired_change": paired(tcen_b, tcen_a)},
+        "own_experience": {"retained": own, "forgotten": forgotten, "after_retrieval_share": mean_ci95(share)},
+    }
+    rows = []
+    cp = res["collisions_per_episode"]
+    def ci(m):
+        return f"{m['mean']:.2f} [{m['ci95'][0]:.2f}, {m['ci95'][1]:.2f}]" if m.get("ci95") else f"{m['mean']:.2f}"
+    rows.append(["collisions per episode, before", "'clearly led to collisions'", ci(cp["before"])])
+    rows.append(["collisions per episode, after", "'learnt to avoid this rival'", ci(cp["after"])])
+    rows.append(["paired change (after - before)", "fewer", ci(cp["paired_change"])])
+    rows.append(["pooled collisions after / before", "not given", f"{sum(coll_a)} / {sum(coll_b)}" + (f" = {cp['pooled_ratio']:.2f}" if cp["pooled_ratio"] is not None else "")])
+    rows.append(["ball reached per seed, before -> after", "not given", ", ".join(f"{b}->{a}/{n}" for b, a, n in zip(reach_b, reach_a, n_eps))])
+    rows.append(["time to the ball (s, unreached = limit), before", "not given", ci(res["time_to_ball_censored_s"]["before"])])
+    rows.append(["time to the ball (s, unreached = limit), after", "not given", ci(res["time_to_ball_censored_s"]["after"])])
+    rows.append(["paired change of that time", "not given", ci(res["time_to_ball_censored_s"]["paired_change"])])
+    rows.append(["own-experience cases retained / forgotten per seed", "not given", ", ".join(f"{a}/{b}" for a, b in zip(own, forgotten))])
+    rows.append(["share of after-retrievals answered by them", "not given", ci(res["own_experience"]["after_retrieval_share"])])
+    print()
+    print(table(rows, ["over seeds " + ",".join(map(str, res["seeds"])) + " (mean [95 % CI])", "paper 1 §4.2, Fig. 11", "ours"]))
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(13.0, 4.2))
+    idx = np.arange(len(runs))
+    for ax, (b, a, ylabel) in zip(axes, [([c / n for c, n in zip(coll_b, n_eps)], [c / n for c, n in zip(coll_a, n_eps)], "collisions per episode"),
+                                         (reach_b, reach_a, "episodes reaching the ball"),
+                                         (tcen_b, tcen_a, "time to the ball, s (unreached = limit)")]):
+        ax.bar(idx - 0.18, b, width=0.36, color="tab:red", label="before learning")
+        ax.bar(idx + 0.18, a, width=0.36, color="tab:blue", label="after learning")
+        ax.set_xticks(idx)
+        ax.set_xticklabels([f"seed {r['seed']}" for r in runs])
+        ax.set_ylabel(ylabel, fontsize=9)
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"paper 1 Fig. 11 over {len(runs)} seeds (paper: no numbers): collisions {sum(coll_b)} before, {sum(coll_a)} after; "
+                 f"reached {sum(reach_b)} before, {sum(reach_a)} after", fontsize=10)
+    png = save_figure(fig, out / "fig11_seeds.png")
+    js = write_json(out / "fig11_seeds.json", {"experiment": NAME, "paper": "Herrero-Reder et al. 2017, §4.2, Fig. 11 (no numbers given)",
+                                               "results": res, "plots": [str(png)]})
+    print(f"wrote {js}, {png}")
+    return 0
+
+
+def run_seed(args: argparse.Namespace) -> int:
     try:
         cfg = load_config(NAME, args.config)
         cfg10 = load_config("fig10", args.config)
@@ -189,7 +288,7 @@ def main(args: argparse.Namespace) -> int:
     expert = make_brain("expert", None, learner)
     ref = evaluate(expert, "scripted expert on the evaluation draws")
     expert.close()
-    player = make_brain("play", db_before, learner)
+    player = make_brain("play", db_before, learner, adaptation=False)
     before = evaluate(player, "before learning by own experience")
     player.close()
 
@@ -199,6 +298,7 @@ def main(args: argparse.Namespace) -> int:
     learn_noise = draw_seeds(rng, n_learn)
     brain = make_brain("learn", db_after, learner)
     learning = []
+    learn_distances: list[float] = []
     terms: list[tuple[float, float, float, float]] = []  # (ball area, F_sm, F_sf, F_dir) of every seek-ball frame
 
     def observe(b, cmd) -> None:
@@ -219,6 +319,7 @@ def main(args: argparse.Namespace) -> int:
             ep = run_episode(sim, brain, st, ns, learner=learner, reach_m=reach, max_s=episode_s, observer=observe)
             retained = brain.learners["seek_ball"].retained
             learning.append({**ep.summary(), "retained_so_far": retained})
+            learn_distances += ep.distances
             if k + 1 == n_learn or (k + 1) % max(1, n_learn // 6) == 0:
                 progress(f"learning by own experience {k + 1}/{n_learn}: {retained} cases retained so far, "
                          f"last episode {'reached' if ep.reached else 'not reached'}, {ep.collisions} collisions")
@@ -264,7 +365,7 @@ def main(args: argparse.Namespace) -> int:
                  f"{100 * eta_terms['eta_above_threshold_share']:.1f} % of the frames")
 
     # 4. after
-    player = make_brain("play", db_after, learner)
+    player = make_brain("play", db_after, learner, adaptation=False)
     after = evaluate(player, "after learning by own experience")
     player.close()
 
@@ -274,8 +375,9 @@ def main(args: argparse.Namespace) -> int:
     res["after"]["own_experience_retrieval_share"] = stats_of(use)
     res["after"]["own_experience_retrieval_share_with_collision"] = stats_of(u for u, e in zip(use, after) if e.collisions)
     res["after"]["own_experience_retrieval_share_without_collision"] = stats_of(u for u, e in zip(use, after) if not e.collisions)
-    paired = [a.collisions - b.collisions for a, b in zip(after, before)]
-    res["paired_collision_change"] = stats_of(paired)
+    res["paired_collision_change"] = paired([b.collisions for b in before], [a.collisions for a in after])
+    res["paired_censored_time_change_s"] = paired([b.time_s if b.reached else episode_s for b in before],
+                                                  [a.time_s if a.reached else episode_s for a in after])
     k_show = int(np.argmax([e.collisions + (0 if e.reached else 0.5) for e in before]))
     png = plot(out, evals[k_show], before[k_show], after[k_show], ref[k_show], res, episode_s, learner)
 
@@ -311,7 +413,10 @@ def main(args: argparse.Namespace) -> int:
         "training": {"starts": len(starts), "demonstrations": len(tr.episodes), "cases_recorded": tr.recorded,
                      "cases_before": tr.after_vote, "skipped_blocking_draws": skipped},
         "evaluation": {"draws": [s.to_dict() for s in evals], "noise_seeds": noise, "draws_with_rival_on_the_path": blocking},
-        "learning": {"episodes": learning, "candidates": dict(reasons), "retained": own, "cases_after": size_after,
+        "learning": {"episodes": learning, "candidates": dict(reasons),
+                     "retrieval_distance_percentiles": dict(zip(("p10", "p50", "p90", "p99", "max"),
+                                                                (np.percentile(learn_distances, [10, 50, 90, 99, 100]).tolist()
+                                                                 if learn_distances else [None] * 5))), "retained": own, "cases_after": size_after,
                      "retained_cases": retained_cases, "eta_terms": eta_terms,
                      "eta_threshold": eta_threshold, "eta_of_judged_candidates": stats_of(etas),
                      "brain": {k: learn_stats.get(k) for k in ("counts", "retrieval_ms_p50", "hierarchy_ms_p50")}},
@@ -359,12 +464,13 @@ def differences(res, reasons, etas, threshold, own, blocking, n_eval, eta_terms=
                      f"{small['directness_mean']:.2f} for a ball of normalized area {small['ball_area'][0]}-{small['ball_area'][1]} "
                      f"and {big['directness_mean']:.2f} for {big['ball_area'][0]}-{big['ball_area'][1]}.")
         notes.append(
-            f"learning by own experience retained {own} of {judged} judged candidates (threshold eta > {threshold}; "
-            f"candidates' mean eta {e['mean']:.2f}, max {e['max']:.2f}); {reasons.get('collision', 0)} were abandoned by a "
-            "collision. With this project's reading of Eq. 4 the directness term exp(-0.05 (1 - s)/(s (1 - |theta|/pi))) "
-            "is near 0 while the ball's normalized image area s is small (the ball farther than about 0.8 m), so eta "
-            "stays below the threshold for most of an approach and only near-ball candidates can be retained." + terms
-            + " The paper does not publish its threshold; its robot retained enough to learn the detour.")
+            f"learning by own experience retained {own} of {judged} judged candidates (eta > {threshold} and at least "
+            f"the improvement margin above the eta of the retrieved case's own motion on the same frames; judged candidates' "
+            f"eta mean {e['mean']:.2f}, max {e['max']:.2f}); {reasons.get('no_gain', 0)} gained nothing over their case, "
+            f"{reasons.get('low_eta', 0)} stayed below the threshold, {reasons.get('collision', 0)} were abandoned by a collision, "
+            f"and {reasons.get('forgotten', 0)} retained cases were forgotten again (retrieved shortly before a collision). "
+            "Eq. 4 is read with sizes as sqrt(area) and directness scaled by the walking speed (robot_agent/cbr/efficiency.py)."
+            + terms + " The paper does not publish its threshold.")
     return notes
 
 
