@@ -357,6 +357,11 @@ class AiboBrain:
             lr = self.learners.get(lo.module)
             if lr is None:
                 continue
+            if not lo.active:  # its target left the view
+                n = lr.forgotten
+                lr.lost_target(p.sim_time)
+                self.counts["experience.forgotten"] += lr.forgotten - n
+                continue
             if lo.module not in dec.used_weights:  # deactivated: its output is not what the robot does
                 lr.abandon(p.sim_time, "inactive")
                 continue

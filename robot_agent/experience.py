@@ -25,6 +25,9 @@ measured in ``docs/notes/fig11.md``):
   :meth:`robot_agent.cbr.Casebase.forget` deletes it and logs the reason in
   the casebase's revision log (``team-runtime casebase show`` lists it) —
   and an :class:`ExperienceEvent` with reason ``forgotten`` is recorded.
+  With ``blame_target_lost`` the same holds when the module's target left
+  the view while the module drove (the other failure that abandons a
+  candidate).
   Demonstrated cases are never blamed: the demonstration is the teacher.
 
 A candidate is abandoned (not retained) when the module goes inactive (its
@@ -95,6 +98,7 @@ class ExperienceLearner:
         self._prev_motion: MotionVector | None = None
         cfg = casebase.config
         self.margin, self.blame_window = cfg.improvement_margin, cfg.blame_window
+        self.blame_target_lost = cfg.blame_target_lost
         #: own-experience cases of the casebase (the only ones credit assignment may forget)
         self.own_ids: set[int] = {c.id for c in casebase if c.provenance is Provenance.OWN_EXPERIENCE and c.id is not None}
         self._recent: deque[tuple[float, int]] = deque()  #: (sim time, case id) of own cases retrieved lately
@@ -110,20 +114,30 @@ class ExperienceLearner:
     def collided(self, sim_time: float) -> list[int]:
         """The robot collided: abandon the candidate, forget the own cases retrieved within the blame window."""
         self.abandon(sim_time, "collision")
+        return self._blame(sim_time, "a collision")
+
+    def lost_target(self, sim_time: float) -> list[int]:
+        """The module's target left the view while it drove: forget the own cases retrieved within the window."""
+        self.abandon(sim_time, "inactive")
+        return self._blame(sim_time, "the target left the view") if self.blame_target_lost else []
+
+    def _blame(self, sim_time: float, what: str) -> list[int]:
         blamed: dict[int, float] = {}
         for t, cid in self._recent:
             if 0.0 <= sim_time - t <= self.blame_window:
                 blamed[cid] = t  # the latest retrieval of each case
         self._recent.clear()
+        out = []
         for cid, t in sorted(blamed.items()):
             if cid not in self.own_ids:
                 continue
-            reason = (f"own-experience case retrieved {sim_time - t:.2f} s before a collision at t = {sim_time:.2f} s "
+            reason = (f"own-experience case retrieved {sim_time - t:.2f} s before {what} at t = {sim_time:.2f} s "
                       f"(blame window {self.blame_window:g} s)")
-            case = self.casebase.forget(cid, reason, sim_time=sim_time, detail={"retrieved_at": t, "collision_at": sim_time})
+            case = self.casebase.forget(cid, reason, sim_time=sim_time, detail={"retrieved_at": t, "failure_at": sim_time, "failure": what})
             self.own_ids.discard(cid)
+            out.append(cid)
             self.events.append(ExperienceEvent(self.module, sim_time, False, case.efficiency or 0.0, cid, "forgotten"))
-        return sorted(c for c in blamed if c not in self.own_ids)
+        return out
 
     def abandon(self, sim_time: float, reason: str) -> None:
         if self.pending is not None:
@@ -139,20 +153,18 @@ class ExperienceLearner:
             self._recent.append((sim_time, int(out.retrieval.case_id)))
         while self._recent and sim_time - self._recent[0][0] > self.blame_window:
             self._recent.popleft()
+        if not out.active:
+            self.lost_target(sim_time)
         c = self.pending
         if c is not None:
-            if not out.active:
-                self.abandon(sim_time, "inactive")
-                c = None
-            else:
-                ecfg = self.casebase.config.efficiency
-                c.etas.append(efficiency_of(out.instance, executed, self.layout, self.robot, self._prev_motion, ecfg).eta)
-                if c.case_motion is not None:
-                    c.case_etas.append(efficiency_of(out.instance, c.case_motion, self.layout, self.robot, self._prev_motion, ecfg).eta)
-                if sim_time - c.started >= self.window_s and len(c.etas) >= self.min_frames:
-                    event = self._judge(c, sim_time)
-                    self.events.append(event)
-                    self.pending = None
+            ecfg = self.casebase.config.efficiency
+            c.etas.append(efficiency_of(out.instance, executed, self.layout, self.robot, self._prev_motion, ecfg).eta)
+            if c.case_motion is not None:
+                c.case_etas.append(efficiency_of(out.instance, c.case_motion, self.layout, self.robot, self._prev_motion, ecfg).eta)
+            if sim_time - c.started >= self.window_s and len(c.etas) >= self.min_frames:
+                event = self._judge(c, sim_time)
+                self.events.append(event)
+                self.pending = None
         if self.pending is None and event is None and out.active:
             dist = out.retrieval.distance if out.retrieval is not None else math.inf
             if dist > self.novelty_distance and out.adaptation.adapted:

@@ -69,6 +69,7 @@ class RetainFile(Schema):
     eta_threshold: Fraction
     improvement_margin: Annotated[float, msgspec.Meta(ge=0.0, le=1.0)]
     blame_window_s: NonNegative
+    blame_target_lost: bool
 
 
 class VoteFile(Schema):
@@ -285,6 +286,7 @@ class CbrConfig:
     source: str
     improvement_margin: float = 0.0  #: η an adapted case must gain over its retrieved case's motion (``[retain]``)
     blame_window: float = 0.0  #: s; own-experience cases retrieved this long before a collision are forgotten
+    blame_target_lost: bool = False  #: ... and before the module's target left the view
 
 
 def load_config(path: str | Path | None = None) -> CbrConfig:
@@ -341,6 +343,7 @@ def load_config(path: str | Path | None = None) -> CbrConfig:
         source=source,
         improvement_margin=r.table("retain").number("improvement_margin", lo=0.0, hi=1.0),
         blame_window=r.table("retain").number("blame_window_s", lo=0.0),
+        blame_target_lost=r.table("retain").boolean("blame_target_lost"),
     )
 
 
