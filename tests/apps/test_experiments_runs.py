@@ -104,12 +104,27 @@ def test_fig11_quick_result_is_complete_and_sane(tmp_path):
     assert before == [(e["scenario"], e["seed"]) for e in r["results"]["after"]["per_episode"]]
     lr = r["learning"]
     assert len(lr["episodes"]) == r["config"]["learn_episodes"]
-    assert lr["cases_after"] == r["training"]["cases_before"] + lr["retained"]
+    # credit assignment may forget retained cases again (a failure soon after retrieving them)
+    assert lr["cases_after"] == r["training"]["cases_before"] + lr["retained"] - lr["candidates"].get("forgotten", 0)
     assert lr["retained"] == lr["candidates"].get("retained", 0)
     et = lr["eta_terms"]
     assert et["frames"] > 0 and sum(b["frames"] for b in et["by_ball_area"]) == et["frames"]
     assert all(share(et[k]) for k in ("smoothness_mean", "safety_mean", "directness_mean", "eta_above_threshold_share"))
     assert all(png_ok(p) for p in r["plots"])
+    assert r["results"]["paired_collision_change"]["mean"] == pytest.approx(
+        r["results"]["after"]["collisions"]["mean"] - r["results"]["before"]["collisions"]["mean"])
+
+
+def test_fig11_pools_paired_statistics_over_seeds(tmp_path):
+    assert run("fig11", "--quick", "--seeds", "5,6", "--out", str(tmp_path)) == 0
+    r = json.loads((tmp_path / "fig11_seeds.json").read_text())["results"]
+    assert r["seeds"] == [5, 6] and (tmp_path / "seed_5" / "fig11.json").exists() and (tmp_path / "seed_6" / "fig11.png").exists()
+    per = [json.loads((tmp_path / f"seed_{s}" / "fig11.json").read_text())["results"] for s in (5, 6)]
+    c = r["collisions_per_episode"]
+    assert c["pooled_before"] == sum(sum(e["collisions"] for e in x["before"]["per_episode"]) for x in per)
+    assert c["paired_change"]["n"] == 2 and c["paired_change"]["ci95"] is not None
+    assert r["reached"]["before"] == [x["before"]["reached"] for x in per]
+    assert png_ok(str(tmp_path / "fig11_seeds.png"))
 
 
 def test_growth_quick_result_is_complete_and_sane(tmp_path):

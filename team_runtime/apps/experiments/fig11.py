@@ -448,9 +448,8 @@ def differences(res, reasons, etas, threshold, own, blocking, n_eval, eta_terms=
     if a["collisions"]["mean"] is not None and b["collisions"]["mean"] is not None and a["collisions"]["mean"] > b["collisions"]["mean"]:
         u = a.get("own_experience_retrieval_share", {})
         notes.append(
-            "after learning the robot collides more often than before: the retained own-experience cases were judged "
-            "in other scenes (eta is only high near the ball) and are then retrieved, as the nearest cases, with the "
-            "rival in front, where their motion runs into it"
+            "after learning the robot collides more often than before: retained own-experience cases are retrieved, as "
+            "the nearest cases, in scenes unlike the ones they were judged in"
             + (f" (they answer {100 * u['mean']:.0f} % of the seek-ball retrievals after learning)." if u.get("n") else "."))
     judged = reasons.get("retained", 0) + reasons.get("low_eta", 0)
     if judged:
