@@ -212,7 +212,7 @@ def pool(out: Path, runs: list[dict[str, Any]]) -> int:
     rows.append(["time to the ball (s, unreached = limit), before", "not given", ci(res["time_to_ball_censored_s"]["before"])])
     rows.append(["time to the ball (s, unreached = limit), after", "not given", ci(res["time_to_ball_censored_s"]["after"])])
     rows.append(["paired change of that time", "not given", ci(res["time_to_ball_censored_s"]["paired_change"])])
-    rows.append(["own-experience cases retained / forgotten per seed", "not given", ", ".join(f"{a}/{b}" for a, b in zip(own, forgotten))])
+    rows.append(["own-experience cases kept after learning / forgotten, per seed", "not given", ", ".join(f"{a}/{b}" for a, b in zip(own, forgotten))])
     rows.append(["share of after-retrievals answered by them", "not given", ci(res["own_experience"]["after_retrieval_share"])])
     print()
     print(table(rows, ["over seeds " + ",".join(map(str, res["seeds"])) + " (mean [95 % CI])", "paper 1 §4.2, Fig. 11", "ours"]))
