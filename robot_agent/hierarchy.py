@@ -271,7 +271,8 @@ class ReactiveModule:
             self.retrievals += 1
         else:
             res = None
-        if res is not None and not self.adaptation:
+        if res is not None and (not self.adaptation or (self.casebase.config.adapt.reuse_own_unadapted
+                                                        and res.case.provenance is Provenance.OWN_EXPERIENCE)):
             m = res.solution.motion
             ad = Adaptation(m, 0.0, m, MotionVector())
         elif res is not None:

@@ -55,6 +55,7 @@ class AdaptFile(Schema):
     repulsion_rho_min: Annotated[float, msgspec.Meta(ge=1e-6, le=1.0)]
     repulsion_max: Positive
     turn_full_angle_deg: Positive
+    reuse_own_unadapted: bool
 
 
 class EfficiencyFile(Schema):
@@ -245,6 +246,7 @@ class AdaptConfig:
     repulsion_rho_min: float
     repulsion_max: float
     turn_full_angle: float  #: rad
+    reuse_own_unadapted: bool = False  #: an own-experience case answers as it is (no Eq. 2)
 
 
 @dataclass(frozen=True)
@@ -309,6 +311,7 @@ def load_config(path: str | Path | None = None) -> CbrConfig:
         repulsion_rho_min=at.number("repulsion_rho_min", lo=1e-6, hi=1.0),
         repulsion_max=at.positive("repulsion_max"),
         turn_full_angle=math.radians(at.positive("turn_full_angle_deg")),
+        reuse_own_unadapted=at.boolean("reuse_own_unadapted"),
     )
     if adapt.distance_full <= adapt.distance_exact:
         raise ConfigError(f"{source}: adapt.distance_full must be > adapt.distance_exact")

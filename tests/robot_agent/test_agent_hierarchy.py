@@ -149,3 +149,22 @@ def test_bad_hierarchy_file_is_named(tmp_path):
         load_hierarchy_config(bad)
     with pytest.raises(HierarchyConfigError, match="does not exist"):
         load_hierarchy_config(tmp_path / "none.toml")
+
+
+def test_own_experience_cases_are_reused_as_they_are_and_adaptation_can_be_switched_off():
+    h = hand_made()
+    seek = h.module("seek_ball")
+    far = perception(CameraObject(ObjectKind.BALL, 0.8, 0.6, 0.01), RIVAL_AHEAD)  # not the demonstrated scene
+    out = seek.step(far)
+    assert out.retrieval.distance > seek.casebase.config.adapt.distance_exact and out.adaptation.adapted
+    seek.adaptation = False  # the Fig. 11 evaluation: the closest case as it is
+    off = seek.step(far)
+    assert off.motion == MotionVector(0.8, 0.3, 0.0) and not off.adaptation.adapted
+    seek.adaptation = True
+    assert seek.casebase.config.adapt.reuse_own_unadapted
+    own = Case("seek_ball", seek.instance(perception(CameraObject(ObjectKind.BALL, 0.9, 0.6, 0.01))), Solution.move(-0.5, 0.6, 0.2),
+               provenance=Provenance.OWN_EXPERIENCE)
+    seek.casebase.add(own)
+    reused = seek.step(far)
+    assert reused.retrieval.case.provenance is Provenance.OWN_EXPERIENCE and reused.retrieval.distance > 0.0
+    assert reused.motion == MotionVector(-0.5, 0.6, 0.2) and not reused.adaptation.adapted
