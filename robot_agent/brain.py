@@ -164,11 +164,15 @@ class AiboBrain:
         hierarchy: str | Path | None = None,
         demo_behaviour: str = DEMO_BEHAVIOUR,
         demonstrator: Any = None,
+        adaptation: bool = True,
     ):
         require_spec(robot, RobotSpec, "robot"), require_spec(pitch, PitchSpec, "pitch")
         self.robot, self.pitch, self.team, self.number, self.mode = robot, pitch, team, number, mode
         self.config = load_hierarchy_config(hierarchy)
         self.hierarchy = Hierarchy.open(self.config, robot, casebase)
+        if not adaptation:  # the closest case's motion as it is (Eq. 2 off): the Fig. 11 before/after evaluation
+            for m in self.hierarchy.reactive:
+                m.adaptation = False
         try:
             self._setup(robot, pitch, mode, demo_behaviour, demonstrator)
         except BaseException:
@@ -253,10 +257,13 @@ class AiboBrain:
         self.counts["episodes"] += 1
 
     def collided(self, sim_time: float) -> None:
-        """A referee collision event for this robot: pending adapted cases failed."""
+        """A referee collision event for this robot: pending adapted cases failed, recently used own cases are forgotten."""
         self.counts["collisions"] += 1
         for lr in self.learners.values():
-            lr.abandon(sim_time, "collision")
+            n = lr.forgotten
+            lr.collided(sim_time)
+            if lr.forgotten > n:
+                self.counts["experience.forgotten"] += lr.forgotten - n
 
     # -------------------------------------------------------------- the loop
 
@@ -396,6 +403,11 @@ class AiboBrain:
                 lr = self.learners.get(lo.module)
                 if lr is None:
                     continue
+                if not lo.active:  # its target left the view
+                    n = lr.forgotten
+                    lr.lost_target(p.sim_time)
+                    self.counts["experience.forgotten"] += lr.forgotten - n
+                    continue
                 if lo.module not in dec.used_weights:  # deactivated: its output is not what the robot does
                     lr.abandon(p.sim_time, "inactive")
                     continue
@@ -463,6 +475,7 @@ class AiboBrain:
             out["recorded"] = self.recorded
         if self.learners:
             out["retained_own_experience"] = {k: lr.retained for k, lr in self.learners.items()}
+            out["forgotten_own_experience"] = {k: lr.forgotten for k, lr in self.learners.items()}
             out["candidates"] = {k: len(lr.events) for k, lr in self.learners.items()}
         if self.retrieval_s:
             lat = percentiles_ms(self.retrieval_s)

@@ -58,6 +58,7 @@ class AdaptFile(Schema):
     repulsion_rho_min: Annotated[float, msgspec.Meta(ge=1e-6, le=1.0)]
     repulsion_max: Positive
     turn_full_angle_deg: Positive
+    reuse_own_unadapted: bool
 
     def __post_init__(self) -> None:
         if self.distance_full <= self.distance_exact:
@@ -74,6 +75,9 @@ class EfficiencyFile(Schema):
 
 class RetainFile(Schema):
     eta_threshold: Fraction
+    improvement_margin: Annotated[float, msgspec.Meta(ge=0.0, le=1.0)]
+    blame_window_s: NonNegative
+    blame_target_lost: bool
 
 
 class VoteFile(Schema):
@@ -192,6 +196,7 @@ class AdaptConfig:
     repulsion_rho_min: float
     repulsion_max: float
     turn_full_angle: float  #: rad
+    reuse_own_unadapted: bool = False  #: an own-experience case answers as it is (no Eq. 2)
 
 
 @dataclass(frozen=True)
@@ -231,6 +236,9 @@ class CbrConfig:
     maintain: MaintainConfig
     store: StoreConfig
     source: str
+    improvement_margin: float = 0.0  #: η an adapted case must gain over its retrieved case's motion (``[retain]``)
+    blame_window: float = 0.0  #: s; own-experience cases retrieved this long before a collision are forgotten
+    blame_target_lost: bool = False  #: ... and before the module's target left the view
 
 
 def load_config(path: str | Path | None = None) -> CbrConfig:
@@ -245,6 +253,9 @@ def load_config(path: str | Path | None = None) -> CbrConfig:
         maintain=_config.build(MaintainConfig, f.maintain),
         store=_config.build(StoreConfig, f.store),
         source=source,
+        improvement_margin=f.retain.improvement_margin,
+        blame_window=f.retain.blame_window_s,
+        blame_target_lost=f.retain.blame_target_lost,
     )
 
 

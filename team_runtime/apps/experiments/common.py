@@ -371,10 +371,10 @@ def lockstep(sim, brains: dict, ticks: int, *, on_tick=None) -> None:
                         collisions[rid].append(e.sim_time)
 
 
-def make_brain(mode: str, casebase: str | Path | None, learner: tuple[str, int] = ("blue", 1)):
+def make_brain(mode: str, casebase: str | Path | None, learner: tuple[str, int] = ("blue", 1), *, adaptation: bool = True):
 
     return AiboBrain(load_robot("aibo-ers7"), load_pitch("four-legged"), learner[0], learner[1], mode=mode,
-                     casebase=str(casebase) if casebase is not None else None)
+                     casebase=str(casebase) if casebase is not None else None, adaptation=adaptation)
 
 
 def make_sim(scenario: str, seed: int):
