@@ -243,7 +243,7 @@ RANGE_CASES = [
      "[referee.formation].x_frac[0] = 0.92: must be float <= 0.0"),
     ("scenario", "field_server/scenarios/p1_ball_alone.toml", "x = [-2.3, 0.5]", "x = [0.5, -2.3]",
      "[robots #1]: x: range [0.5, -2.3] must be finite with lo <= hi"),
-    ("cbr", "robot_agent/cbr/config/cbr.toml", "distance_full = 0.2", "distance_full = 0.005",
+    ("cbr", "robot_agent/cbr/config/cbr.toml", "distance_full = 0.06", "distance_full = 0.005",
      "[adapt]: distance_full must be > distance_exact"),
     ("discretization", "robot_agent/cbr/config/discretization.toml", "clipped = [0.5]", "clipped = [0.5, 0.25]",
      "[coarse]: clipped edges must be strictly increasing"),
