@@ -1,6 +1,6 @@
 """Whole-match benchmark: teams of Aibos with real CBR agent processes over Zenoh.
 
-Issue 12 / docs/design.md "Targets", all measured in one run on this machine
+Issue 12 / docs/design.md "Targets", all measured in one run
 (ratios against baselines of the same run): agent brain step p50 <= 0.4 ms and
 p99 <= 1.5 ms in the 3 v 3; 3 v 3 lockstep >= 10 x real time and >= 0.4 of the
 field-server-alone baseline; 5 v 5 lockstep >= 4 x real time; realtime

@@ -8,7 +8,7 @@ that learning forgot (credit assignment, :mod:`robot_agent.experience`: the
 robot collided soon after retrieving them), each with the reason; ``show
 --id N`` of a forgotten case prints why it is gone instead of "no case".
 
-The lead registers this module as the ``casebase`` subcommand through
+The CLI registers this module as the ``casebase`` subcommand through
 :func:`add_arguments` and :func:`main`; it also runs on its own:
 ``python -m team_runtime.apps.casebase stats PATH``.
 """
