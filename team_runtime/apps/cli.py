@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 
@@ -63,6 +64,27 @@ def build_subparser(name: str) -> tuple[argparse.ArgumentParser, object]:
 
 
 EXIT_SIGTERM = 128 + signal.SIGTERM  #: exit code after SIGTERM, as a shell reports it
+PARENT_ENV = "TEAM_RUNTIME_PARENT"  #: set by a command that starts processes: the pid they must not outlive
+_PR_SET_PDEATHSIG = 1  #: prctl(2) option: the signal this process gets when its parent dies (Linux)
+
+
+def _die_with_parent() -> None:
+    """A process started by ``launch`` or ``demo`` ends (SIGTERM) when its starter dies, even by SIGKILL.
+
+    SIGINT and SIGTERM to the starter end its processes through its own clean-up; this covers the
+    starter being killed outright, which would otherwise leave its processes running as orphans.
+    """
+    want = os.environ.get(PARENT_ENV)
+    if not want:
+        return
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: only the check below
+        pass
+    if str(os.getppid()) != want:  # the starter died before prctl took effect
+        raise SystemExit(EXIT_SIGTERM)
 
 
 def _terminate(signum: int, frame: object) -> None:
@@ -84,6 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     name = argv[0]
     signal.signal(signal.SIGTERM, _terminate)  # a command that starts processes cleans up as on Ctrl-C
+    _die_with_parent()
     sub, module = build_subparser(name)
     args = sub.parse_args(argv[1:])
     from team_runtime.node import setup_logging

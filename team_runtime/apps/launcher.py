@@ -347,8 +347,9 @@ class Launcher:
     def _start(self, name: str, cmd: list[str]) -> subprocess.Popen:
         """Start a process in the match's own process group (the field server's, which it leads)."""
         group = 0 if self._pgid is None else self._pgid
+        env = {**os.environ, "TEAM_RUNTIME_PARENT": str(os.getpid())}  # it ends if we die (team_runtime.apps.cli)
         p = subprocess.Popen(cmd + ["--log-level", self.log_level], stdin=subprocess.DEVNULL, stdout=self.stdout,
-                             process_group=group)
+                             process_group=group, env=env)
         if self._pgid is None:
             self._pgid = p.pid
         self.procs[name] = p

@@ -85,3 +85,22 @@ def test_launch_ends_and_leaves_no_process(tmp_path, sig):
     p = start(["launch", str(match), "--no-record", "--quiet"], tmp_path)
     pgid = field_pid(p)
     signal_and_check(p, sig, pgid)
+
+
+def test_launch_killed_outright_leaves_no_process(tmp_path):
+    # SIGKILL cannot be handled by the launcher: its processes end by themselves (parent-death signal)
+    match = tmp_path / "long.toml"
+    match.write_text('[match]\nfield = "orphan"\nscenario = "p1_ball_rival"\nmode = "lockstep"\nduration_s = 100000.0\n'
+                     '[[agent]]\nteam = "blue"\nnumber = 1\nmode = "expert"\n')
+    p = start(["launch", str(match), "--no-record", "--quiet"], tmp_path)
+    pgid = field_pid(p)
+    time.sleep(1.0)
+    p.kill()
+    p.wait(5)
+    end = time.monotonic() + BOUND_S
+    while group_alive(pgid) and time.monotonic() < end:
+        time.sleep(0.05)
+    left = group_alive(pgid)
+    if left:
+        os.killpg(pgid, signal.SIGKILL)
+    assert not left, "the match's processes outlived a SIGKILLed launcher"
