@@ -116,7 +116,7 @@ def test_unknown_key_in_a_match_file_names_file_key_and_closest(tmp_path):
 def test_wrong_model_in_a_match_file_is_found_before_anything_starts(tmp_path):
     m = tmp_path / "m.toml"
     m.write_text(MATCH + "model = 'aibo-ers8'\n")
-    one_line(cli("launch", str(m)), "launch", "m.toml", "[[agent]] #1.model", "aibo-ers8")
+    one_line(cli("launch", str(m)), "launch", "m.toml", "[agent #1].model", "aibo-ers8")
     assert not (tmp_path / "out-match").exists()
 
 
