@@ -392,10 +392,17 @@ def brain_profile(seed_db: Path, folder: Path, ticks: int, top: int = 12) -> dic
         return f"{Path(path).parent.name}/{Path(path).name}:{line}({name})" if line else name
 
     children, own = [], []
+    # the brain's step times its parts around _step, which does the work: the callees of that one
+    names = {fn[2] for fn in st.stats if fn[0].endswith("robot_agent/brain.py")}  # type: ignore[attr-defined]
+    body = "_step" if "_step" in names else "step"
+
+    def from_body(c: tuple) -> bool:
+        return c[2] == body and c[0].endswith("robot_agent/brain.py")
+
     for fn, (cc, nc, tt, ct, callers) in st.stats.items():  # type: ignore[attr-defined]
         own.append((label(fn), 1e3 * tt / steps, nc / steps))
-        if any(c[2] == "step" and c[0].endswith("robot_agent/brain.py") for c in callers):
-            ct_from_step = sum(v[3] for c, v in callers.items() if c[2] == "step" and c[0].endswith("robot_agent/brain.py"))
+        if any(from_body(c) for c in callers):
+            ct_from_step = sum(v[3] for c, v in callers.items() if from_body(c))
             children.append((label(fn), 1e3 * ct_from_step / steps))
     children.sort(key=lambda x: -x[1])
     own.sort(key=lambda x: -x[1])

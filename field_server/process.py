@@ -108,6 +108,7 @@ RESET_REPLY_TIMEOUT_S = 20.0  #: how long a reset query waits for the main loop
 POLL_S = 0.05  #: inbox poll while idle, s
 RATE_WINDOW_TICKS = 300  #: the tick rate in the stats is measured over this many recent ticks
 LOG_FIRST_REJECTIONS = 5  #: log every rejection on a key up to this many, then every 100th
+RESEND_S = 1.0  #: lockstep: wall seconds of waiting after which a tick's perception is sent again to who has not answered
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -467,17 +468,20 @@ class FieldProcess:
         self._pub(k.clock(), True).put(codec.encode(sim.clock(lockstep=self.lockstep)))
         phases = camera_phases(sim.ids, self.phase_spread)
         self._due = []
-        for (team, n), p in sim.perceptions().items():
+        self._tick_perceptions = sim.perceptions()
+        for (team, n), p in self._tick_perceptions.items():
             f = phases[(team, n)]
             if f > 0.0:
                 self._due.append((tick_start + f * tick_s, team, n, p))
             else:
                 self._put_perception(team, n, p)
         self._due.sort(key=lambda d: d[0])
-        self._pub(k.truth(), self.lockstep).put(codec.encode(sim.truth()))
+        # the referee's events of this tick go out before its truth (both reliable, one link: in order),
+        # so a client that has the truth of tick k has every event up to tick k (the demo counts them)
         ref = self._pub(k.referee(), True)
         for e in sim.events():
             ref.put(codec.encode(e))
+        self._pub(k.truth(), self.lockstep).put(codec.encode(sim.truth()))
 
     def _put_perception(self, team: str, n: int, p: M.Perception) -> None:
         self._pub(self.keys.perception(team, n), self.lockstep).put(codec.encode(p))
@@ -565,10 +569,14 @@ class FieldProcess:
         """Collect this tick's commands; False if a control request interrupted the tick."""
         coord = self.coord
         self._abort_wait = False
+        resend_at = time.monotonic() + RESEND_S
         while not coord.complete() and not self._abort_wait and not self.node.stopping.is_set():
             left = coord.time_left()
             if left <= 0.0:
                 break
+            if time.monotonic() >= resend_at:  # a participant that joined as the tick began may have missed it
+                self._resend_unanswered()
+                resend_at = time.monotonic() + RESEND_S
             item = self.node.next(min(left, POLL_S))
             if item is not None:
                 self._handle(item)
@@ -585,6 +593,20 @@ class FieldProcess:
             who = ", ".join(f"{a}/{b}" for a, b in sorted(rep.missed))
             self._fail(f"lockstep tick {rep.tick}: no answer from {who} within the {self.deadline:.1f} s deadline")
         return True
+
+    def _resend_unanswered(self) -> None:
+        """Publish this tick's perception again to the participants that have not answered it.
+
+        An agent that (re)starts announces itself after its subscriptions, but Zenoh may match the
+        field's publisher to its subscriber a moment later than the token arrives, so the tick's
+        perception can pass it by.  An agent answers a tick once and drops a repeat, so a resend
+        changes nothing for the others; the simulation never sees it.
+        """
+        for rid in self.coord.unanswered():
+            p = getattr(self, "_tick_perceptions", {}).get(rid)
+            if p is not None:
+                self._put_perception(rid[0], rid[1], p)
+                self.counts["resent_perceptions"] += 1
 
     def _wait_realtime(self, until: float) -> bool:
         self._abort_wait = False

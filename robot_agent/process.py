@@ -57,6 +57,8 @@ from .schemas import AgentFile
 MODES = ("learn", "demonstrate", "play", "expert")
 TEAM_WORLD_EVERY = 3  #: publish the team-world message every this many ticks (10 Hz at 30 Hz frames)
 IDLE_POLL_S = 0.05
+MATE_POLL_S = 0.002  #: inbox wait while a tick waits for a mate's message, s
+MATE_WAIT_S = 2.0  #: lockstep: wall seconds a tick waits at most for a mate that published before (a mate that left)
 LATENCY_WINDOW = 100_000  #: brain step times kept for the statistics (about 55 min at 30 Hz)
 #: A perception whose tick is more than this many ticks ahead of the field's clock (or, before any clock,
 #: of the last accepted perception) is dropped and counted, never adopted: 30 ticks = 1 s at 30 Hz frames,
@@ -126,6 +128,9 @@ class AgentProcess:
         self._last_sim_time: float | None = None
         self._clock_tick: int | None = None  #: tick of the newest clock message (the field's own count)
         self.field_watch = None  #: warns while the field server is not heard (team_runtime.node.FieldWatch)
+        self._mate_last: dict[tuple[str, int], int] = {}  #: mate -> tick of its newest team-world message
+        self._pending: M.Perception | None = None  #: a lockstep tick waiting for mates' messages of the tick before
+        self._pending_since = 0.0
         self._accepted_tick = 0  #: tick of the last accepted perception
         self.stats = {"dropped_foreign_robot": 0, "dropped_tick_ahead": 0, "perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0, "skipped_stale": 0, "telemetry_out": 0, "step_s": deque(maxlen=LATENCY_WINDOW)}
         self.config = load_agent_config()
@@ -166,8 +171,9 @@ class AgentProcess:
                             if self.brain.demonstrator.take_reset():
                                 self._ask_reset()
                         self._show_teleop_status()
-                    item = node.next(IDLE_POLL_S)
+                    item = node.next(MATE_POLL_S if self._pending is not None else IDLE_POLL_S)
                     if item is None:
+                        self._try_act()  # a tick waiting for mates' messages: act when they are in or the wait ends
                         continue
                     self._handle_batch([item] + node.drain())
             finally:
@@ -218,10 +224,36 @@ class AgentProcess:
                     tw = self.node.decode(key, payload, M.TeamWorld)
                     if tw is not None:
                         self._mates.append(tw)
+                        key_ = (tw.team, tw.number)
+                        self._mate_last[key_] = max(self._mate_last.get(key_, -1), tw.tick)
                         self.stats["team_worlds_in"] += 1
         if newest is not None:
             if self.part.on_tick(newest.tick):
-                self._act(newest)
+                self._pending, self._pending_since = newest, time.monotonic()
+        self._try_act()
+
+    def _mates_in(self, tick: int) -> bool:
+        """Whether every mate that published at the previous publishing tick has published at ``tick - 1`` too.
+
+        Mates publish before their command, so in lockstep their message of tick k is under way when
+        the field publishes tick k + 1, but it may take another path (another mate's link) than our
+        perception; waiting for it keeps what the brain hears at tick k + 1 the same on every run.
+        """
+        k = tick - 1
+        if k < 0 or k % TEAM_WORLD_EVERY:
+            return True
+        expected = {m for m, last in self._mate_last.items() if last == k - TEAM_WORLD_EVERY}
+        have = {(m.team, m.number) for m in self._mates if m.tick == k}
+        return expected <= have
+
+    def _try_act(self) -> None:
+        p = self._pending
+        if p is None:
+            return
+        if self.lockstep and not self._mates_in(p.tick) and time.monotonic() - self._pending_since < MATE_WAIT_S:
+            return
+        self._pending = None
+        self._act(p)
 
     def _deliver_before(self, tick: int) -> None:
         """Hand the brain the buffered mates' messages and collisions of ticks < ``tick``, in a defined order."""
@@ -304,6 +336,8 @@ class AgentProcess:
         self._last_sim_time = None
         self._accepted_tick = 0
         self._collisions = []
+        self._mate_last = {}
+        self._pending = None
         # the old episode's messages go; a mate's tick-0 message of the new episode may already be here
         self._mates = [m for m in self._mates if m.tick == 0]
         self.stats["episodes"] = self.stats.get("episodes", 0) + 1

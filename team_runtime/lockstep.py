@@ -97,6 +97,10 @@ class LockstepCoordinator:
         self.counts[kind] += 1
         return kind
 
+    def unanswered(self) -> set:
+        """The registered participants that have not answered the current tick yet."""
+        return set(self.participants) - self._answered
+
     def complete(self) -> bool:
         """All registered participants answered the current tick."""
         return self.participants <= self._answered

@@ -88,8 +88,11 @@ def test_sigkilled_agents_are_restarted_and_lose_no_case(tmp_path):
             cb = tmp_path / "cb" / f"{team}-{n}.sqlite"
             before = cases(cb)
             os.kill(old, signal.SIGKILL)
-            killed.append((victim, cb if team == "blue" else None, before))
             assert wait_for(lambda: pids[victim] != old, 30), f"{victim} was not restarted:\n" + "".join(lines)
+            time.sleep(1.0)  # the restarted agent reopened its casebase
+            # every case the killed agent had retained is still there (the vote at the match's end may merge some later)
+            assert cases(cb) >= before, f"{victim}: cases lost over its restart"
+            killed.append(victim)
         assert p.wait(180) == 0, "".join(lines)
     finally:
         if p.poll() is None:
@@ -97,9 +100,7 @@ def test_sigkilled_agents_are_restarted_and_lose_no_case(tmp_path):
     reader.join(5)
     summary = json.loads((out / "summary.json").read_text())
     restarts = {r["robot"]: r["restarts"] for r in summary["robots"]}
-    for victim, cb, before in killed:
+    for victim in killed:
         assert restarts[victim] >= 1
-        if cb is not None:
-            assert cases(cb) >= before, f"{victim}: cases lost over its restart"
     assert sum(restarts.values()) == 3
     assert summary["simulated_s"] and summary["simulated_s"] >= 44.0, "the match did not run to its end"

@@ -121,44 +121,32 @@ def test_trained_agent_reaches_the_ball_and_mates_share_their_world(procs, free_
 
 
 def test_sigkill_leaves_every_retained_case(procs, free_port, tmp_path):
-    cb = tmp_path / "learner.sqlite"
+    """An agent SIGKILLed while it retains cases (a demonstration: one committed case every 0.25 s) keeps them all."""
+    cb = tmp_path / "taught.sqlite"
     field = "t-kill"
-    fp = _field(procs, free_port, field, "p1_ball_alone", 5, 1, "--duration", "600")
-    ag = _agent(procs, free_port, field, 1, "learn", cb)
+    fp = _field(procs, free_port, field, "p1_ball_rival", 5, 1, "--duration", "600", "--mode", "realtime")
+    ag = _agent(procs, free_port, field, 1, "demonstrate", cb)
 
-    def own_cases() -> int:
+    def case_ids() -> set[int]:
         if not cb.exists():
-            return 0
+            return set()
         try:
-            c = Casebase.open(cb, "seek_ball")
+            c = Casebase.open(cb, "seek_ball")  # a reader beside the writer: safe (one connection per process)
         except Exception:
-            return 0
+            return set()
         try:
-            return sum(1 for x in c if x.provenance is Provenance.OWN_EXPERIENCE)
+            return {x.id for x in c}
         finally:
             c.close()
 
-    # the field restarts the episode when the ball is reached; keep it going with resets
-    bus = ZenohBus(BusConfig.client_of(free_port))
-    try:
-        seen = 0
-        deadline = time.monotonic() + 150
-        seed = 100
-        while seen < 2 and time.monotonic() < deadline:
-            time.sleep(2.0)
-            seen = own_cases()
-            seed += 1
-            bus.query(Keys(field).ctl("reset"), json.dumps({"scenario": None, "seed": seed}).encode(), timeout=10)
-        assert seen >= 2, "the learner retained fewer than 2 cases in 150 s"
-        before = own_cases()
-    finally:
-        bus.close()
+    assert wait_for(lambda: len(case_ids()) >= 20, 120), "the demonstration retained fewer than 20 cases in 120 s"
+    before = case_ids()
     procs.stop(ag, sig=signal.SIGKILL)
     after = Casebase.open(cb, "seek_ball")
     try:
-        kept = [c for c in after if c.provenance is Provenance.OWN_EXPERIENCE]
-        assert len(kept) >= before  # nothing retained before the kill was lost
-        assert all(c.efficiency is not None and c.efficiency > after.config.eta_threshold for c in kept)
+        kept = {c.id for c in after}
+        assert before <= kept  # every case committed before the kill is there
+        assert all(c.provenance is Provenance.DEMONSTRATION for c in after)
     finally:
         after.close()
     procs.stop(fp)

@@ -247,3 +247,15 @@ def test_cli_help_lists_subcommands_and_each_has_help():
         sub = subprocess.run([sys.executable, "-m", "team_runtime.apps.cli", name, "--help"], capture_output=True, text=True, timeout=120)
         assert sub.returncode == 0, f"{name}: {sub.stderr}"
         assert f"team-runtime {name}" in sub.stdout
+
+
+def test_coordinator_names_who_has_not_answered():
+    from team_runtime.lockstep import LockstepCoordinator
+
+    c = LockstepCoordinator(5.0)
+    for rid in (("blue", 1), ("red", 1)):
+        c.register(rid)
+    c.begin(7)
+    assert c.unanswered() == {("blue", 1), ("red", 1)}
+    c.answer(("blue", 1), 7)
+    assert c.unanswered() == {("red", 1)} and not c.complete()
