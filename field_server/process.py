@@ -108,6 +108,7 @@ RESET_REPLY_TIMEOUT_S = 20.0  #: how long a reset query waits for the main loop
 POLL_S = 0.05  #: inbox poll while idle, s
 RATE_WINDOW_TICKS = 300  #: the tick rate in the stats is measured over this many recent ticks
 LOG_FIRST_REJECTIONS = 5  #: log every rejection on a key up to this many, then every 100th
+OBSERVER_ROLES = ("recorder", "monitor", "observer")  #: liveliness roles --wait-observers counts
 RESEND_S = 1.0  #: lockstep: wall seconds of waiting after which a tick's perception is sent again to who has not answered
 
 
@@ -129,6 +130,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="wait for this many live agents before tick 0 (default 1 in lockstep, 0 in realtime)")
     p.add_argument("--driver", default=None, metavar="NAME",
                    help="lockstep: wait every tick for the step/reset/end answer of driver NAME (team-runtime demo); see the module docstring")
+    p.add_argument("--wait-observers", type=non_negative_int, default=0,
+                   help="also wait for this many recorders, monitors or observers (their liveliness) before tick 0, so they see every tick")
     p.add_argument("--wait-timeout", type=non_negative_float, default=0.0, help="give up waiting for agents after this many wall seconds and start (0: wait forever)")
     add_key_argument(p)
     add_bus_arguments(p, default_mode="router")
@@ -215,6 +218,7 @@ class FieldProcess:
         self._t0 = time.monotonic()
         #: per robot: (tick, wall time) of the perception last published, for the round trip
         self._sent: dict[tuple[str, int], tuple[int, float]] = {}
+        self.observers: set[str] = set()  #: liveliness keys of the recorders, monitors and observers of this field
         self.rtt_s: deque = deque(maxlen=RTT_WINDOW)  #: perception published -> its command received, s
         self.driver = getattr(args, "driver", None)
         if self.driver is not None and not self.lockstep:
@@ -234,6 +238,9 @@ class FieldProcess:
 
     def _on_alive(self, key: str, alive: bool) -> None:  # Zenoh thread
         self.node.inbox.put((_ALIVE, key, alive))
+
+    def _on_observer(self, key: str, alive: bool) -> None:  # Zenoh thread: a recorder, monitor or test observer
+        (self.observers.add if alive else self.observers.discard)(key)
 
     def _on_foreign_agent(self, key: str, alive: bool) -> None:  # Zenoh thread
         try:
@@ -642,12 +649,13 @@ class FieldProcess:
         return self.node.stopping.is_set()
 
     def _wait_for_agents(self) -> None:
-        if self.wait_agents <= 0 and self._driver_id is None:
+        want_obs = getattr(self.args, "wait_observers", 0) or 0
+        if self.wait_agents <= 0 and self._driver_id is None and want_obs <= 0:
             return
-        log.info("waiting for %d agent(s)", self.wait_agents)
+        log.info("waiting for %d agent(s)%s", self.wait_agents, f" and {want_obs} observer(s)" if want_obs else "")
         t_end = time.monotonic() + self.args.wait_timeout if self.args.wait_timeout > 0 else math.inf
-        while (len(self.live & set(self.sim.index)) < self.wait_agents or (self._driver_id is not None and not self._driver_live)) \
-                and not self.node.stopping.is_set():
+        while (len(self.live & set(self.sim.index)) < self.wait_agents or (self._driver_id is not None and not self._driver_live)
+               or len(self.observers) < want_obs) and not self.node.stopping.is_set():
             if time.monotonic() > t_end:
                 log.warning("only %d of %d agents after %.1f s; starting", len(self.live), self.wait_agents, self.args.wait_timeout)
                 break
@@ -663,6 +671,8 @@ class FieldProcess:
             k = self.keys
             node.subscribe_inbox(k.all_commands(), self.signer)
             node.bus.watch_liveliness(k.all_alive("agent"), self._on_alive)
+            for role in OBSERVER_ROLES:
+                node.bus.watch_liveliness(k.all_alive(role), self._on_observer)
             try:  # agents started with another field name wait for a field that is not there: say so
                 node.bus.watch_liveliness(every_agent_alive(), self._on_foreign_agent)
             except Exception:  # an access-control list may keep other fields from us

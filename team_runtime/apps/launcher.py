@@ -104,6 +104,7 @@ class MatchTableFile(_config.Schema):
     watchdog: float | None = None  #: s
     speed: float | None = None
     wait_agents: int | None = None
+    wait_observers: int | None = None  #: recorders/monitors/observers the field waits for before tick 0
     wait_timeout: float | None = None  #: s
     # supervision of the agents (each [[agent]] may override)
     restart: Restart = "on-failure"
@@ -130,7 +131,7 @@ class AgentTableFile(_config.Schema):
 
 
 #: [match] keys passed to the field server as options, [[agent]] keys passed to the agent
-FIELD_PASS_THROUGH = ("robots", "config", "ticks", "deadline", "watchdog", "speed", "wait_agents", "wait_timeout")
+FIELD_PASS_THROUGH = ("robots", "config", "ticks", "deadline", "watchdog", "speed", "wait_agents", "wait_observers", "wait_timeout")
 AGENT_PASS_THROUGH = ("hierarchy", "discretization", "teleop", "behaviour", "stats_out")
 #: what a launch writes into its output folder and replaces on the next run (recordings are never replaced)
 LAUNCH_OWNED = ("agents", "summary.json", "credentials")
@@ -373,7 +374,9 @@ class Launcher:
 
     def start(self) -> None:
         key = self._key_args()
-        self._start("field server", field_command(self.spec, self.port) + self.security_args(S.FIELD) + key)
+        # a recording starts with tick 0: the field waits for its recorder as for its agents
+        observe = ["--wait-observers", "1"] if self.record is not None and "wait_observers" not in self.spec.field_extra else []
+        self._start("field server", field_command(self.spec, self.port) + self.security_args(S.FIELD) + key + observe)
         if self.record is not None:
             self._start("recorder", [sys.executable, "-m", "team_runtime.apps.cli", "record", "--field", self.spec.field,
                                      "-o", str(self.record), "--port", str(self.port), "--pitch", self.spec.pitch]

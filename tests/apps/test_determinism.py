@@ -21,6 +21,7 @@ from team_runtime import codec
 from team_runtime import messages as M
 from team_runtime.apps.launcher import Launcher, failures, load_match
 from team_runtime.bus import BusConfig, ZenohBus
+from team_runtime.keys import Keys
 
 pytestmark = [pytest.mark.multiprocess, pytest.mark.slow]
 
@@ -73,7 +74,7 @@ def _match_truths(tmp: Path, name: str) -> list[M.Truth]:
     src = tmp / name / "match.toml"
     src.parent.mkdir(parents=True)
     text = (ROOT / "team_runtime" / "apps" / "matches" / "aibo_3v3.toml").read_text()
-    text = text.replace("duration_s = 120.0", f"duration_s = {MATCH_S}").replace('field = "aibo3v3"', f'field = "det{name}"')
+    text = text.replace("duration_s = 120.0", f"duration_s = {MATCH_S}\nwait_observers = 1").replace('field = "aibo3v3"', f'field = "det{name}"')
     src.write_text(text)  # casebases are created next to it (empty: blue plays and learns from nothing)
     spec = load_match(src)
     launcher = Launcher(spec, log_level="WARNING")
@@ -96,6 +97,7 @@ def _match_truths(tmp: Path, name: str) -> list[M.Truth]:
                 truths.append(codec.decode(payload, M.Truth))
 
         bus.subscribe(f"rc/{spec.field}/truth", on_truth)
+        bus.declare_token(Keys(spec.field).alive("observer", "test"))  # the field starts once we listen
         codes = launcher.wait(timeout_s=600)
         bus.close()
     finally:

@@ -122,6 +122,7 @@ scenario = "p1_ball_rival"
 mode = "lockstep"
 seed = 5
 duration_s = 2.0
+wait_observers = 1
 
 [[agent]]
 team = "blue"
@@ -149,6 +150,7 @@ def run_match(tmp_path, name: str, *, secure: bool, tls=None) -> tuple[dict[int,
     try:
         mon = ZenohBus(launcher.client_config("monitor") if secure else BusConfig.client_of(launcher.port, proto="tls" if tls else "tcp"))
         mon.subscribe(Keys(name).truth(), lambda k, p: seen.setdefault(codec.decode(p, M.Truth).tick, codec.decode(p, M.Truth)))
+        mon.declare_token(Keys(name).alive("observer", "test"))  # the field starts once we listen
         codes = launcher.wait(120)
     finally:
         if mon is not None:
