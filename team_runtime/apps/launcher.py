@@ -68,6 +68,7 @@ from . import outdir
 GRACE_S = 3.0  #: wall seconds a process has to end after SIGTERM before SIGKILL (all end within 5 s)
 RECORDER_FINISH_S = 1.5  #: wall seconds the recorder may take to finish its file after the field ended
 POLL_S = 0.1  #: wall seconds between two looks at the processes
+HASH_SEED = "0"  #: PYTHONHASHSEED of every process of a match: a seeded run does not depend on Python's hash randomization
 PROGRESS_EVERY_S = 5.0  #: simulated seconds between two progress lines
 PROGRESS_EVENTS = ("goal", "state", "out", "timeout", "scenario")  #: referee events printed as they happen
 AGENTS_UP_S = 60.0  #: the field server starts without the agents that are not up after this many wall seconds
@@ -348,7 +349,9 @@ class Launcher:
     def _start(self, name: str, cmd: list[str]) -> subprocess.Popen:
         """Start a process in the match's own process group (the field server's, which it leads)."""
         group = 0 if self._pgid is None else self._pgid
-        env = {**os.environ, "TEAM_RUNTIME_PARENT": str(os.getpid())}  # it ends if we die (team_runtime.apps.cli)
+        # it ends if we die (team_runtime.apps.cli); string hashing is fixed, so that no iteration order over a
+        # set or dict of names differs between two runs of one seed (Python randomizes it per process otherwise)
+        env = {**os.environ, "TEAM_RUNTIME_PARENT": str(os.getpid()), "PYTHONHASHSEED": HASH_SEED}
         p = subprocess.Popen(cmd + ["--log-level", self.log_level], stdin=subprocess.DEVNULL, stdout=self.stdout,
                              process_group=group, env=env)
         if self._pgid is None:
