@@ -133,6 +133,11 @@ class Keys:
     def team_worlds(self, team: str) -> str:
         return f"{self._base}/team/{_team(team)}/*/world"
 
+    def field_stream(self) -> str:
+        """The field server's own one-level keys (clock, truth, referee) in one expression: one subscriber sees
+        them in the order they were published."""
+        return f"{self._base}/*"
+
     def all_alive(self, role: str | None = None) -> str:
         return f"{self._base}/alive/{_seg('role', role)}/**" if role else f"{self._base}/alive/**"
 

@@ -116,8 +116,17 @@ class Driver:
     def __enter__(self) -> "Driver":
         self.node.open()
         k = self.node.keys
-        self.node.bus.subscribe(k.truth(), self._on_truth)
-        self.node.bus.subscribe(k.referee(), self._on_referee)
+        # truth and referee through one subscriber: a tick's events (published before its truth) are
+        # handled before the truth, so the collisions counted when a phase ends are those up to its tick
+        truth_key, referee_key = k.truth(), k.referee()
+
+        def on_field(key: str, payload: bytes) -> None:  # Zenoh thread
+            if key == truth_key:
+                self._on_truth(key, payload)
+            elif key == referee_key:
+                self._on_referee(key, payload)
+
+        self.node.bus.subscribe(k.field_stream(), on_field)
         self.node.bus.watch_liveliness(k.all_alive(), self._on_alive)
         self._answer = signed(self.node.bus.publisher(k.driver(DRIVER_NAME), reliable=True), k.driver(DRIVER_NAME), self.signer)
         self.node.announce()  # after the subscriptions: the field waits for our answers from now on
