@@ -219,6 +219,7 @@ class FieldProcess:
         #: per robot: (tick, wall time) of the perception last published, for the round trip
         self._sent: dict[tuple[str, int], tuple[int, float]] = {}
         self.observers: set[str] = set()  #: liveliness keys of the recorders, monitors and observers of this field
+        self._tick_perceptions: dict[tuple[str, int], M.Perception] = {}  #: the current tick's, for resends
         self.rtt_s: deque = deque(maxlen=RTT_WINDOW)  #: perception published -> its command received, s
         self.driver = getattr(args, "driver", None)
         if self.driver is not None and not self.lockstep:
@@ -610,7 +611,7 @@ class FieldProcess:
         changes nothing for the others; the simulation never sees it.
         """
         for rid in self.coord.unanswered():
-            p = getattr(self, "_tick_perceptions", {}).get(rid)
+            p = self._tick_perceptions.get(rid)
             if p is not None:
                 self._put_perception(rid[0], rid[1], p)
                 self.counts["resent_perceptions"] += 1

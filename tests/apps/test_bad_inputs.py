@@ -109,7 +109,7 @@ def test_port_in_use(cmd, taken_port):
 def test_unknown_key_in_a_match_file_names_file_key_and_closest(tmp_path):
     m = tmp_path / "m.toml"
     m.write_text(MATCH.replace("duration_s", "duraton_s"))
-    line = one_line(cli("launch", str(m)), "launch", "m.toml", "duraton_s", "duration_s")
+    one_line(cli("launch", str(m)), "launch", "m.toml", "duraton_s", "duration_s")
     assert not (tmp_path / "out-match").exists()  # nothing was started or written
 
 
