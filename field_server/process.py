@@ -7,7 +7,7 @@ Its session hosts the embedded Zenoh router (``tcp/127.0.0.1:<port>``) unless
 
 Every tick ``k`` it publishes, in this order::
 
-    rc/<field>/clock                         Clock(tick=k)                reliable
+    rc/<field>/clock                         Clock(tick=k, agents)        reliable
     rc/<field>/robot/<team>/<n>/perception   one per robot (tick=k)       reliable in lockstep, drop in realtime
     rc/<field>/truth                         Truth(tick=k)                reliable in lockstep, drop in realtime
     rc/<field>/referee                       the referee events since k-1 reliable
@@ -473,7 +473,8 @@ class FieldProcess:
         ``tick_start`` is the tick's scheduled wall time (``time.monotonic``), ``tick_s`` its wall length.
         """
         sim, k = self.sim, self.keys
-        self._pub(k.clock(), True).put(codec.encode(sim.clock(lockstep=self.lockstep)))
+        agents = tuple(M.RobotRef(t, n) for t, n in sorted(r for r in self.coord.participants if r in sim.index)) if self.lockstep else ()
+        self._pub(k.clock(), True).put(codec.encode(sim.clock(self.lockstep, agents)))
         phases = camera_phases(sim.ids, self.phase_spread)
         self._due = []
         self._tick_perceptions = sim.perceptions()

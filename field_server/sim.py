@@ -58,6 +58,7 @@ from team_runtime.messages import (
     Perception,
     Pose2D,
     RefereeEvent,
+    RobotRef,
     RobotTruth,
     Truth,
     MAX_OBJECTS,
@@ -615,8 +616,9 @@ class FieldSimulation:
 
     # ------------------------------------------------------------ outputs
 
-    def clock(self, lockstep: bool = True) -> Clock:
-        return Clock(self.tick, self.sim_time, self.state, lockstep)
+    def clock(self, lockstep: bool = True, agents: tuple[RobotRef, ...] = ()) -> Clock:
+        """The clock of the current tick; ``agents``: the robots whose commands a lockstep tick waits for."""
+        return Clock(self.tick, self.sim_time, self.state, lockstep, agents)
 
     def events(self) -> list[RefereeEvent]:
         """Referee events since the last call."""

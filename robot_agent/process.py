@@ -9,10 +9,14 @@ Delivery at a defined tick: a mate's team-world message and a referee
 collision event of tick k are buffered and handed to the brain just before it
 steps on the first perception with a tick > k, in the order (tick, team,
 number) resp. (tick, arrival).  The team world goes out before the command,
-reliably, so in lockstep it has reached every mate before the field publishes
-tick k + 1; what a mate published at tick k is seen at tick k + 1, whatever the
-scheduling.  A
-malformed message is dropped and counted; SIGTERM closes the casebase and the
+reliably, so in lockstep it is under way to every mate before the field
+publishes tick k + 1.  In lockstep an agent steps on the perception of tick
+k + 1 once it also has the clock of tick k + 1 (its game state is the one the
+brain gets) and the tick-k messages of every mate that the clock of tick k
+names among the tick's agents (``Clock.agents``); a mate's message that came
+too late for its tick, or from a robot that tick did not wait for, is dropped
+and counted.  So what a mate published at tick k is seen at tick k + 1, whatever
+the scheduling.  A malformed message is dropped and counted; SIGTERM closes the casebase and the
 session cleanly.  Only this module (and ``team_runtime``) touch Zenoh.
 """
 
@@ -58,7 +62,8 @@ MODES = ("learn", "demonstrate", "play", "expert")
 TEAM_WORLD_EVERY = 3  #: publish the team-world message every this many ticks (10 Hz at 30 Hz frames)
 IDLE_POLL_S = 0.05
 MATE_POLL_S = 0.002  #: inbox wait while a tick waits for a mate's message, s
-MATE_WAIT_S = 2.0  #: lockstep: wall seconds a tick waits at most for a mate that published before (a mate that left)
+MATE_WAIT_S = 2.0  #: lockstep: wall seconds a tick waits at most for its clock and its mates' messages (a mate that left)
+CLOCKS_KEPT = 8  #: newest clock messages kept to find a perception's own clock by (tick, sim_time)
 LATENCY_WINDOW = 100_000  #: brain step times kept for the statistics (about 55 min at 30 Hz)
 #: A perception whose tick is more than this many ticks ahead of the field's clock (or, before any clock,
 #: of the last accepted perception) is dropped and counted, never adopted: 30 ticks = 1 s at 30 Hz frames,
@@ -127,12 +132,15 @@ class AgentProcess:
         self.state = M.GameState.INITIAL
         self._last_sim_time: float | None = None
         self._clock_tick: int | None = None  #: tick of the newest clock message (the field's own count)
+        self._clocks: dict[tuple[int, float], M.Clock] = {}  #: the newest clocks by (tick, sim_time), oldest first
+        self._acted_clock: M.Clock | None = None  #: the clock of the tick last stepped on (None: not known)
         self.field_watch = None  #: warns while the field server is not heard (team_runtime.node.FieldWatch)
         self._mate_last: dict[tuple[str, int], int] = {}  #: mate -> tick of its newest team-world message
         self._pending: M.Perception | None = None  #: a lockstep tick waiting for mates' messages of the tick before
         self._pending_since = 0.0
         self._accepted_tick = 0  #: tick of the last accepted perception
-        self.stats = {"dropped_foreign_robot": 0, "dropped_tick_ahead": 0, "perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0, "skipped_stale": 0, "telemetry_out": 0, "step_s": deque(maxlen=LATENCY_WINDOW)}
+        self.stats = {"dropped_foreign_robot": 0, "dropped_tick_ahead": 0, "perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0,
+                      "team_worlds_dropped": 0, "no_clock": 0, "skipped_stale": 0, "telemetry_out": 0, "step_s": deque(maxlen=LATENCY_WINDOW)}
         self.config = load_agent_config()
         hz = self.config.telemetry_hz if getattr(args, "telemetry_hz", None) is None else args.telemetry_hz
         robot = getattr(brain, "robot", None)
@@ -144,16 +152,20 @@ class AgentProcess:
         self._mates: list[M.TeamWorld] = []
         self._collisions: list[M.RefereeEvent] = []
 
+    def declare(self, node: Node) -> None:
+        """Subscribe to this robot's inputs and declare its publishers on ``node`` (open)."""
+        k = node.keys
+        self._perception_key, self._clock_key = k.perception(self.team, self.number), k.clock()
+        for expr in (self._perception_key, k.clock(), k.team_worlds(self.team), k.referee()):
+            node.subscribe_inbox(expr, self.signer)
+        ck, wk = k.command(self.team, self.number), k.team_world(self.team, self.number)
+        self.cmd_pub = signed(node.bus.publisher(ck, reliable=True), ck, self.signer)
+        self.world_pub = signed(node.bus.publisher(wk, reliable=True), wk, self.signer)
+        self.telemetry_pub = node.bus.publisher(k.telemetry(self.team, self.number), reliable=False)
+
     def run(self) -> int:
         with self.node as node:
-            k = node.keys
-            self._perception_key, self._clock_key = k.perception(self.team, self.number), k.clock()
-            for expr in (self._perception_key, k.clock(), k.team_worlds(self.team), k.referee()):
-                node.subscribe_inbox(expr, self.signer)
-            ck, wk = k.command(self.team, self.number), k.team_world(self.team, self.number)
-            self.cmd_pub = signed(node.bus.publisher(ck, reliable=True), ck, self.signer)
-            self.world_pub = signed(node.bus.publisher(wk, reliable=True), wk, self.signer)
-            self.telemetry_pub = node.bus.publisher(k.telemetry(self.team, self.number), reliable=False)
+            self.declare(node)
             node.info.update(model=self.args.model, mode=self.args.mode, team=self.team, number=self.number, tick=None)
             node.announce()  # after the subscriptions: the field waits for us from now on
             node.log.info("agent %s/%d up (%s, %s)", self.team, self.number, self.args.model, self.args.mode)
@@ -214,6 +226,9 @@ class AgentProcess:
                 if c is not None:
                     self.state, self.lockstep = c.state, c.lockstep
                     self._clock_tick = c.tick
+                    self._clocks[(c.tick, c.sim_time)] = c
+                    if len(self._clocks) > CLOCKS_KEPT:
+                        del self._clocks[next(iter(self._clocks))]
             else:
                 try:
                     info = parse(key)
@@ -232,37 +247,60 @@ class AgentProcess:
                 self._pending, self._pending_since = newest, time.monotonic()
         self._try_act()
 
+    def _roster(self, k: int) -> set[tuple[str, int]] | None:
+        """The mates whose commands the field waited for at tick ``k`` (from that tick's clock), None if not known."""
+        c = self._acted_clock
+        if c is None or c.tick != k or not c.lockstep or not c.agents:
+            return None
+        return {(r.team, r.number) for r in c.agents if r.team == self.team and r.number != self.number}
+
     def _mates_in(self, tick: int) -> bool:
-        """Whether every mate that published at the previous publishing tick has published at ``tick - 1`` too.
+        """Whether every mate expected to publish at ``tick - 1`` has done so.
 
         Mates publish before their command, so in lockstep their message of tick k is under way when
         the field publishes tick k + 1, but it may take another path (another mate's link) than our
         perception; waiting for it keeps what the brain hears at tick k + 1 the same on every run.
+        Expected: the mates that the clock of tick k names (a field that names none: those that
+        published at the publishing tick before).
         """
         k = tick - 1
         if k < 0 or k % TEAM_WORLD_EVERY:
             return True
-        expected = {m for m, last in self._mate_last.items() if last == k - TEAM_WORLD_EVERY}
+        expected = self._roster(k)
+        if expected is None:
+            expected = {m for m, last in self._mate_last.items() if last == k - TEAM_WORLD_EVERY}
         have = {(m.team, m.number) for m in self._mates if m.tick == k}
         return expected <= have
+
+    def _clock_of(self, p: M.Perception) -> M.Clock | None:
+        return self._clocks.get((p.tick, p.sim_time))
 
     def _try_act(self) -> None:
         p = self._pending
         if p is None:
             return
-        if self.lockstep and not self._mates_in(p.tick) and time.monotonic() - self._pending_since < MATE_WAIT_S:
+        if (self.lockstep and not (self._clock_of(p) is not None and self._mates_in(p.tick))
+                and time.monotonic() - self._pending_since < MATE_WAIT_S):
             return
         self._pending = None
         self._act(p)
 
     def _deliver_before(self, tick: int) -> None:
-        """Hand the brain the buffered mates' messages and collisions of ticks < ``tick``, in a defined order."""
+        """Hand the brain the buffered mates' messages and collisions of ticks < ``tick``, in a defined order.
+
+        With the roster of tick ``tick - 1`` known (lockstep), only that tick's messages of the mates it
+        names are handed over; the rest (late, or from a robot that tick did not wait for) are dropped.
+        """
         if self._mates:
             due = sorted((m for m in self._mates if m.tick < tick), key=lambda m: (m.tick, m.team, m.number))
             if due:
                 self._mates = [m for m in self._mates if m.tick >= tick]
+                roster = self._roster(tick - 1)
                 for m in due:
-                    self.brain.receive(m)
+                    if roster is None or (m.tick == tick - 1 and (m.team, m.number) in roster):
+                        self.brain.receive(m)
+                    else:
+                        self.stats["team_worlds_dropped"] += 1
         if self._collisions:
             due = [e for e in self._collisions if e.tick < tick]  # stable: the field's publishing order within a tick
             if due:
@@ -338,8 +376,11 @@ class AgentProcess:
         self._collisions = []
         self._mate_last = {}
         self._pending = None
-        # the old episode's messages go; a mate's tick-0 message of the new episode may already be here
+        # the old episode's messages go; a mate's tick-0 message, or the clock, of the new episode may already be here
         self._mates = [m for m in self._mates if m.tick == 0]
+        self._acted_clock = None
+        newest = next(reversed(self._clocks.items()), None)
+        self._clocks = dict([newest]) if newest is not None and newest[0][0] == 0 else {}
         self.stats["episodes"] = self.stats.get("episodes", 0) + 1
 
     def _on_referee(self, ev: M.RefereeEvent) -> None:
@@ -352,10 +393,14 @@ class AgentProcess:
             self._collisions.append(ev)  # handed to the brain before the next tick's step
 
     def _act(self, p: M.Perception) -> None:
+        clock = self._clock_of(p)
+        if clock is None:
+            self.stats["no_clock"] += 1  # realtime, or the clock of this tick lost: the newest state
         self._deliver_before(p.tick)
+        self._acted_clock = clock
         t0 = time.perf_counter()
         try:
-            cmd = self.brain.step(p, self.state)
+            cmd = self.brain.step(p, clock.state if clock is not None else self.state)
         except Exception:  # a bug or a bad input must not end the robot: stand still this tick
             self.stats["brain_errors"] = self.stats.get("brain_errors", 0) + 1
             if self.stats["brain_errors"] <= 5:

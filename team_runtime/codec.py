@@ -11,7 +11,12 @@ Wire format of one message::
 The messages are ``msgspec.Struct`` types with ``array_like=True``, so msgspec
 writes and reads that array directly in C; any MessagePack library reads the
 body (``msgpack.unpackb(payload[2:])``).  The bytes are those of the
-hand-written codec that this one replaced (``tests/data/codec_golden.json``).
+hand-written codec that this one replaced, but for the ``Clock.agents`` field
+that version 2 added (``tests/data/codec_golden.json``).
+
+Versions: this build writes version 2 and reads 1 and 2.  Version 1 is the
+same layout without the trailing ``Clock.agents`` (a version-1 clock decodes
+with ``agents=()``), so recordings made before version 2 still replay.
 
 :func:`decode` validates everything it returns: the version and type code,
 the top-level array length (a missing or extra field), each field's type,
@@ -40,7 +45,10 @@ from msgspec import inspect as mi
 
 from . import messages as M
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  #: the version this build writes
+#: version -> top-level field count of the messages whose layout differs from this version's (others: as now)
+OLDER_LAYOUTS: dict[int, dict[type, int]] = {1: {M.Clock: 4}}
+READ_VERSIONS = (SCHEMA_VERSION, *OLDER_LAYOUTS)  #: the versions :func:`decode` reads
 
 
 class DecodeError(ValueError):
@@ -79,20 +87,28 @@ _HEADERS = {cls: bytes((SCHEMA_VERSION, code)) for code, cls in M.MESSAGE_TYPES.
 _DECODERS: dict[type, Any] = {cls: msgspec.msgpack.Decoder(cls).decode for cls in M.MESSAGE_TYPES.values()}
 
 
+def _field_count(cls: type, version: int) -> int:
+    """How many top-level fields a ``cls`` payload of schema ``version`` has."""
+    return OLDER_LAYOUTS.get(version, {}).get(cls, len(cls.__struct_fields__))
+
+
 def _fast_table() -> dict[bytes, tuple[type, Any]]:
     """The first three bytes of a well-formed payload -> (class, typed decode).
 
     A fixarray header fixes the field count exactly, so a top-level trailing
-    field with a default may not be left out; with a 16-bit header
-    (Telemetry's 18 fields) msgspec's own check fixes it, as long as every
-    field of such a message is required.
+    field with a default may not be left out (but for an older version's
+    layout, whose missing trailing fields all have defaults); with a 16-bit
+    header (Telemetry's 18 fields) msgspec's own check fixes it, as long as
+    every field of such a message is required.
     """
     table = {}
     for cls in M.MESSAGE_TYPES.values():
         n = len(cls.__struct_fields__)
         if n >= 16 and any(f.default is not msgspec.NODEFAULT for f in msgspec.structs.fields(cls)):
             raise TypeError(f"{cls.__name__}: a message of 16 or more fields may not have defaults")
-        table[_HEADERS[cls] + _array_header(n)[:1]] = (cls, _DECODERS[cls])
+        for version in READ_VERSIONS:
+            header = bytes((version, _HEADERS[cls][1])) + _array_header(_field_count(cls, version))[:1]
+            table[header] = (cls, _DECODERS[cls])
     return table
 
 
@@ -139,14 +155,14 @@ def _decode_checked(payload: Any, expect: type | None) -> Any:
             raise DecodeError("?", "", f"payload is {type(payload).__name__}, not bytes") from None
     if len(payload) < 2:
         raise DecodeError("?", "", f"payload of {len(payload)} byte(s) is shorter than the 2-byte header")
-    if payload[0] != SCHEMA_VERSION:
-        raise DecodeError("?", "", f"unknown schema version {payload[0]} (this build speaks {SCHEMA_VERSION})")
+    if payload[0] not in READ_VERSIONS:
+        raise DecodeError("?", "", f"unknown schema version {payload[0]} (this build reads {', '.join(map(str, sorted(READ_VERSIONS)))})")
     cls = M.MESSAGE_TYPES.get(payload[1])
     if cls is None:
         raise DecodeError("?", "", f"unknown message type code {payload[1]}")
     if expect is not None and cls is not expect:
         raise DecodeError(expect.__name__, "", f"got a {cls.__name__} instead")
-    return _decode_slow(cls, payload[2:])
+    return _decode_slow(cls, payload[2:], fields=_field_count(cls, payload[0]))
 
 
 def validate(msg: Any) -> Any:
@@ -187,8 +203,11 @@ def _info(cls: type) -> mi.StructType:
     return info
 
 
-def _decode_slow(cls: type, body: bytes, raise_: bool = True) -> Any:
-    """Decode ``body`` as ``cls`` the careful way; raise (or return) the :class:`DecodeError` that explains a failure."""
+def _decode_slow(cls: type, body: bytes, raise_: bool = True, fields: int | None = None) -> Any:
+    """Decode ``body`` as ``cls`` the careful way; raise (or return) the :class:`DecodeError` that explains a failure.
+
+    ``fields``: the top-level field count that the payload's schema version has (default: this version's).
+    """
     name = cls.__name__
     try:
         raw = msgspec.msgpack.decode(body)
@@ -196,7 +215,10 @@ def _decode_slow(cls: type, body: bytes, raise_: bool = True) -> Any:
         err = DecodeError(name, "", f"not valid msgpack: {type(exc).__name__}: {exc}")
     else:
         info = _info(cls)
-        if type(raw) is not list or len(raw) != len(info.fields):
+        n = len(info.fields) if fields is None else fields
+        if type(raw) is list and len(raw) > n:
+            err = DecodeError(name, "", f"{len(raw) - n} unexpected extra field(s)")
+        elif type(raw) is not list or len(raw) != n:
             err = _explain(name, info, raw, [], "")
         else:
             try:

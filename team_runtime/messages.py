@@ -133,17 +133,28 @@ class Pose2D(Message):
     theta: _f("rad", -4 * math.pi, 4 * math.pi, "heading, x axis = 0, counter-clockwise")
 
 
+class RobotRef(Message):
+    """A robot of the pitch: its team and shirt number."""
+
+    team: Team
+    number: _i(1, MAX_ROBOT_NUMBER)
+
+
 class Clock(Message):
     """One simulation tick, published by the field server on ``rc/<field>/clock``.
 
     In lockstep mode the server waits for each live agent's command for
-    ``tick`` before it advances.
+    ``tick`` before it advances; ``agents`` names those robots, so an agent
+    knows which mates' team-world messages of this tick it must have before
+    it steps on the next one (schema version 2; a version-1 clock has no
+    ``agents`` and decodes with none).
     """
 
     tick: _i(0, MAX_TICK, "control tick number (one camera frame)")
     sim_time: _f("s", 0.0, 1e9, "simulated time since the start of the run")
     state: _doc(GameState, "-", "referee game state")
     lockstep: _doc(bool, "-", "True when the server waits for commands")
+    agents: _list(RobotRef, MAX_ROBOTS, "lockstep: the robots whose commands this tick waits for, in robot order; empty in realtime") = ()
 
 
 class CameraObject(Message):

@@ -54,6 +54,10 @@ def samples() -> list[tuple[str, object]]:
         ("clock_max", M.Clock(tick=M.MAX_TICK, sim_time=1e9, state=M.GameState.FINISHED, lockstep=False)),
         ("clock_ready", M.Clock(tick=255, sim_time=8.5, state=M.GameState.READY, lockstep=True)),
         ("clock_set", M.Clock(tick=65536, sim_time=2184.5333333333333, state=M.GameState.SET, lockstep=True)),
+        ("clock_agents", M.Clock(tick=3, sim_time=0.1, state=M.GameState.PLAYING, lockstep=True,
+                                 agents=(M.RobotRef("blue", 1), M.RobotRef("blue", 2), M.RobotRef("red", 11)))),
+        ("clock_agents_full", M.Clock(tick=7, sim_time=7 / 30, state=M.GameState.READY, lockstep=True,
+                                      agents=tuple(M.RobotRef("blue" if i % 2 else "red", 1 + i % M.MAX_ROBOT_NUMBER) for i in range(M.MAX_ROBOTS)))),
     ]
     # Perception
     base = dict(tick=3, sim_time=0.1, team="blue", number=2, head_pan=0.0, head_nod=0.3, odom_dx=0.0, odom_dy=0.0, odom_dtheta=0.0, pose=pose0)

@@ -46,7 +46,7 @@ def fed_state() -> MonitorState:
 def test_frame_holds_the_newest_truth_clock_events_and_telemetry():
     s = fed_state()
     f = s.frame()
-    assert f["clock"] == {"tick": 30, "sim_time": 1.0, "state": "playing", "lockstep": True}
+    assert f["clock"] == {"tick": 30, "sim_time": 1.0, "state": "playing", "lockstep": True, "agents": []}
     t = f["truth"]
     assert t["score"] == {"blue": 1, "red": 2} and t["state"] == "playing" and t["ball"]["x"] == 0.2
     assert [(r["id"], r["x"], r["y"], r["theta"], r["penalized"]) for r in t["robots"]] == [

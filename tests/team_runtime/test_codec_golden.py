@@ -55,3 +55,32 @@ def test_plain_msgpack_decodes_every_message(name, msg):
     assert M.MESSAGE_TYPES[gold[1]] is type(msg)
     body = msgpack.unpackb(gold[2:], raw=False)
     assert body == positional(msg)
+
+
+GOLD_V1 = json.loads((GOLDEN.parent / "codec_golden_v1.json").read_text())
+
+
+@pytest.mark.parametrize("row", GOLD_V1["samples"], ids=[r["name"] for r in GOLD_V1["samples"]])
+def test_version_1_payloads_still_decode_to_the_same_messages(row):
+    """Recordings made before version 2 replay: every version-1 sample decodes, a clock with no agents."""
+    assert GOLD_V1["schema_version"] == 1
+    old = bytes.fromhex(row["hex"])
+    msg = dict(SAMPLES)[row["name"]]
+    assert codec.decode(old) == codec.decode(codec.encode(msg))
+    if isinstance(msg, M.Clock):
+        assert msg.agents == () and codec.encode(msg)[2:] != old[2:]  # the one layout that changed
+    else:
+        assert codec.encode(msg)[2:] == old[2:]
+
+
+def test_a_clock_must_have_the_field_count_of_its_version():
+    v2 = codec.encode(M.Clock(1, 0.0, M.GameState.PLAYING, True))
+    body = msgpack.unpackb(v2[2:])
+    v2_short = v2[:2] + msgpack.packb(body[:4])
+    with pytest.raises(codec.DecodeError, match=r"Clock\.agents: missing field"):
+        codec.decode(v2_short)
+    v1_long = bytes((1,)) + v2[1:]
+    with pytest.raises(codec.DecodeError, match="1 unexpected extra field"):
+        codec.decode(v1_long)
+    with pytest.raises(codec.DecodeError, match=r"unknown schema version 3 \(this build reads 1, 2\)"):
+        codec.decode(bytes((3,)) + v2[1:])

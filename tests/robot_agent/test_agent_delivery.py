@@ -1,0 +1,134 @@
+"""What the agent process hands its brain at a lockstep tick, whatever order the messages arrive in.
+
+The process runs on a fake bus (team_runtime.bus.FakeBus) with a recording brain: scripted
+clock, perception and mates' team-world messages go in, one batch at a time, in orders that a
+real network can produce; the brain's record says which game state and which mates' messages
+each step got.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+from robot_agent.process import MATE_WAIT_S, AgentProcess, add_arguments
+from team_runtime import codec
+from team_runtime import messages as M
+from team_runtime.bus import FakeBus
+from team_runtime.keys import Keys
+from team_runtime.node import Node
+
+FIELD = "delivery"
+K = Keys(FIELD)
+ME = ("blue", 1)
+
+
+class RecordingBrain:
+    """A brain that stands still and records, per step, the tick, the state and the mates' messages it got."""
+
+    robot = None
+
+    def __init__(self):
+        self.steps: list[tuple[int, M.GameState, tuple]] = []
+        self._got: list[tuple[int, int]] = []
+
+    def step(self, p: M.Perception, state: M.GameState) -> M.Command:
+        self.steps.append((p.tick, state, tuple(self._got)))
+        self._got = []
+        return M.Command(p.tick, p.team, p.number, 0.0, 0.0, 0.0, p.head_pan, p.head_nod, None)
+
+    def receive(self, tw: M.TeamWorld) -> None:
+        self._got.append((tw.tick, tw.number))
+
+    def team_world(self, tick: int) -> M.TeamWorld:
+        return M.TeamWorld(tick, *ME, M.Pose2D(0.0, 0.0, 0.0))
+
+    def collided(self, sim_time: float) -> None:
+        pass
+
+    def reset(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+@pytest.fixture
+def agent():
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    args = p.parse_args(["--field", FIELD, "--team", ME[0], "--number", str(ME[1])])
+    a = AgentProcess(args, RecordingBrain(), None)
+    a.node = Node("agent.test", field=FIELD, role="agent", bus=FakeBus(), install_signals=False)
+    with a.node as node:
+        a.declare(node)
+        yield a
+
+
+def clock(tick, state=M.GameState.PLAYING, agents=(ME, ("blue", 2), ("red", 1)), lockstep=True):
+    c = M.Clock(tick, tick / 30, state, lockstep, tuple(M.RobotRef(t, n) for t, n in agents))
+    return K.clock(), codec.encode(c)
+
+
+def perception(tick):
+    p = M.Perception(tick, tick / 30, *ME, 0.0, 0.0, 0.0, 0.0, 0.0, M.Pose2D(0.0, 0.0, 0.0))
+    return K.perception(*ME), codec.encode(p)
+
+
+def mate(tick, number):
+    return K.team_world("blue", number), codec.encode(M.TeamWorld(tick, "blue", number, M.Pose2D(1.0, 0.0, 0.0)))
+
+
+def commands(a):
+    return [codec.decode(b).tick for b in a.node.bus.published_on(K.command(*ME))]
+
+
+def test_a_step_gets_the_state_of_its_own_ticks_clock_even_when_the_perception_comes_first(agent):
+    alone = (ME,)
+    agent._handle_batch([perception(0)])
+    assert agent.brain.steps == []
+    agent._handle_batch([clock(0, M.GameState.INITIAL, alone)])
+    agent._handle_batch([perception(1)])  # only the clock of the tick before it is here
+    assert len(agent.brain.steps) == 1
+    agent._handle_batch([clock(1, M.GameState.READY, alone)])
+    assert [(t, s) for t, s, _ in agent.brain.steps] == [(0, M.GameState.INITIAL), (1, M.GameState.READY)]
+    assert commands(agent) == [0, 1]
+
+
+def test_a_mates_first_message_of_an_episode_is_waited_for_when_the_clock_names_the_mate(agent):
+    agent._handle_batch([clock(0), perception(0)])
+    agent._handle_batch([clock(1), perception(1)])  # blue/2's tick-0 message is still under way
+    assert [t for t, _, _ in agent.brain.steps] == [0]
+    agent._handle_batch([mate(0, 2)])
+    assert agent.brain.steps[-1][0] == 1 and agent.brain.steps[-1][2] == ((0, 2),)
+    assert commands(agent) == [0, 1]
+
+
+def test_messages_of_a_mate_the_tick_did_not_wait_for_and_late_ones_are_dropped_and_counted(agent):
+    agent._handle_batch([clock(0), perception(0)])
+    agent._handle_batch([mate(0, 2), mate(0, 3)])  # blue/3 is not among tick 0's agents
+    agent._handle_batch([clock(1), perception(1)])
+    assert agent.brain.steps[-1][2] == ((0, 2),)
+    agent._handle_batch([clock(2), perception(2), mate(0, 2)])  # a duplicate of tick 0, after tick 1
+    assert agent.brain.steps[-1] == (2, M.GameState.PLAYING, ())
+    assert agent.stats["team_worlds_dropped"] == 2
+
+
+def test_without_a_roster_or_in_realtime_nothing_is_waited_for(agent):
+    agent._handle_batch([clock(0, agents=()), perception(0)])
+    agent._handle_batch([clock(1, agents=()), perception(1)])  # a field that names no agents: the old rule
+    assert [t for t, _, _ in agent.brain.steps] == [0, 1]
+    agent._handle_batch([clock(2, agents=(ME, ("blue", 2)), lockstep=False), perception(2)])
+    agent._handle_batch([perception(3)])  # realtime: no clock of tick 3 needed
+    assert [t for t, _, _ in agent.brain.steps] == [0, 1, 2, 3]
+    assert agent.stats["no_clock"] == 1
+
+
+def test_a_tick_whose_mate_never_answers_goes_on_after_the_wait(agent, monkeypatch):
+    agent._handle_batch([clock(0), perception(0)])
+    agent._handle_batch([clock(1), perception(1)])
+    assert len(agent.brain.steps) == 1
+    agent._pending_since -= MATE_WAIT_S + 0.1  # as if the wait had run out
+    agent._try_act()
+    assert [t for t, _, _ in agent.brain.steps] == [0, 1]
