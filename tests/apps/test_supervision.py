@@ -36,6 +36,9 @@ def cases(path) -> int:
         db.close()
 
 
+MATCH_LONG_S = 3600.0  #: simulated s of the match the kills happen in (ended by the test long before)
+
+
 def match_file(tmp_path, duration_s: float) -> str:
     text = (f'[match]\nfield = "chaos"\nscenario = "match_3v3"\nmode = "lockstep"\nseed = 5\nduration_s = {duration_s}\n'
             'restart = "on-failure"\nmax_restarts = 3\nrestart_backoff_s = 0.2\n')
@@ -60,7 +63,9 @@ def test_restart_policies_from_a_match_file(tmp_path):
 
 def test_sigkilled_agents_are_restarted_and_lose_no_case(tmp_path):
     rng = np.random.default_rng(20261215)
-    match = match_file(tmp_path, 45.0)
+    # long enough that it is still on after the kills on any machine (a lockstep match runs as fast as it can);
+    # the test ends it by SIGTERM to the launcher, as Ctrl-C would
+    match = match_file(tmp_path, MATCH_LONG_S)
     out = tmp_path / "out"
     p = subprocess.Popen([sys.executable, "-m", "team_runtime.apps.cli", "launch", match, "--no-record", "--quiet",
                           "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
@@ -93,7 +98,9 @@ def test_sigkilled_agents_are_restarted_and_lose_no_case(tmp_path):
             # every case the killed agent had retained is still there (the vote at the match's end may merge some later)
             assert cases(cb) >= before, f"{victim}: cases lost over its restart"
             killed.append(victim)
-        assert p.wait(180) == 0, "".join(lines)
+        time.sleep(1.0)  # the match goes on with the restarted agents
+        p.send_signal(signal.SIGTERM)
+        assert p.wait(60) == 0, "".join(lines)
     finally:
         if p.poll() is None:
             p.kill()
@@ -103,4 +110,4 @@ def test_sigkilled_agents_are_restarted_and_lose_no_case(tmp_path):
     for victim in killed:
         assert restarts[victim] >= 1
     assert sum(restarts.values()) == 3
-    assert summary["simulated_s"] and summary["simulated_s"] >= 44.0, "the match did not run to its end"
+    assert summary["simulated_s"] and 0.0 < summary["simulated_s"] < MATCH_LONG_S, "the match did not run until the launcher was stopped"
