@@ -371,10 +371,11 @@ def lockstep(sim, brains: dict, ticks: int, *, on_tick=None) -> None:
                         collisions[rid].append(e.sim_time)
 
 
-def make_brain(mode: str, casebase: str | Path | None, learner: tuple[str, int] = ("blue", 1), *, adaptation: bool = True):
-
+def make_brain(mode: str, casebase: str | Path | None, learner: tuple[str, int] = ("blue", 1), *, adaptation: bool = True,
+               demonstrator: Any = None):
+    """The learner's Aibo brain; ``demonstrator``: who drives in demonstrate mode (default the scripted expert)."""
     return AiboBrain(load_robot("aibo-ers7"), load_pitch("four-legged"), learner[0], learner[1], mode=mode,
-                     casebase=str(casebase) if casebase is not None else None, adaptation=adaptation)
+                     casebase=str(casebase) if casebase is not None else None, adaptation=adaptation, demonstrator=demonstrator)
 
 
 def make_sim(scenario: str, seed: int):
@@ -412,9 +413,10 @@ def training_starts(sim, situations: Sequence[Sequence[Any]], rng: np.random.Gen
 
 
 def train_by_demonstration(casebase: Path, sim, starts: Sequence[Start], repeats: int, rng: np.random.Generator, *,
-                           learner: tuple[str, int], reach_m: float, max_s: float, progress: Progress) -> Training:
-    """Demonstrate every start ``repeats`` times with the scripted expert (§4.2), then vote (§4.1)."""
-    brain = make_brain("demonstrate", casebase, learner)
+                           learner: tuple[str, int], reach_m: float, max_s: float, progress: Progress,
+                           demonstrator: Any = None) -> Training:
+    """Demonstrate every start ``repeats`` times with the scripted expert (or ``demonstrator``) (§4.2), then vote (§4.1)."""
+    brain = make_brain("demonstrate", casebase, learner, demonstrator=demonstrator)
     episodes: list[Episode] = []
     try:
         total = len(starts) * repeats

@@ -23,9 +23,13 @@ What this runs (constants in ``experiments.toml`` ``[limp]``):
    command on both bodies, same noise) shows how much it curves the walk.
 2. Two casebases from the same training starts (drawn like the Fig. 9
    set: never a robot on the straight path to the ball) and the same noise
-   seeds: demonstrated on the limping body (the scripted expert, which
-   steers by what it sees, walks the limping robot to the ball: its recorded
-   commands are the ones that worked on *that* body) and on the sound body.
+   seeds: demonstrated on the limping body and on the sound body by the
+   same kind of trainer, a scripted expert that steers by what it sees plus
+   what a supervisor learns by driving a robot: its drift per metre, from
+   the robot's self-localization against the commands
+   (:class:`robot_agent.demonstrate.trainer.DriftCompensatingTrainer`; one
+   fresh trainer per body, so on the sound body it learns about nothing).
+   Its recorded commands are the ones that worked on *that* body.
 3. Held-out evaluation draws, each with one noise seed shared by every
    condition (paired):  (a) the limping robot with its own casebase,
    (b) the limping robot with the casebase demonstrated on the sound robot,
@@ -54,8 +58,11 @@ from typing import Any, Sequence
 import numpy as np
 
 from field_server.sim import FieldSimulation
+from robot_agent.demonstrate.expert import ScriptedExpert
+from robot_agent.demonstrate.trainer import DriftCompensatingTrainer
 from team_runtime.messages import Command
 from team_runtime.options import UsageError
+from team_runtime.specs import load_pitch, load_robot
 
 from .. import outdir
 from .common import (
@@ -372,14 +379,18 @@ def main(args: argparse.Namespace) -> int:
     # 2. one training set, demonstrated on both bodies with the same noise seeds
     starts, skipped = training_starts(bodies["sound"], situations, rng, learner, corridor)
     demo_seed = draw_seeds(rng, 1)[0]
-    training = {}
+    training, trainers = {}, {}
+    robot = load_robot("aibo-ers7")
     for body in ("limping", "sound"):
         progress(f"demonstrating {len(starts)} starts x {repeats} on the {body} robot")
+        trainers[body] = DriftCompensatingTrainer(ScriptedExpert(robot, load_pitch("four-legged")), robot, float(cfg["trainer_min_forward_m"]))
         tr = train_by_demonstration(db[body], bodies[body], starts, repeats, np.random.default_rng(demo_seed), learner=learner,
-                                    reach_m=reach, max_s=episode_s, progress=progress)
+                                    reach_m=reach, max_s=episode_s, progress=progress, demonstrator=trainers[body])
         training[body] = tr
         progress(f"casebase of the {body} robot: {tr.recorded} cases recorded, {tr.after_vote} after the vote; "
-                 f"demonstrations reached {sum(e.reached for e in tr.episodes)}/{len(tr.episodes)}")
+                 f"demonstrations reached {sum(e.reached for e in tr.episodes)}/{len(tr.episodes)}; "
+                 f"the trainer's drift estimate {math.degrees(trainers[body].drift_per_m()):+.1f} deg/m "
+                 f"over {trainers[body].forward_m:.1f} m")
 
     # 3. held-out draws, one noise seed per draw shared by every condition
     evals = evaluation_starts(bodies["sound"], test_scenarios, n_eval, starts, rng, learner, corridor)
@@ -429,7 +440,8 @@ def main(args: argparse.Namespace) -> int:
         rows.append([f"{label}: reached", "", fmt_ci(p["reached"], pct=True), "mean [95 % interval], points"])
     print()
     print(table(rows, ["quantity", "paper 1 (claim, no numbers)", f"ours (seed {args.seed}, {n_eval} draws)", ""]))
-    notes = differences(res, tg, probe, bias_deg, training, n_eval)
+    trained = {body: {"drift_deg_per_m": math.degrees(t.drift_per_m())} for body, t in trainers.items()}
+    notes = differences(res, tg, probe, bias_deg, trained, n_eval)
     print()
     for n in notes:
         print(f"- {n}")
@@ -440,11 +452,14 @@ def main(args: argparse.Namespace) -> int:
         "quick": q,
         "config": {"bias_turn_deg_per_m": bias_deg, "bias_strafe_frac": bias[0], "situations": situations, "repeats": repeats,
                    "test_scenarios": test_scenarios, "eval_draws": n_eval, "episode_s": episode_s, "reach_m": reach,
-                   "blocking_corridor_m": corridor, "within_frac": float(cfg["within_frac"]), "source": cfg["_source"]},
+                   "blocking_corridor_m": corridor, "within_frac": float(cfg["within_frac"]),
+                   "trainer_min_forward_m": float(cfg["trainer_min_forward_m"]), "source": cfg["_source"]},
         "probe": {k: {kk: v for kk, v in p.items() if kk != "path"} for k, p in probe.items()},
         "training": {body: {"starts": len(starts), "demonstrations": len(tr.episodes), "skipped_blocking_draws": skipped,
                             "cases_recorded": tr.recorded, "cases_after_vote": tr.after_vote,
-                            "demonstrations_reached": sum(e.reached for e in tr.episodes)} for body, tr in training.items()},
+                            "demonstrations_reached": sum(e.reached for e in tr.episodes),
+                            "trainer_drift_estimate_deg_per_m": math.degrees(trainers[body].drift_per_m()),
+                            "trainer_forward_m": trainers[body].forward_m} for body, tr in training.items()},
         "evaluation": {"draws": [s.to_dict() for s in evals], "noise_seeds": noise},
         "paper": PAPER,
         "results": res,
@@ -468,8 +483,10 @@ def differences(res: dict[str, Any], tg: dict[str, Any], probe, bias_deg: float,
         f"the limp: {bias_deg:g} deg per metre walked; a straight command turned the limping robot by "
         f"{probe['limping']['heading_change_deg']:+.0f} deg over {probe['limping']['walked_m']:.1f} m. The robot's odometry "
         "does not know the limp.",
-        "the paper gives no numbers for this claim; the trainer is a scripted expert that steers by what it sees (as a "
-        "person with a joystick would), not a person.",
+        "the paper gives no numbers for this claim; the trainer is a scripted expert that steers by what it sees plus the "
+        "drift it has learnt from the robot's self-localization (trainer estimate: limping robot "
+        f"{training['limping']['drift_deg_per_m']:+.1f} deg/m, sound robot {training['sound']['drift_deg_per_m']:+.1f} deg/m), "
+        "not a person.",
     ]
     if all(v is not None for v in turn.values()):
         notes.append(
@@ -484,10 +501,10 @@ def differences(res: dict[str, Any], tg: dict[str, Any], probe, bias_deg: float,
     sg = ba["time_sign_test"]
     notes.append(
         f"(b) took longer than (a) on {sg['longer']} draws and less long on {sg['shorter']} ({sg['ties']} tied; sign test "
-        f"p = {sg['p_two_sided']:.2g}), median {ba['time_censored_s']['median']:+.2f} s. The scripted expert maps what it "
-        "sees to a command the same way on either body (it steers by the ball's bearing, without memory of the limp), so "
-        "both casebases hold the same perception-to-command map over differently visited scenes; the sound robot's cases "
-        "correct the limp by feedback one frame later, which costs little time unless the ball is lost.")
+        f"p = {sg['p_two_sided']:.2g}), median {ba['time_censored_s']['median']:+.2f} s. The limping robot's cases hold the "
+        "counter-steer with the ball ahead, the sound robot's do not; but the casebase is consulted every frame, so with the "
+        "sound robot's cases the limping robot corrects the drift by feedback one frame after the ball moves in the image, "
+        "which costs little time unless the ball is lost.")
     ok_a = tg["a_reached_share_within_of_c"] and tg["a_time_within_of_c"]
     notes.append(
         f"targets: (a) within {100 * tg['within_frac']:.0f} % of (c) in reached share and time: "

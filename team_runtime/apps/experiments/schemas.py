@@ -75,6 +75,7 @@ class LimpFile(Schema):
     eval_draws: PositiveInt
     episode_s: Positive
     within_frac: Positive  #: target: (a) within this fraction of (c)
+    trainer_min_forward_m: Positive  #: the trainer counter-steers once it has driven this far (robot_agent/demonstrate/trainer.py)
     quick_situations: Situations | None = None
     quick_repeats: PositiveInt | None = None
     quick_test_scenarios: list[str] | None = None
