@@ -136,11 +136,13 @@ class AgentProcess:
         self._acted_clock: M.Clock | None = None  #: the clock of the tick last stepped on (None: not known)
         self.field_watch = None  #: warns while the field server is not heard (team_runtime.node.FieldWatch)
         self._mate_last: dict[tuple[str, int], int] = {}  #: mate -> tick of its newest team-world message
+        #: mates that a tick waited for in vain this episode: not waited for again until they publish
+        self._silent: set[tuple[str, int]] = set()
         self._pending: M.Perception | None = None  #: a lockstep tick waiting for mates' messages of the tick before
         self._pending_since = 0.0
         self._accepted_tick = 0  #: tick of the last accepted perception
         self.stats = {"dropped_foreign_robot": 0, "dropped_tick_ahead": 0, "perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0,
-                      "team_worlds_dropped": 0, "no_clock": 0, "skipped_stale": 0, "telemetry_out": 0, "step_s": deque(maxlen=LATENCY_WINDOW)}
+                      "team_worlds_dropped": 0, "no_clock": 0, "repeated": 0, "skipped_stale": 0, "telemetry_out": 0, "step_s": deque(maxlen=LATENCY_WINDOW)}
         self.config = load_agent_config()
         hz = self.config.telemetry_hz if getattr(args, "telemetry_hz", None) is None else args.telemetry_hz
         robot = getattr(brain, "robot", None)
@@ -206,6 +208,11 @@ class AgentProcess:
                 if p is None:
                     continue
                 last = self.part.last_answered
+                held = self._pending
+                if held is not None and p.tick == held.tick and p.sim_time == held.sim_time:
+                    # the field sent the tick we hold (waiting for mates) again: nothing new, the wait goes on
+                    self.stats["repeated"] += 1
+                    continue
                 if (last is not None and p.tick <= last) or (self._last_sim_time is not None and p.sim_time < self._last_sim_time):
                     # the field restarted its ticks (a scenario reset; a lockstep reset may come at tick 0, so the
                     # tick, not only the clock, tells): handled here, in arrival order, before its referee event
@@ -241,6 +248,7 @@ class AgentProcess:
                         self._mates.append(tw)
                         key_ = (tw.team, tw.number)
                         self._mate_last[key_] = max(self._mate_last.get(key_, -1), tw.tick)
+                        self._silent.discard(key_)
                         self.stats["team_worlds_in"] += 1
         if newest is not None:
             if self.part.on_tick(newest.tick):
@@ -261,16 +269,21 @@ class AgentProcess:
         the field publishes tick k + 1, but it may take another path (another mate's link) than our
         perception; waiting for it keeps what the brain hears at tick k + 1 the same on every run.
         Expected: the mates that the clock of tick k names (a field that names none: those that
-        published at the publishing tick before).
+        published at the publishing tick before), but for a mate already waited for in vain this
+        episode (it publishes no team world: one wait, not one per publishing tick).
         """
+        return not self._missing_mates(tick)
+
+    def _missing_mates(self, tick: int) -> set[tuple[str, int]]:
+        """The mates expected to have published at ``tick - 1`` whose message is not here (see :meth:`_mates_in`)."""
         k = tick - 1
         if k < 0 or k % TEAM_WORLD_EVERY:
-            return True
+            return set()
         expected = self._roster(k)
         if expected is None:
             expected = {m for m, last in self._mate_last.items() if last == k - TEAM_WORLD_EVERY}
         have = {(m.team, m.number) for m in self._mates if m.tick == k}
-        return expected <= have
+        return expected - have - self._silent
 
     def _clock_of(self, p: M.Perception) -> M.Clock | None:
         return self._clocks.get((p.tick, p.sim_time))
@@ -279,9 +292,14 @@ class AgentProcess:
         p = self._pending
         if p is None:
             return
-        if (self.lockstep and not (self._clock_of(p) is not None and self._mates_in(p.tick))
-                and time.monotonic() - self._pending_since < MATE_WAIT_S):
-            return
+        if self.lockstep and not (self._clock_of(p) is not None and self._mates_in(p.tick)):
+            if time.monotonic() - self._pending_since < MATE_WAIT_S:
+                return
+            missing = self._missing_mates(p.tick)
+            if missing:
+                self._silent |= missing
+                self.node.log.warning("tick %d: no team world of %s within %.1f s; not waiting for them again until they publish",
+                                      p.tick, ", ".join(f"{t}/{n}" for t, n in sorted(missing)), MATE_WAIT_S)
         self._pending = None
         self._act(p)
 
@@ -375,6 +393,7 @@ class AgentProcess:
         self._accepted_tick = 0
         self._collisions = []
         self._mate_last = {}
+        self._silent = set()
         self._pending = None
         # the old episode's messages go; a mate's tick-0 message, or the clock, of the new episode may already be here
         self._mates = [m for m in self._mates if m.tick == 0]

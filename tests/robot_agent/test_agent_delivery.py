@@ -132,3 +132,35 @@ def test_a_tick_whose_mate_never_answers_goes_on_after_the_wait(agent, monkeypat
     agent._pending_since -= MATE_WAIT_S + 0.1  # as if the wait had run out
     agent._try_act()
     assert [t for t, _, _ in agent.brain.steps] == [0, 1]
+
+
+def test_a_repeated_perception_does_not_restart_the_wait(agent):
+    agent._handle_batch([clock(0), perception(0)])
+    agent._handle_batch([clock(1), perception(1)])
+    agent._pending_since -= MATE_WAIT_S + 0.1  # the wait has run out...
+    agent._handle_batch([perception(1)])  # ...when the field sends the unanswered tick again
+    assert [t for t, _, _ in agent.brain.steps] == [0, 1]
+
+
+def test_a_mate_that_publishes_no_team_world_is_waited_for_once(agent):
+    agent._handle_batch([clock(0), perception(0)])
+    agent._handle_batch([clock(1), perception(1)])
+    agent._pending_since -= MATE_WAIT_S + 0.1
+    agent._try_act()
+    for tick in (2, 3, 4):  # tick 4 follows the publishing tick 3: blue/2 is silent, not waited for
+        agent._handle_batch([clock(tick), perception(tick)])
+    assert [t for t, _, _ in agent.brain.steps] == [0, 1, 2, 3, 4]
+    agent._handle_batch([mate(6, 2)])  # it publishes again: waited for from then on
+    for tick in (5, 6, 7):
+        agent._handle_batch([clock(tick), perception(tick)])
+    assert [t for t, _, _ in agent.brain.steps] == [0, 1, 2, 3, 4, 5, 6, 7] and agent.brain.steps[-1][2] == ((6, 2),)
+    agent._handle_batch([clock(8), perception(8), clock(9), perception(9)])
+    agent._handle_batch([clock(10), perception(10)])  # blue/2's tick-9 message is missing: wait
+    assert agent.brain.steps[-1][0] == 9
+
+
+def test_a_reset_to_tick_0_after_tick_0_was_answered_is_a_new_episode_and_is_answered(agent):
+    alone = (ME,)
+    agent._handle_batch([clock(0, agents=alone), perception(0)])
+    agent._handle_batch([clock(0, agents=alone), perception(0)])  # the driver reset instead of stepping tick 0
+    assert [t for t, _, _ in agent.brain.steps] == [0, 0] and agent.stats["episodes"] == 1
