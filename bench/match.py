@@ -20,6 +20,10 @@ each ended by its own pid; every message signed with the run's HMAC key):
 2. **lockstep**: the field server and six agent processes (``play`` mode:
    tracker, world model, the CBR hierarchy of three reactive modules and the
    play module; casebase read-only); its speed and its ratio to the baseline;
+   then two floors of the same lockstep 3 v 3 (``bench/floor_agent.py``):
+   six **echo** agents that answer every perception at once (transport and
+   scheduling alone) and six agent **shells**, the real agent process around
+   a brain that does nothing (decoding, lockstep delivery, team worlds);
 3. **secured**: the same lockstep 3 v 3 with authentication and access
    control on (generated users, the launcher's default); every other phase
    runs without them (``--insecure``), as a speed measurement;
@@ -233,20 +237,47 @@ def stop_agents(launcher: Any, grace_s: float = AGENT_STOP_S) -> None:
             pass  # stop_all kills it
 
 
+def start_floor_agents(kind: str, field: str, port: int, key_file: str | None, robots=ROBOTS) -> list[subprocess.Popen]:
+    """Stand-in agents of ``bench/floor_agent.py`` (``echo`` or ``shell``) for ``robots``, each its own process."""
+    key = ["--field-key", key_file] if key_file else []
+    return [subprocess.Popen([sys.executable, str(ROOT / "bench" / "floor_agent.py"), "--kind", kind, "--field", field,
+                              "--team", t, "--number", str(n), "--port", str(port), *key], cwd=ROOT, stdin=subprocess.DEVNULL)
+            for t, n in robots]
+
+
+def stop_procs(procs: list[subprocess.Popen], grace_s: float = AGENT_STOP_S) -> None:
+    """SIGTERM each process by its pid, then SIGKILL what is left after ``grace_s``."""
+    for p in procs:
+        if p.poll() is None:
+            p.terminate()
+    deadline = time.monotonic() + grace_s
+    for p in procs:
+        try:
+            p.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
 def run_phase(name: str, mode: str, agents, sim_s: float | None, wall_s: float | None, seed: int, round_trip: bool = False,
-              log=print, scenario: Path = SCENARIO, pitch: str = PITCH, credentials: Path | None = None) -> dict[str, Any]:
-    """One match: start the processes, measure from a client, stop them by pid.  ``credentials``: authentication + ACL."""
+              log=print, scenario: Path = SCENARIO, pitch: str = PITCH, credentials: Path | None = None,
+              floor: str | None = None) -> dict[str, Any]:
+    """One match: start the processes, measure from a client, stop them by pid.  ``credentials``: authentication + ACL.
+
+    ``floor`` (``echo`` or ``shell``): instead of ``agents``, six stand-in agents of ``bench/floor_agent.py``.
+    """
     from team_runtime.apps.launcher import Launcher, MatchSpec, failures
 
     field = f"bench-{name}"
-    extra: dict[str, Any] = {} if agents else {"wait_agents": 0}
+    extra: dict[str, Any] = {"wait_agents": len(ROBOTS)} if floor else {} if agents else {"wait_agents": 0}
     spec = MatchSpec(field=field, pitch=pitch, scenario=str(scenario), mode=mode, seed=seed, duration_s=1e6, port=0,
                      agents=tuple(agents), field_extra=extra, source=Path(tempfile.gettempdir()) / f"{field}.match")
     launcher = Launcher(spec, log_level="WARNING", credentials=credentials)
     launcher.start()
+    stand_ins = start_floor_agents(floor, field, launcher.port, getattr(launcher, "key_file", None)) if floor else []
     try:
         with Probe(field, launcher.client_config("monitor"), round_trip) as probe:
-            probe.wait_up(len(agents))
+            probe.wait_up(len(agents) or len(stand_ins))
             t_up = time.monotonic()
             log(f"[{name}] {mode}: field server + {len(agents)} agent process(es) up"
                 + (" (authentication + ACL)" if credentials else ""), flush=True)
@@ -259,7 +290,7 @@ def run_phase(name: str, mode: str, agents, sim_s: float | None, wall_s: float |
                     break
                 if now - t_up > 600:
                     raise RuntimeError(f"{name}: no progress (simulated {probe.sim_time():.1f} s)")
-                for pname, p in launcher.procs.items():
+                for pname, p in [*launcher.procs.items(), *((f"stand-in {i}", q) for i, q in enumerate(stand_ins))]:
                     if p.poll() is not None:
                         raise RuntimeError(f"{name}: {pname} ended early (exit {p.returncode})")
                 if now >= next_log:
@@ -270,6 +301,7 @@ def run_phase(name: str, mode: str, agents, sim_s: float | None, wall_s: float |
             speed = probe.speed()
             rtt = list(probe.rtt_ms)
     finally:
+        stop_procs(stand_ins)
         stop_agents(launcher)
         codes = launcher.stop_all()
     bad = failures(codes)
@@ -581,6 +613,11 @@ def main(argv=None) -> int:
     print(f"[baseline] field server alone, 3 v 3: {fmt(base['speed']['x_realtime'], 1)} x real time", flush=True)
     lock = run_phase("lockstep", "lockstep", agents("lockstep"), args.lockstep_s, None, SEED)
     print(f"[lockstep] 3 v 3 with six agents: {fmt(lock['speed']['x_realtime'], 1)} x real time", flush=True)
+    echo = run_phase("floor-echo", "lockstep", [], args.lockstep_s, None, SEED, floor="echo")
+    print(f"[floor-echo] 3 v 3 with six echo agents (no brain, no agent shell): {fmt(echo['speed']['x_realtime'], 1)} x real time", flush=True)
+    shell_ = run_phase("floor-shell", "lockstep", [], args.lockstep_s, None, SEED, floor="shell")
+    print(f"[floor-shell] 3 v 3 with six agent processes around a brain that does nothing: {fmt(shell_['speed']['x_realtime'], 1)} x real time",
+          flush=True)
     creds = S.generate_credentials(folder / "credentials", ("blue", "red"))
     sec = run_phase("secured", "lockstep", agents("secured"), args.secured_s, None, SEED, credentials=creds)
     print(f"[secured] 3 v 3 with six agents, authentication + ACL: {fmt(sec['speed']['x_realtime'], 1)} x real time", flush=True)
@@ -677,6 +714,11 @@ def main(argv=None) -> int:
     print()
     print(f"field server alone, lockstep 3 v 3   : {fmt(x_base, 1):>8} x real time (baseline)")
     print(f"3 v 3, six CBR agents, lockstep      : {fmt(x_lock, 1):>8} x real time = {fmt(over)} of the baseline; {misses} deadline misses")
+    x_echo, x_shell = echo["speed"]["x_realtime"], shell_["speed"]["x_realtime"]
+    print(f"  floor: six echo agents (answer at once): {fmt(x_echo, 1):>5} x real time (tick {fmt(echo['speed']['tick_ms'])} ms): "
+          "transport and scheduling alone")
+    print(f"  floor: six agent shells, null brain  : {fmt(x_shell, 1):>8} x real time (tick {fmt(shell_['speed']['tick_ms'])} ms): "
+          "the agent process without a brain")
     print(f"  same, authentication + ACL (secured): {fmt(x_sec, 1):>8} x real time = "
           f"{fmt(x_sec / x_lock if x_sec and x_lock else None)} of the unsecured run (all other phases: no authentication/ACL; "
           f"every phase signs its messages)")
@@ -713,6 +755,8 @@ def main(argv=None) -> int:
         "lockstep_over_baseline": over,
         "lockstep_tick_ms": tick_ms,
         "lockstep_deadline_misses": misses,
+        "floor_echo_3v3_x_realtime": x_echo,
+        "floor_shell_3v3_x_realtime": x_shell,
         "secured_3v3_x_realtime": x_sec,
         "secured_over_unsecured": (x_sec / x_lock) if x_sec and x_lock else None,
         "security": {"secured_phases": ["secured"], "signed_phases": "all",
@@ -737,7 +781,8 @@ def main(argv=None) -> int:
         "in_process": prof,
         "brain_profile": bprof,
         "targets": targets,
-        "phases": {"baseline": speeds(base), "lockstep": speeds(lock), "secured": speeds(sec), "realtime": speeds(real),
+        "phases": {"baseline": speeds(base), "lockstep": speeds(lock), "floor_echo": speeds(echo), "floor_shell": speeds(shell_),
+                   "secured": speeds(sec), "realtime": speeds(real),
                    "baseline_5v5": speeds(base5), "lockstep_5v5": speeds(five)},
         "total_s": round(total, 1),
         "files": str(folder),

@@ -21,7 +21,7 @@ from conftest import ROOT
 
 TARGETS = {"brain_step_p50_le_0.4ms", "brain_step_p99_le_1.5ms", "lockstep_3v3_x_realtime_ge_10", "lockstep_3v3_over_baseline_ge_0.4",
            "lockstep_5v5_x_realtime_ge_4", "rtt_p50_le_2ms", "rtt_p99_le_10ms", "stale_skipped_eq_0"}
-PHASES = {"baseline", "lockstep", "secured", "realtime", "baseline_5v5", "lockstep_5v5"}
+PHASES = {"baseline", "lockstep", "floor_echo", "floor_shell", "secured", "realtime", "baseline_5v5", "lockstep_5v5"}
 
 
 def load_bench():
@@ -66,7 +66,8 @@ def test_bench_match_quick_reports_every_phase(tmp_path):
     assert json.loads((out / "result.json").read_text()) == r
     assert r["bench"] == "match" and r["pitch_5v5"] == "spl" and r["model"] == "aibo-ers7"
     for key in ("baseline_field_alone_x_realtime", "lockstep_3v3_x_realtime", "lockstep_tick_ms", "agent_step_ms_p50",
-                "agent_step_ms_p99", "secured_3v3_x_realtime", "baseline_5v5_field_alone_x_realtime", "lockstep_5v5_x_realtime"):
+                "agent_step_ms_p99", "secured_3v3_x_realtime", "baseline_5v5_field_alone_x_realtime", "lockstep_5v5_x_realtime",
+                "floor_echo_3v3_x_realtime", "floor_shell_3v3_x_realtime"):
         assert isinstance(r[key], float) and r[key] > 0, key
     assert 0 < r["lockstep_over_baseline"] and 0 < r["lockstep_5v5_over_baseline"] and 0 < r["secured_over_unsecured"]
     assert set(r["phases"]) == PHASES
