@@ -15,9 +15,10 @@ k + 1 once it also has the clock of tick k + 1 (its game state is the one the
 brain gets) and the tick-k messages of every mate that the clock of tick k
 names among the tick's agents (``Clock.agents``); a mate's message that came
 too late for its tick, or from a robot that tick did not wait for, is dropped
-and counted.  So what a mate published at tick k is seen at tick k + 1, whatever
-the scheduling.  A malformed message is dropped and counted; SIGTERM closes the casebase and the
-session cleanly.  Only this module (and ``team_runtime``) touch Zenoh.
+and counted.  So what a mate published at tick k is seen at tick k + 1,
+whatever the scheduling.  A malformed message is dropped and counted; SIGTERM
+closes the casebase and the session cleanly.  Only this module (and
+``team_runtime``) touch Zenoh.
 """
 
 from __future__ import annotations
