@@ -426,7 +426,7 @@ def main(args: argparse.Namespace) -> int:
                  f"sound: {probe['sound']['heading_change_deg']:+.0f} deg"])
     for cond in ("expert",) + CONDITIONS:
         r = res[cond]
-        claim = {"expert": "the trainer compensates", "a": "learns to steer against the limp", "b": "not tested", "c": "-"}[cond]
+        claim = {"expert": "(reference: reacts to the image only)", "a": "learns to steer against the limp", "b": "not tested", "c": "-"}[cond]
         rows.append([f"{LABELS[cond]}: reached", claim, f"{r['reached']}/{r['episodes']}",
                      f"time {fmt_ci(r['time_to_ball_censored_s'], ' s').lstrip('+')}"])
         rows.append([f"{LABELS[cond]}: commanded turn", "", f"{fmt_ci(r['commanded_turn_deg_per_m'], ' deg/m')}", ""])
@@ -474,7 +474,8 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
-def differences(res: dict[str, Any], tg: dict[str, Any], probe, bias_deg: float, training, n_eval: int) -> list[str]:
+def differences(res: dict[str, Any], tg: dict[str, Any], probe, bias_deg: float, trainers: dict[str, dict[str, float]],
+                n_eval: int) -> list[str]:
     """What our figures say about the paper's claim (printed and stored)."""
     a, b, c, ex = res["a"], res["b"], res["c"], res["expert"]
     ac, ba = res["paired"]["a_minus_c"], res["paired"]["b_minus_a"]
@@ -485,7 +486,7 @@ def differences(res: dict[str, Any], tg: dict[str, Any], probe, bias_deg: float,
         "does not know the limp.",
         "the paper gives no numbers for this claim; the trainer is a scripted expert that steers by what it sees plus the "
         "drift it has learnt from the robot's self-localization (trainer estimate: limping robot "
-        f"{training['limping']['drift_deg_per_m']:+.1f} deg/m, sound robot {training['sound']['drift_deg_per_m']:+.1f} deg/m), "
+        f"{trainers['limping']['drift_deg_per_m']:+.1f} deg/m, sound robot {trainers['sound']['drift_deg_per_m']:+.1f} deg/m), "
         "not a person.",
     ]
     if all(v is not None for v in turn.values()):
