@@ -141,6 +141,9 @@ class AgentProcess:
         self._silent: set[tuple[str, int]] = set()
         self._pending: M.Perception | None = None  #: a lockstep tick waiting for mates' messages of the tick before
         self._pending_since = 0.0
+        self._pending_payload = b""  #: the wire bytes of the pending perception
+        #: (perception payload, command payload) of the last tick answered: the field's resend of it gets the same answer
+        self._answered: tuple[bytes, bytes] | None = None
         self._accepted_tick = 0  #: tick of the last accepted perception
         self.stats = {"dropped_foreign_robot": 0, "dropped_tick_ahead": 0, "perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0,
                       "team_worlds_dropped": 0, "no_clock": 0, "repeated": 0, "skipped_stale": 0, "telemetry_out": 0, "step_s": deque(maxlen=LATENCY_WINDOW)}
@@ -200,11 +203,18 @@ class AgentProcess:
 
     def _handle_batch(self, items: list[tuple[str, bytes]]) -> None:
         newest: M.Perception | None = None
+        newest_payload = b""
         if self.field_watch is not None and any(key in (self._perception_key, self._clock_key) for key, _ in items):
             self.field_watch.seen()  # the field server is there: its clock or our perception arrived
             self.field_watch = None
         for key, payload in items:
             if key == self._perception_key:
+                if self._answered is not None and payload == self._answered[0]:
+                    # the field sent the tick we answered again (our command was late or lost): the same answer,
+                    # without a step, so the brain is not touched (nor reset, as for a new episode at the same tick)
+                    self.cmd_pub.put(self._answered[1])
+                    self.stats["repeated"] += 1
+                    continue
                 p = self._accept(self.node.decode(key, payload, M.Perception))
                 if p is None:
                     continue
@@ -224,7 +234,7 @@ class AgentProcess:
                 if newest is None or p.tick > newest.tick:
                     if newest is not None:
                         self.stats["skipped_stale"] += 1
-                    newest = p
+                    newest, newest_payload = p, payload
             elif key.endswith("/referee"):
                 ev = self.node.decode(key, payload, M.RefereeEvent)
                 if ev is not None:
@@ -253,7 +263,7 @@ class AgentProcess:
                         self.stats["team_worlds_in"] += 1
         if newest is not None:
             if self.part.on_tick(newest.tick):
-                self._pending, self._pending_since = newest, time.monotonic()
+                self._pending, self._pending_payload, self._pending_since = newest, newest_payload, time.monotonic()
         self._try_act()
 
     def _roster(self, k: int) -> set[tuple[str, int]] | None:
@@ -434,7 +444,9 @@ class AgentProcess:
             if tw is not None:
                 self.world_pub.put(codec.encode(tw))
                 self.stats["team_worlds_out"] += 1
-        self.cmd_pub.put(codec.encode(cmd))
+        wire = codec.encode(cmd)
+        self.cmd_pub.put(wire)
+        self._answered = (self._pending_payload, wire)
         self.stats["commands"] += 1
         if self.telemetry_every and p.tick % self.telemetry_every == 0:
             self._publish_telemetry(p)

@@ -71,8 +71,8 @@ def clock(tick, state=M.GameState.PLAYING, agents=(ME, ("blue", 2), ("red", 1)),
     return K.clock(), codec.encode(c)
 
 
-def perception(tick):
-    p = M.Perception(tick, tick / 30, *ME, 0.0, 0.0, 0.0, 0.0, 0.0, M.Pose2D(0.0, 0.0, 0.0))
+def perception(tick, x=0.0):
+    p = M.Perception(tick, tick / 30, *ME, 0.0, 0.0, 0.0, 0.0, 0.0, M.Pose2D(x, 0.0, 0.0))
     return K.perception(*ME), codec.encode(p)
 
 
@@ -162,5 +162,17 @@ def test_a_mate_that_publishes_no_team_world_is_waited_for_once(agent):
 def test_a_reset_to_tick_0_after_tick_0_was_answered_is_a_new_episode_and_is_answered(agent):
     alone = (ME,)
     agent._handle_batch([clock(0, agents=alone), perception(0)])
-    agent._handle_batch([clock(0, agents=alone), perception(0)])  # the driver reset instead of stepping tick 0
+    agent._handle_batch([clock(0, agents=alone), perception(0, x=1.0)])  # the driver reset instead of stepping tick 0
     assert [t for t, _, _ in agent.brain.steps] == [0, 0] and agent.stats["episodes"] == 1
+    assert commands(agent) == [0, 0] and agent.stats["repeated"] == 0
+
+
+def test_a_resent_tick_that_was_answered_gets_the_same_command_and_leaves_the_brain_alone(agent):
+    alone = (ME,)
+    agent._handle_batch([clock(0, agents=alone), perception(0)])
+    agent._handle_batch([clock(1, agents=alone), perception(1)])
+    agent._handle_batch([perception(1)])  # our answer was late: the field sends tick 1 again
+    assert [t for t, _, _ in agent.brain.steps] == [0, 1]
+    assert commands(agent) == [0, 1, 1] and agent.stats["repeated"] == 1 and "episodes" not in agent.stats
+    sent = agent.node.bus.published_on(K.command(*ME))
+    assert sent[-1] == sent[-2]
