@@ -145,13 +145,41 @@ def test_growth_quick_result_is_complete_and_sane(tmp_path):
             t = c["timing"]
             assert t["two_stage_us"] > 0 and t["one_stage_us"] > 0 and t["queries"] > 0
             assert share(t["two_stage_finds_global_nearest"])
-        # fine doubles every table of coarse (its edges include coarse's): never fewer distinct inputs
+        # fine halves every class width of coarse: more distinct inputs
         assert s["fine"]["after_vote"] >= s["coarse"]["after_vote"]
+        # the Fig. 9 protocol: a fixed set of situations, each demonstrated `repeats` times
+        cfg = r["config"]
+        assert s["situations"] == len(s["starts"]) == cfg["situations"] and s["episodes"] == cfg["situations"] * cfg["repeats"]
+        pl = s["coarse"]["plateau"]
+        assert pl["final"] == s["coarse"]["after_vote"] and pl["added_in_tail"] == pl["final"] - pl["cases_at_start_of_tail"] >= 0
+        assert pl["added_share"] == pytest.approx(pl["added_in_tail"] / pl["final"])
     tot = r["results"]["total"]
     assert tot["raw_cases"] == sum(s["raw_cases"] for s in scenes)
     assert max(s["coarse"]["after_vote"] for s in scenes) <= tot["coarse"]["after_vote"] <= sum(s["coarse"]["after_vote"] for s in scenes)
     assert r["paper_figures"]["paper_cases_coarse"] == [500, 1600, 3500]
     assert png_ok(r["plots"][0]) and Path(r["table"]).is_file()
+
+
+def test_fig10_over_seeds_reports_each_seed_and_their_statistics(tmp_path):
+    assert run("fig10", "--quick", "--seeds", "3,4", "--out", str(tmp_path)) == 0
+    s = json.loads((tmp_path / "fig10_seeds.json").read_text())
+    one = [json.loads((tmp_path / f"seed-{k}" / "fig10.json").read_text()) for k in (3, 4)]
+    assert s["seeds"] == [3, 4] and [r["seed"] for r in one] == [3, 4]
+    assert s["shares"]["trained < 0.01"] == [r["results"]["trained"]["share_below"]["0.01"] for r in one]
+    st = s["stats"]["untrained < 0.03"]
+    assert st["n"] == 2 and st["mean"] == pytest.approx(sum(s["shares"]["untrained < 0.03"]) / 2)
+    assert st["ci95"][0] <= st["mean"] <= st["ci95"][1]
+    assert s["reached"]["trained"]["reached"] == sum(r["results"]["trained"]["reached"] for r in one)
+    d = s["paired_trained_minus_untrained"]
+    want = [a - b for a, b in zip(s["shares"]["trained < 0.01"], s["shares"]["untrained < 0.01"])]
+    assert d["mean"] == pytest.approx(sum(want) / 2)
+    assert png_ok(s["plots"][0])
+
+
+@pytest.mark.parametrize("bad", ["3", "3,3", "3,x", "-1,2"])
+def test_bad_seed_lists_are_refused_with_a_message(bad, tmp_path, capsys):
+    assert run("growth", "--quick", f"--seeds={bad}", "--out", str(tmp_path)) == 2
+    assert "--seeds" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("name", ["fig10", "fig11", "growth"])

@@ -190,6 +190,43 @@ def paired(first: Sequence[float], second: Sequence[float]) -> dict[str, Any]:
     return mean_ci95(b - a for a, b in zip(first, second))
 
 
+def ci_text(stats: dict[str, Any], scale: float = 1.0, fmt: str = "{:.0f}") -> str:
+    """``mean [lo, hi]`` of a :func:`mean_ci95` result (times ``scale``); ``mean`` alone below two values."""
+    if not stats.get("n"):
+        return "n/a"
+    m = fmt.format(stats["mean"] * scale)
+    if stats.get("ci95") is None:
+        return m
+    lo, hi = (fmt.format(v * scale) for v in stats["ci95"])
+    return f"{m} [{lo}, {hi}]"
+
+
+def seed_runs(main, args, seeds: Sequence[int], result_name: str) -> list[dict[str, Any]] | int:
+    """Run an experiment's ``main`` once per seed into ``<out>/seed-<s>/``; their JSON results, or the first failing exit code."""
+    out = Path(args.out)
+    runs = []
+    for sd in seeds:
+        one = type(args)(**{**vars(args), "seed": int(sd), "seeds": None, "out": str(out / f"seed-{sd}")})
+        rc = main(one)
+        if rc:
+            return rc
+        runs.append(json.loads((out / f"seed-{sd}" / result_name).read_text()))
+    return runs
+
+
+def parse_seeds(text: str | None) -> list[int] | None:
+    """``--seeds 10,1,2`` -> [10, 1, 2] (None when not given); a clear error for anything else."""
+    if text is None:
+        return None
+    try:
+        seeds = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ExperimentError(f"--seeds must be comma-separated non-negative integers, got {text!r}") from None
+    if len(seeds) < 2 or any(x < 0 for x in seeds) or len(set(seeds)) != len(seeds):
+        raise ExperimentError(f"--seeds needs at least two distinct non-negative seeds, got {text!r}")
+    return seeds
+
+
 # ------------------------------------------------------------------ simulation helpers
 
 

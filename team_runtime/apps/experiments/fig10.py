@@ -54,19 +54,24 @@ from .common import (
     Start,
     add_common_arguments,
     blocks_path,
+    ci_text,
     draw_scene,
     draw_seeds,
     draw_start,
     load_config,
     make_brain,
     make_sim,
+    mean_ci95,
+    paired,
     parse_rid,
+    parse_seeds,
     pick,
     pitch_axes,
     pyplot,
     run_episode,
     save_figure,
     scenario_path,
+    seed_runs,
     seed_stream,
     stats_of,
     table,
@@ -83,6 +88,8 @@ DEFAULT_SEED = 10
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_common_arguments(p, NAME, DEFAULT_SEED)
     p.add_argument("--runs", type=int, default=None, help="autonomous runs per test situation (default from the config)")
+    p.add_argument("--seeds", default=None, help="comma-separated seeds: one run per seed into OUT/seed-N, then the "
+                   "statistics over the seeds (mean, 95 %% interval, paired trained - untrained)")
 
 
 def path_deviation(path: list[tuple[float, float]], reference: list[tuple[float, float]]) -> dict[str, float | None]:
@@ -100,7 +107,7 @@ def shares(distances: list[float], levels: list[float]) -> dict[str, float | Non
 
 
 def pick_untrained(sim, scenario: str, trained: list[Start], rng: np.random.Generator, learner, corridor: float,
-                   min_offset: float, attempts: int = 1000) -> Start:
+                   min_offset: float, attempts: int = 5000) -> Start:
     for _ in range(attempts):
         st = draw_start(sim, scenario_path(scenario), draw_seeds(rng, 1)[0])
         if blocks_path(st, learner, corridor):
@@ -190,8 +197,73 @@ def plot_distances(out: Path, trained_d: list[float], untrained_d: list[float], 
     return save_figure(fig, out / "fig10_distances.png")
 
 
+def over_seeds(args: argparse.Namespace, seeds: list[int]) -> int:
+    """One run per seed, then the paper's figures beside the mean and 95 % interval over the seeds, the pooled
+    reached counts and the paired difference trained - untrained (the same seed's casebase serves both)."""
+    runs = seed_runs(main, args, seeds, "fig10.json")
+    if isinstance(runs, int):
+        return runs
+    out = Path(args.out)
+    paper = runs[0]["paper"]
+    res = [r["results"] for r in runs]
+    q = {
+        "trained < 0.01": [r["trained"]["share_below"]["0.01"] for r in res],
+        "untrained < 0.01": [r["untrained"]["share_below"]["0.01"] for r in res],
+        "untrained < 0.03": [r["untrained"]["share_below"]["0.03"] for r in res],
+    }
+    ref = {"trained < 0.01": paper["trained"]["0.01"], "untrained < 0.01": paper["untrained"]["0.01"],
+           "untrained < 0.03": paper["untrained"]["0.03"]}
+    rows = [[f"retrievals {k}", f"{100 * ref[k]:.0f} %", ", ".join(f"{100 * v:.0f} %" for v in vals),
+             ci_text(mean_ci95(vals), 100) + " %"] for k, vals in q.items()]
+    reached = {}
+    for sit in ("trained", "untrained"):
+        got, n = sum(r[sit]["reached"] for r in res), sum(r[sit]["runs"] for r in res)
+        reached[sit] = {"reached": got, "runs": n, "per_seed": [f"{r[sit]['reached']}/{r[sit]['runs']}" for r in res]}
+        rows.append([f"{sit}: ball reached", "yes", ", ".join(reached[sit]["per_seed"]), f"{got}/{n} pooled"])
+    d = paired(q["untrained < 0.01"], q["trained < 0.01"])
+    rows.append(["paired: trained - untrained, < 0.01", f"{100 * (ref['trained < 0.01'] - ref['untrained < 0.01']):+.0f} points",
+                 ", ".join(f"{100 * (a - b):+.0f}" for a, b in zip(q["trained < 0.01"], q["untrained < 0.01"])),
+                 ci_text(d, 100) + " points"])
+    header = ["quantity", "paper 1 §4.2", f"seeds {', '.join(map(str, seeds))}", "mean [95 % interval]"]
+    print()
+    print(table(rows, header))
+    (out / "fig10_seeds_table.txt").write_text(table(rows, header) + "\n")
+    png = plot_seeds(out, q, ref, seeds)
+    summary = {"experiment": NAME, "seeds": seeds, "paper": paper, "shares": q,
+               "stats": {k: mean_ci95(v) for k, v in q.items()}, "reached": reached, "paired_trained_minus_untrained": d,
+               "plots": [str(png)], "runs": [str(out / f"seed-{sd}" / "fig10.json") for sd in seeds]}
+    js = write_json(out / "fig10_seeds.json", summary)
+    print(f"[fig10] wrote {js}, {png}")
+    return 0
+
+
+def plot_seeds(out: Path, q: dict[str, list[float]], ref: dict[str, float], seeds: list[int]) -> Path:
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7.0, 4.4))
+    x = np.arange(len(q))
+    for j, (k, vals) in enumerate(q.items()):
+        st = mean_ci95(vals)
+        err = [[st["mean"] - st["ci95"][0]], [st["ci95"][1] - st["mean"]]] if st["ci95"] else None
+        ax.bar(x[j], 100 * st["mean"], width=0.5, color="tab:blue", alpha=0.7, label="ours: mean, 95 % interval" if j == 0 else None)
+        if err:
+            ax.errorbar(x[j], 100 * st["mean"], yerr=[[100 * e for e in err[0]], [100 * e for e in err[1]]], color="k", capsize=5)
+        ax.plot(np.full(len(vals), x[j]) + np.linspace(-0.12, 0.12, len(vals)), [100 * v for v in vals], "o", color="k", ms=4,
+                label="ours: each seed" if j == 0 else None)
+        ax.plot([x[j] + 0.33], [100 * ref[k]], "r_", ms=22, mew=2.5, label="paper 1 §4.2" if j == 0 else None)
+    ax.set_xticks(x)
+    ax.set_xticklabels([f"retrievals {k}" for k in q], fontsize=8)
+    ax.set_ylim(0, 105)
+    ax.set_ylabel("share of seek-ball retrievals (%)")
+    ax.set_title(f"Fig. 10 retrieval distances over seeds {', '.join(map(str, seeds))}", fontsize=10)
+    ax.legend(fontsize=8, loc="lower left")
+    return save_figure(fig, out / "fig10_seeds.png")
+
+
 def main(args: argparse.Namespace) -> int:
     try:
+        seeds = parse_seeds(getattr(args, "seeds", None))
+        if seeds is not None:
+            return over_seeds(args, seeds)
         cfg = load_config(NAME, args.config)
         rng = seed_stream(args.seed)
     except ExperimentError as exc:
@@ -330,7 +402,7 @@ def differences(res: dict[str, Any], paper: dict[str, Any], tr) -> list[str]:
             f"{100 * (sp.get('min') or 0):.0f}-{100 * (sp.get('max') or 0):.0f} % between situations). The runs replay a "
             "demonstrated start exactly, but walk, odometry and camera noise differ from the demonstration's, and the "
             "robot drives by the voted cases, not by the expert, so the scenes drift apart by a class here and there; one "
-            "coarse class step of one of the 30 features is 0.0048. The paper reports one situation.")
+            "coarse class step of one of the 30 features is about 0.004-0.005. The paper reports one situation.")
     if u1 is not None and u3 is not None:
         notes.append(
             f"untrained situations: {100 * u1:.0f} % under 0.01, {100 * u3:.0f} % under 0.03 (paper 60 %, 87 %). "

@@ -17,16 +17,19 @@ What this runs (constants in ``experiments.toml`` ``[growth]``):
 
 1. For each scene (ball + 1 rival, ball + 2 rivals, ball + 1 rival + 1 mate:
    the field server's ``p1_ball_rival``, ``p1_ball_two_rivals``,
-   ``p1_ball_rival_mate``) the scripted expert demonstrates ball seeking for
-   ``demo_s`` simulated seconds (fresh draws, each until the ball is reached
-   or ``episode_s``); the demonstration recorder keeps 4 (perception,
-   command) pairs per second (§4.2) as raw seek-ball cases (30 features).
-   One case in ``holdout_every`` is kept out as a retrieval query.
+   ``p1_ball_rival_mate``) a fixed set of ``situations`` starts (the Fig. 9
+   protocol: trained situations, never a robot on the straight path) is
+   demonstrated by the scripted expert in turn, ``repeats`` rounds (each
+   episode until the ball is reached or ``episode_s``), through the brain's
+   ``demonstrate`` mode: 4 (perception, command) pairs per second (§4.2),
+   recorded with the autonomous head policy, as raw seek-ball cases (30
+   features).  One case in ``holdout_every`` is kept out as a retrieval query.
 2. For the coarse and the fine preset (``robot_agent/cbr/config/discretization.toml``;
    fine doubles every table, Fig. 12 (b)): the raw cases, the cases after
    discretization and majority vote (:meth:`Casebase.vote`), and the growth
-   of the voted casebase as raw cases accumulate; also for all three scenes
-   together (the paper's 25,000 → 3,000).
+   of the voted casebase as raw cases accumulate, with its plateau (the
+   share of the final cases that the last 20 % of the raw cases added); also
+   for all three scenes together (the paper's 25,000 → 3,000).
 3. On every voted casebase: median time of one 2-stage retrieval (Eq. 1
    Jaccard on the presence index, then Manhattan over the best masks) and of
    one 1-stage retrieval (Manhattan over all cases), on prepared queries
@@ -49,73 +52,87 @@ from typing import Any
 
 import numpy as np
 
-from robot_agent.brain import normalize_motion
 from robot_agent.cbr import Casebase, behaviour
-from robot_agent.demonstrate import Recorder, ScriptedExpert
-from robot_agent.hierarchy import ROLES
-from team_runtime.specs import load_pitch, load_robot
 
 from .common import (
     ExperimentError,
     Progress,
     add_common_arguments,
+    ci_text,
     draw_seeds,
-    draw_start,
-    learner_distance,
     load_config,
+    make_brain,
     make_sim,
+    mean_ci95,
+    paired,
     parse_rid,
+    parse_seeds,
     pick,
-    place_start,
     pyplot,
+    run_episode,
     save_figure,
+    seed_runs,
     seed_stream,
     table,
+    training_starts,
     write_json,
 )
 
 NAME = "growth"
 DEFAULT_SEED = 12
 PRESETS = ("coarse", "fine")
-CURVE_POINTS = 12  #: points of each growth curve
+CURVE_POINTS = 20  #: points of each growth curve
+TAIL_FRACTION = 0.2  #: the plateau is judged on the last fifth of the raw cases
+PLATEAU_SHARE = 0.05  #: a curve is flat when that last fifth added less than this share of its final cases
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_common_arguments(p, NAME, DEFAULT_SEED)
-    p.add_argument("--demo-s", type=float, default=None, help="demonstrated simulated seconds per scene (default from the config)")
+    p.add_argument("--repeats", type=int, default=None, help="rounds over each scene's fixed situations (default from the config)")
+    p.add_argument("--seeds", default=None, help="comma-separated seeds: one run per seed into OUT/seed-N, then the "
+                   "statistics over the seeds (mean, 95 %% interval, paired differences between scenes)")
 
 
-def demonstrate(sim, scenario: str, demo_s: float, episode_s: float, rng: np.random.Generator, learner, reach_m: float,
-                progress: Progress, label: str) -> tuple[np.ndarray, np.ndarray, int]:
-    """Raw seek-ball cases (features (N, 30), motions (N, 3)) from the scripted expert at 4 Hz; and the episode count."""
+def demonstrate(sim, scenario: str, situations: int, repeats: int, episode_s: float, rng: np.random.Generator, learner,
+                reach_m: float, corridor_m: float, progress: Progress, label: str) -> tuple[np.ndarray, np.ndarray, int, list]:
+    """Raw seek-ball cases (features (N, 30), motions (N, 3)) of a fixed set of situations demonstrated again and again.
 
-    robot, pitch = load_robot("aibo-ers7"), load_pitch("four-legged")
-    layout = behaviour("seek_ball")
-    expert = ScriptedExpert(robot, pitch)
-    rec = Recorder(instance_fn=lambda p: layout.instance_from_camera(p.objects, p.head_pan, p.head_nod, robot.head, ROLES))
-    ticks_per_episode = int(math.ceil(episode_s * sim.frame_rate))
-    simulated, episodes, next_report = 0.0, 0, demo_s / 5
-    while simulated < demo_s:
-        st = draw_start(sim, scenario, draw_seeds(rng, 1)[0])
-        place_start(sim, st, draw_seeds(rng, 1)[0])
-        expert.reset()
-        rec.restart()
-        for _ in range(ticks_per_episode):
-            p = sim.perceptions()[learner]
-            cmd = expert.step(p)
-            rec.step(p, cmd)
-            sim.step({learner: cmd})
-            if learner_distance(sim.truth(), learner)[0] <= reach_m:
-                break
-        simulated += sim.sim_time
-        episodes += 1
-        if simulated >= next_report or simulated >= demo_s:
-            progress(f"{label}: {min(simulated, demo_s):6.0f}/{demo_s:.0f} simulated s demonstrated, {rec.recorded} raw cases")
-            while next_report <= simulated:
-                next_report += demo_s / 5
-    X, _ = layout.matrix(s.instance for s in rec.samples)
-    M = np.array([normalize_motion(s.command.forward, s.command.strafe, s.command.turn, robot).as_tuple() for s in rec.samples])
-    return X, M.reshape(-1, 3), episodes
+    Paper 1 §4.2 trains "the different locations in Fig. 9": ``situations``
+    starts of ``scenario`` are drawn once (never a robot on the straight path,
+    like the Fig. 9 set of ``fig10``) and demonstrated in turn, round after
+    round, ``repeats`` rounds; a repeat differs by walk and sensor noise only.
+    The brain's ``demonstrate`` mode records at 4 Hz with the autonomous head
+    policy (the case instances autonomy builds).  Returns the features, the
+    motions, the number of episodes and the starts.
+    """
+    starts, _ = training_starts(sim, [[scenario, situations]], rng, learner, corridor_m)
+    brain = make_brain("demonstrate", None, learner)
+    layout = brain.demo_module.layout
+    try:
+        simulated, episodes = 0.0, 0
+        for r in range(repeats):
+            for st in starts:
+                ep = run_episode(sim, brain, st, draw_seeds(rng, 1)[0], learner=learner, reach_m=reach_m, max_s=episode_s)
+                simulated += ep.frames / sim.frame_rate
+                episodes += 1
+            if r == repeats - 1 or (r + 1) % max(1, repeats // 5) == 0:
+                progress(f"{label}: round {r + 1}/{repeats} of {len(starts)} situations, {simulated:.0f} simulated s, "
+                         f"{brain.recorded} raw cases")
+        cases = sorted(brain.demo_casebase, key=lambda c: c.id)
+    finally:
+        brain.hierarchy.close()  # the raw cases are what is measured here: no vote into a store
+    X, _ = layout.matrix(c.instance for c in cases)
+    M = np.array([c.solution.motion.as_tuple() for c in cases])
+    return X, M.reshape(-1, 3), episodes, starts
+
+
+def plateau(growth: list[tuple[int, int]], tail: float = TAIL_FRACTION) -> dict[str, Any]:
+    """How much the last ``tail`` of the raw cases added to the voted casebase (a flat curve adds little)."""
+    n, final = growth[-1]
+    cut = n * (1.0 - tail)
+    before = max((c for k, c in growth if k <= cut), default=0)
+    return {"tail_fraction": tail, "cases_at_start_of_tail": before, "final": final,
+            "added_in_tail": final - before, "added_share": (final - before) / final if final else None}
 
 
 def distinct_growth(cb, n: int, points: int = CURVE_POINTS) -> list[tuple[int, int]]:
@@ -166,8 +183,10 @@ def plot(out: Path, res: dict[str, Any], labels: list[str], paper: dict[str, Any
         raw = [r["raw_cases"] for r in rows]
         ax.bar(x - 0.2, raw, width=0.4, color="0.8", label="raw cases (4 Hz)")
         ax.bar(x + 0.2, voted, width=0.4, color="tab:blue", label="after discretization + vote")
+        pc = paper["paper_cases_coarse"]
         if preset == "coarse":
-            ax.plot(x + 0.2, paper["paper_cases_coarse"], "k_", ms=24, mew=2.5, label="paper (coarse): ~500, >1,600, >3,500")
+            ax.plot(x[:1] + 0.2, pc[:1], "k_", ms=24, mew=2.5, label="paper (coarse): ~500")
+            ax.plot(x[1:] + 0.2, pc[1:], "k^", ms=8, label="paper (coarse): lower bounds >1,600, >3,500")
         ax.set_xticks(x)
         ax.set_xticklabels(labels, fontsize=8)
         ax.set_ylabel("cases")
@@ -181,7 +200,7 @@ def plot(out: Path, res: dict[str, Any], labels: list[str], paper: dict[str, Any
         h1, l1 = ax.get_legend_handles_labels()
         h2, l2 = ax2.get_legend_handles_labels()
         ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="upper left")
-        ax.set_ylim(0, max(raw) * 1.35)
+        ax.set_ylim(0, max(raw + voted + (pc if preset == "coarse" else [])) * 1.35)  # every bar and paper mark in view
         ax.set_title(f"{tag} {preset} discretization: cases and retrieval time per scene", fontsize=10)
     ax = axes[1, 0]
     for preset, marker in (("coarse", "o"), ("fine", "s")):
@@ -196,21 +215,98 @@ def plot(out: Path, res: dict[str, Any], labels: list[str], paper: dict[str, Any
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     ax = axes[1, 1]
-    for r, label in zip(rows, labels):
+    for k, (r, label) in enumerate(zip(rows, labels)):
         for preset, ls in (("coarse", "-"), ("fine", "--")):
             xs, ys = zip(*r[preset]["growth"])
-            ax.plot(xs, ys, ls=ls, label=f"{label}, {preset}")
-    ax.set_xlabel("raw cases recorded")
+            pl = r[preset]["plateau"]
+            ax.plot(xs, ys, ls=ls, color=f"C{k}", label=f"{label}, {preset} (last 20 %: +{100 * pl['added_share']:.1f} %)")
+            ax.axvspan(xs[-1] * (1 - TAIL_FRACTION), xs[-1], color=f"C{k}", alpha=0.04)
+    ax.set_xlabel("raw cases recorded (shaded: the last 20 %, the plateau test)")
     ax.set_ylabel("cases after discretization + vote")
-    ax.set_title("(d) casebase growth while demonstrating", fontsize=10)
+    ax.set_title("(d) casebase growth: a fixed set of situations demonstrated again and again", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     fig.suptitle("paper 1 Fig. 12: casebase size against the scene's objects, 1- vs 2-stage retrieval", fontsize=11)
     return save_figure(fig, out / "growth.png")
 
 
+def over_seeds(args: argparse.Namespace, seeds: list[int]) -> int:
+    """One run per seed, then the paper's figures beside the mean and 95 % interval over the seeds, with the paired
+    differences between scenes (the same seed's scenes share nothing but the seed: paired by seed)."""
+    runs = seed_runs(main, args, seeds, "growth.json")
+    if isinstance(runs, int):
+        return runs
+    out = Path(args.out)
+    labels = [r["label"] for r in runs[0]["results"]["scenes"]]
+    paper = runs[0]["paper_figures"]["paper_cases_coarse"]
+    coarse = [[r["results"]["scenes"][k]["coarse"]["after_vote"] for r in runs] for k in range(len(labels))]
+    tails = [[r["results"]["scenes"][k]["coarse"]["plateau"]["added_share"] for r in runs] for k in range(len(labels))]
+    fine = [[r["results"]["scenes"][k]["fine"]["after_vote"] for r in runs] for k in range(len(labels))]
+    rows = []
+    for k, label in enumerate(labels):
+        rows.append([f"{label}: cases (coarse)", f"~{paper[k]:,}" if k == 0 else f">{paper[k]:,}",
+                     ", ".join(f"{v:,}" for v in coarse[k]), ci_text(mean_ci95(coarse[k]))])
+        rows.append([f"{label}: last 20 % of raw added", "not given", ", ".join(f"{100 * v:.1f} %" for v in tails[k]),
+                     ci_text(mean_ci95(tails[k]), 100, "{:.1f}") + " %"])
+        rows.append([f"{label}: cases (fine)", "not given", ", ".join(f"{v:,}" for v in fine[k]), ci_text(mean_ci95(fine[k]))])
+    pairs = {}
+    for a, b in zip(range(len(labels)), range(1, len(labels))):
+        d = paired(coarse[a], coarse[b])
+        pairs[f"{labels[b]} - {labels[a]}"] = d
+        more = sum(y > x for x, y in zip(coarse[a], coarse[b]))
+        rows.append([f"paired: ({labels[b]}) - ({labels[a]})", f"{paper[b] - paper[a]:+,} (lower bound)",
+                     ", ".join(f"{y - x:+,}" for x, y in zip(coarse[a], coarse[b])), f"{ci_text(d)}; more in {more}/{len(seeds)} seeds"])
+    header = ["quantity", "paper 1 §4.3", f"seeds {', '.join(map(str, seeds))}", "mean [95 % interval]"]
+    print()
+    print(table(rows, header))
+    (out / "growth_seeds_table.txt").write_text(table(rows, header) + "\n")
+    png = plot_seeds(out, labels, coarse, tails, paper, seeds)
+    summary = {"experiment": NAME, "seeds": seeds, "paper_cases_coarse": paper, "coarse": coarse, "fine": fine,
+               "tail_added_share": tails, "coarse_stats": [mean_ci95(c) for c in coarse],
+               "tail_stats": [mean_ci95(t) for t in tails], "paired": pairs, "plots": [str(png)],
+               "runs": [str(out / f"seed-{sd}" / "growth.json") for sd in seeds]}
+    js = write_json(out / "growth_seeds.json", summary)
+    print(f"[growth] wrote {js}, {png}")
+    return 0
+
+
+def plot_seeds(out: Path, labels: list[str], coarse, tails, paper, seeds) -> Path:
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(12.0, 4.6))
+    x = np.arange(len(labels))
+    ax = axes[0]
+    stats = [mean_ci95(c) for c in coarse]
+    m = [st["mean"] for st in stats]
+    err = [[st["mean"] - st["ci95"][0] for st in stats], [st["ci95"][1] - st["mean"] for st in stats]] if all(st["ci95"] for st in stats) else None
+    ax.bar(x, m, width=0.5, color="tab:blue", alpha=0.7, yerr=err, capsize=5, label="ours: mean, 95 % interval")
+    for j, c in enumerate(coarse):
+        ax.plot(np.full(len(c), x[j]) + np.linspace(-0.12, 0.12, len(c)), c, "o", color="k", ms=4, label="ours: each seed" if j == 0 else None)
+    ax.plot(x[:1] + 0.33, paper[:1], "r_", ms=22, mew=2.5, label="paper: ~500")
+    ax.plot(x[1:] + 0.33, paper[1:], "r^", ms=8, label="paper: lower bounds >1,600, >3,500")
+    ax.set_ylim(0, max(max(max(c) for c in coarse), max(paper)) * 1.2)
+    ax.set_xticks(x)
+    ax.set_xticklabels(labels, fontsize=8)
+    ax.set_ylabel("cases after coarse discretization + vote")
+    ax.set_title(f"Fig. 12 (a), coarse: seeds {', '.join(map(str, seeds))}", fontsize=10)
+    ax.legend(fontsize=7, loc="upper left")
+    ax = axes[1]
+    for j, t in enumerate(tails):
+        ax.plot(np.full(len(t), x[j]), [100 * v for v in t], "o", color=f"C{j}", ms=6)
+    ax.axhline(100 * PLATEAU_SHARE, color="0.4", ls=":", label=f"flat: < {100 * PLATEAU_SHARE:.0f} %")
+    ax.set_xticks(x)
+    ax.set_xticklabels(labels, fontsize=8)
+    ax.set_ylim(0, max(100 * PLATEAU_SHARE, max(100 * max(t) for t in tails)) * 1.3)
+    ax.set_ylabel("share of the final cases added by the last 20 % of raw cases (%)")
+    ax.set_title("plateau of the growth curve (coarse), each seed", fontsize=10)
+    ax.legend(fontsize=8)
+    return save_figure(fig, out / "growth_seeds.png")
+
+
 def main(args: argparse.Namespace) -> int:
     try:
+        seeds = parse_seeds(getattr(args, "seeds", None))
+        if seeds is not None:
+            return over_seeds(args, seeds)
         cfg = load_config(NAME, args.config)
         rng = seed_stream(args.seed)
     except ExperimentError as exc:
@@ -220,27 +316,30 @@ def main(args: argparse.Namespace) -> int:
     learner = parse_rid(cfg["learner"])
     reach = float(cfg["reach_m"])
     scenarios, labels = list(cfg["scenarios"]), list(cfg["labels"])
-    demo_s = args.demo_s if args.demo_s is not None else float(pick(cfg, "demo_s", q))
+    repeats = args.repeats if args.repeats is not None else int(pick(cfg, "repeats", q))
     episode_s = float(cfg["episode_s"])
+    situations, corridor = int(pick(cfg, "situations", q)), float(cfg["blocking_corridor_m"])
     hold, n_q, rounds = int(cfg["holdout_every"]), int(pick(cfg, "queries", q)), int(cfg["rounds"])
-    if not demo_s > 0 or hold < 2 or len(labels) != len(scenarios):
-        print("experiment growth: --demo-s must be > 0, holdout_every >= 2 and one label per scenario")
+    if repeats < 1 or hold < 2 or len(labels) != len(scenarios):
+        print("experiment growth: --repeats must be >= 1, holdout_every >= 2 and one label per scenario")
         return 2
 
     layout = behaviour("seek_ball")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     progress = Progress(NAME)
-    progress(f"seed {args.seed}; {demo_s:.0f} simulated s of demonstration per scene; results into {out}/" + (" (quick)" if q else ""))
+    progress(f"seed {args.seed}; {situations} fixed situations per scene, each demonstrated {repeats} times; results into {out}/"
+             + (" (quick)" if q else ""))
     sim = make_sim(scenarios[0], 0)
     scenes, all_X, all_M, all_Q = [], [], [], []
     for sc, label in zip(scenarios, labels):
-        X, M, episodes = demonstrate(sim, sc, demo_s, episode_s, rng, learner, reach, progress, label)
+        X, M, episodes, starts = demonstrate(sim, sc, situations, repeats, episode_s, rng, learner, reach, corridor, progress, label)
         keep = np.ones(len(X), dtype=bool)
         keep[hold - 1 :: hold] = False
         Xt, Mt, Xq = X[keep], M[keep], X[~keep]
         queries = [layout.instance_from_vector(v) for v in Xq[:n_q]]
-        row: dict[str, Any] = {"scenario": sc, "label": label, "episodes": episodes, "raw_cases": int(len(Xt)),
+        row: dict[str, Any] = {"scenario": sc, "label": label, "episodes": episodes, "situations": len(starts),
+                               "starts": [st.to_dict() for st in starts], "raw_cases": int(len(Xt)),
                                "held_out_queries": int(len(Xq))}
         for preset in PRESETS:
             cb = Casebase.from_arrays(layout, Xt, Mt, discretizer=preset)
@@ -250,7 +349,7 @@ def main(args: argparse.Namespace) -> int:
             vote_s = time.perf_counter() - t0
             timing = time_retrieval(cb, queries, rounds)
             row[preset] = {"after_vote": len(cb), "removed_by_vote": len(vote.removed_ids), "masks": len(cb.masks()),
-                           "growth": growth, "vote_s": round(vote_s, 2), "timing": timing}
+                           "growth": growth, "plateau": plateau(growth), "vote_s": round(vote_s, 2), "timing": timing}
             if growth[-1][1] != len(cb):
                 raise RuntimeError(f"{label} {preset}: {growth[-1][1]} distinct inputs but {len(cb)} cases after the vote")
             progress(f"{label}, {preset}: {len(Xt)} raw -> {len(cb)} after vote; retrieval 2-stage "
@@ -289,7 +388,7 @@ def main(args: argparse.Namespace) -> int:
     print(table(rows, header))
     tbl = out / "growth_table.txt"
     tbl.write_text(table(rows, header) + "\n")
-    notes = differences(res, paper, demo_s)
+    notes = differences(res, paper, situations, repeats)
     print()
     for n in notes:
         print(f"- {n}")
@@ -299,7 +398,7 @@ def main(args: argparse.Namespace) -> int:
         "paper": "Herrero-Reder et al. 2017, §4.1, §4.3, Fig. 12",
         "seed": args.seed,
         "quick": q,
-        "config": {"scenarios": scenarios, "demo_s": demo_s, "episode_s": episode_s, "holdout_every": hold, "queries": n_q,
+        "config": {"scenarios": scenarios, "situations": situations, "repeats": repeats, "episode_s": episode_s, "holdout_every": hold, "queries": n_q,
                    "rounds": rounds, "source": cfg["_source"]},
         "paper_figures": paper,
         "results": res,
@@ -314,19 +413,26 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
-def differences(res: dict[str, Any], paper: dict[str, Any], demo_s: float) -> list[str]:
+def differences(res: dict[str, Any], paper: dict[str, Any], situations: int, repeats: int) -> list[str]:
     s = res["scenes"]
     c = [r["coarse"]["after_vote"] for r in s]
+    tails = [r["coarse"]["plateau"]["added_share"] for r in s]
     notes = [
-        f"coarse casebase sizes {', '.join(f'{x:,}' for x in c)} against the paper's ~500, >1,600, >3,500. The paper does "
-        f"not say how long each scene was trained; ours is {demo_s:.0f} simulated s per scene, and the voted size still "
-        "grows with more demonstration (panel (c)), so the absolute sizes depend on that choice; the order of the scenes "
-        "is the comparable part.",
+        f"coarse casebase sizes {', '.join(f'{x:,}' for x in c)} against the paper's ~500, >1,600, >3,500, from "
+        f"{situations} fixed situations per scene demonstrated {repeats} times each (the paper gives neither number). "
+        f"The last 20 % of the raw cases added {', '.join(f'{100 * t:.1f} %' for t in tails)} of the final cases "
+        + ("(panel (d)): the sizes level off, so they measure the situations trained, not the time spent."
+           if max(tails) < PLATEAU_SHARE else
+           f"(panel (d)): not flat yet (the target is < {100 * PLATEAU_SHARE:.0f} %), more rounds would still add cases."),
         f"all scenes together: {res['total']['raw_cases']:,} raw cases -> {res['total']['coarse']['after_vote']:,} after "
         f"coarse discretization and vote (paper 25,000 -> about 3,000, including other situations).",
     ]
     if len(c) == 3 and not (c[0] < c[1] < c[2]):
-        notes.append("the order of the scenes differs from the paper's (ball + 1 rival < ball + 2 rivals < ball + rival + mate).")
+        notes.append("the order of the scenes differs from the paper's (ball + 1 rival < ball + 2 rivals < ball + rival + mate). "
+                     "The paper explains its mate scene's size by 'more potential actions than when both robots were "
+                     "rivals'; the scripted expert has none: it steers round a mate exactly as round a rival (only the "
+                     "approach side looks at rivals), so a mate scene offers it no more distinct situations than a "
+                     "second rival.")
     agree = min(r[p]["timing"]["two_stage_finds_global_nearest"] for r in s for p in PRESETS)
     f1 = max(r["fine"]["timing"]["one_stage_us"] for r in s)
     f2 = max(r["fine"]["timing"]["two_stage_us"] for r in s)

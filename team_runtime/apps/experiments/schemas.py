@@ -50,7 +50,8 @@ class Fig11File(Schema):
 class GrowthFile(Schema):
     scenarios: list[str]
     labels: list[str]
-    demo_s: Positive
+    situations: PositiveInt  #: fixed Fig. 9 starts per scene, demonstrated over and over
+    repeats: PositiveInt  #: rounds over a scene's situations
     episode_s: Positive
     paper_cases_coarse: list[int]
     paper_raw_total: int
@@ -60,7 +61,8 @@ class GrowthFile(Schema):
     holdout_every: PositiveInt
     queries: PositiveInt
     rounds: PositiveInt
-    quick_demo_s: Positive | None = None
+    quick_situations: PositiveInt | None = None
+    quick_repeats: PositiveInt | None = None
     quick_queries: PositiveInt | None = None
 
 
