@@ -22,8 +22,8 @@ What this runs (constants in ``experiments.toml`` ``[growth]``):
    demonstrated by the scripted expert in turn, ``repeats`` rounds (each
    episode until the ball is reached or ``episode_s``), through the brain's
    ``demonstrate`` mode: 4 (perception, command) pairs per second (§4.2),
-   recorded with the autonomous head policy, as raw seek-ball cases (30
-   features).  One case in ``holdout_every`` is kept out as a retrieval query.
+   as the agent records them (the scripted expert drives and points the
+   head), as raw seek-ball cases (30 features).  One case in ``holdout_every`` is kept out as a retrieval query.
 2. For the coarse and the fine preset (``robot_agent/cbr/config/discretization.toml``;
    fine doubles every table, Fig. 12 (b)): the raw cases, the cases after
    discretization and majority vote (:meth:`Casebase.vote`), and the growth
@@ -101,9 +101,9 @@ def demonstrate(sim, scenario: str, situations: int, repeats: int, episode_s: fl
     starts of ``scenario`` are drawn once (never a robot on the straight path,
     like the Fig. 9 set of ``fig10``) and demonstrated in turn, round after
     round, ``repeats`` rounds; a repeat differs by walk and sensor noise only.
-    The brain's ``demonstrate`` mode records at 4 Hz with the autonomous head
-    policy (the case instances autonomy builds).  Returns the features, the
-    motions, the number of episodes and the starts.
+    The brain's ``demonstrate`` mode records at 4 Hz, as an agent demonstrating
+    does.  Returns the features, the motions, the number of episodes and the
+    starts.
     """
     starts, _ = training_starts(sim, [[scenario, situations]], rng, learner, corridor_m)
     brain = make_brain("demonstrate", None, learner)
