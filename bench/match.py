@@ -20,7 +20,7 @@ each ended by its own pid; every message signed with the run's HMAC key):
 2. **lockstep**: the field server and six agent processes (``play`` mode:
    tracker, world model, the CBR hierarchy of three reactive modules and the
    play module; casebase read-only); its speed and its ratio to the baseline;
-   then two floors of the same lockstep 3 v 3 (``bench/floor_agent.py``):
+   then two floors of the same lockstep 3 v 3 (``bench/support/floor_agent.py``):
    six **echo** agents that answer every perception at once (transport and
    scheduling alone) and six agent **shells**, the real agent process around
    a brain that does nothing (decoding, lockstep delivery, team worlds);
@@ -238,9 +238,9 @@ def stop_agents(launcher: Any, grace_s: float = AGENT_STOP_S) -> None:
 
 
 def start_floor_agents(kind: str, field: str, port: int, key_file: str | None, robots=ROBOTS) -> list[subprocess.Popen]:
-    """Stand-in agents of ``bench/floor_agent.py`` (``echo`` or ``shell``) for ``robots``, each its own process."""
+    """Stand-in agents of ``bench/support/floor_agent.py`` (``echo`` or ``shell``) for ``robots``, each its own process."""
     key = ["--field-key", key_file] if key_file else []
-    return [subprocess.Popen([sys.executable, str(ROOT / "bench" / "floor_agent.py"), "--kind", kind, "--field", field,
+    return [subprocess.Popen([sys.executable, str(ROOT / "bench" / "support" / "floor_agent.py"), "--kind", kind, "--field", field,
                               "--team", t, "--number", str(n), "--port", str(port), *key], cwd=ROOT, stdin=subprocess.DEVNULL)
             for t, n in robots]
 
@@ -264,7 +264,7 @@ def run_phase(name: str, mode: str, agents, sim_s: float | None, wall_s: float |
               floor: str | None = None) -> dict[str, Any]:
     """One match: start the processes, measure from a client, stop them by pid.  ``credentials``: authentication + ACL.
 
-    ``floor`` (``echo`` or ``shell``): instead of ``agents``, six stand-in agents of ``bench/floor_agent.py``.
+    ``floor`` (``echo`` or ``shell``): instead of ``agents``, six stand-in agents of ``bench/support/floor_agent.py``.
     """
     from team_runtime.apps.launcher import Launcher, MatchSpec, failures
 

@@ -8,7 +8,7 @@ transport, signing and scheduling floor of the data flow).
 decoding, lockstep delivery, team worlds every third tick, statistics) around
 a brain that does nothing (the agent shell's own cost).
 
-Run by ``bench/match.py``; by hand: ``python bench/floor_agent.py --kind echo
+Run by ``bench/match.py``; by hand: ``python bench/support/floor_agent.py --kind echo
 --field F --team blue --number 1 --port P``.
 """
 
@@ -18,7 +18,7 @@ import argparse
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
