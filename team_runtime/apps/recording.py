@@ -166,7 +166,7 @@ def scene_update(truth: M.Truth, stamp_ns: int, lines: list[tuple[float, float, 
 
 def message_type(payload: bytes) -> str:
     """The message type named by a payload's header (``Truth``...), or ``raw``."""
-    if len(payload) >= 2 and payload[0] == codec.SCHEMA_VERSION:
+    if len(payload) >= 2 and payload[0] in codec.READ_VERSIONS:
         cls = M.MESSAGE_TYPES.get(payload[1])
         if cls is not None:
             return cls.__name__
