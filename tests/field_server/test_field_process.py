@@ -137,13 +137,14 @@ def test_field_server_and_a_scripted_client_over_zenoh(procs, free_port):
         # reset to another scenario over the queryable; a bad request is refused with the reason
         bad = obs.bus.query(obs.keys.ctl("reset"), json.dumps({"scenario": "no_such"}).encode(), timeout=10.0)
         assert bad[0][0] == "error" and b"unknown scenario" in bad[0][1]
+        with lock:
+            n_before = len(truths)  # before the request: the new episode's first ticks may arrive before its reply
         reply = obs.bus.query(obs.keys.ctl("reset"), json.dumps({"scenario": "p1_ball_rival", "seed": 5}).encode(), timeout=20.0)
         body = json.loads(reply[0][1])
         assert body["ok"] and body["tick"] == 0 and body["robots"] == ["blue/1", "red/1"]
-        n_before = len(truths)
         assert wait_for(lambda: len(truths[-1].robots) == 2 and truths[-1].tick > 5, 60)
         with lock:
-            after = truths[n_before:]
+            after = [t for t in truths[n_before:] if len(t.robots) == 2]  # the new scenario's truths
         assert min(t.tick for t in after) <= 1  # the new episode started again at tick 0
         assert ("red", 1) in {(r.team, r.number) for r in after[-1].robots}
         assert wait_for(lambda: any(e is not None and e.kind == "scenario" and "p1_ball_rival seed=5" in e.detail for e in events), 20)
