@@ -184,6 +184,7 @@ class AgentProcess:
                         if pressed:
                             self.brain.demonstrator.press(pressed)
                             if self.brain.demonstrator.quit:
+                                self._show_teleop_status()  # the count of every case recorded, the last ones too
                                 node.log.info("teleoperation: q pressed, stopping")
                                 break
                             if self.brain.demonstrator.take_reset():
