@@ -125,7 +125,7 @@ def test_without_a_roster_or_in_realtime_nothing_is_waited_for(agent):
     assert agent.stats["no_clock"] == 1
 
 
-def test_a_tick_whose_mate_never_answers_goes_on_after_the_wait(agent, monkeypatch):
+def test_a_tick_whose_mate_never_answers_goes_on_after_the_wait(agent):
     agent._handle_batch([clock(0), perception(0)])
     agent._handle_batch([clock(1), perception(1)])
     assert len(agent.brain.steps) == 1

@@ -477,7 +477,7 @@ def main(args: argparse.Namespace) -> int:
 def differences(res: dict[str, Any], tg: dict[str, Any], probe, bias_deg: float, trainers: dict[str, dict[str, float]],
                 n_eval: int) -> list[str]:
     """What our figures say about the paper's claim (printed and stored)."""
-    a, b, c, ex = res["a"], res["b"], res["c"], res["expert"]
+    a, b, c = res["a"], res["b"], res["c"]
     ac, ba = res["paired"]["a_minus_c"], res["paired"]["b_minus_a"]
     turn = {k: res[k]["commanded_turn_deg_per_m"]["mean"] for k in ("expert", "a", "b", "c")}
     notes = [
