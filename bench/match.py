@@ -55,7 +55,6 @@ import argparse
 import json
 import os
 import shutil
-import signal
 import statistics
 import subprocess
 import sys
@@ -223,18 +222,7 @@ class Probe:
 
 def stop_agents(launcher: Any, grace_s: float = AGENT_STOP_S) -> None:
     """SIGTERM every agent (by its pid) and give them ``grace_s`` to write their stats and end, before ``stop_all``."""
-    agents = [p for name, p in launcher.procs.items() if name.startswith("agent ") and p.poll() is None]
-    for p in agents:
-        try:
-            os.kill(p.pid, signal.SIGTERM)
-        except ProcessLookupError:
-            pass
-    deadline = time.monotonic() + grace_s
-    for p in agents:
-        try:
-            p.wait(max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            pass  # stop_all kills it
+    stop_procs([p for name, p in launcher.procs.items() if name.startswith("agent ")], grace_s)
 
 
 def start_floor_agents(kind: str, field: str, port: int, key_file: str | None, robots=ROBOTS) -> list[subprocess.Popen]:
