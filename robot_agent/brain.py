@@ -64,7 +64,7 @@ from .cbr import Case, MotionVector, Provenance, Solution
 from .demonstrate import Recorder, ScriptedExpert
 from .errors import BrainConfigError, require_spec
 from .experience import ExperienceLearner
-from .hierarchy import Decision, Hierarchy, SituationFeatures, SituationParams, load_hierarchy_config
+from .hierarchy import Decision, Hierarchy, PredictedBallApproach, SituationFeatures, SituationParams, load_hierarchy_config
 from .parts import parts_table
 from .tracking import BallTracker
 from .vision import ActiveVision, HeadCommand, point_to_image, robot_from_image
@@ -100,17 +100,43 @@ class MotionCommand:
     REQUIRES: tuple[str, ...] = ("Perception", "Decision", "HeadCommand", "Situation", "WorldState")
     PROVIDES: tuple[str, ...] = ("Command",)
 
-    def __init__(self, robot: RobotSpec, pitch: PitchSpec, team: str, params: SituationParams, counts: Counter):
+    def __init__(self, robot: RobotSpec, pitch: PitchSpec, team: str, params: SituationParams, counts: Counter,
+                 approach: PredictedBallApproach | None = None):
         self.robot, self.pitch, self.team, self.params = robot, pitch, team, params
-        self.counts = counts  #: the brain's counters (search_frames, kicks.*)
+        self.counts = counts  #: the brain's counters (search_frames, predicted_ball_frames, kicks.*)
+        self.approach = approach if approach is not None else PredictedBallApproach()
 
     def step(self, p: Perception, dec: Decision, head: HeadCommand, sit: dict, ws: WorldState) -> Command:
         fwd, strafe, turn = denormalize_motion(dec.motion, self.robot)
-        if head.turn is not None and not any(o.active for o in dec.lower if o.module == "seek_ball"):
-            fwd, strafe, turn = 0.0, 0.0, head.turn  # searching: turn on the spot
-            self.counts["search_frames"] += 1
+        if not any(o.active for o in dec.lower if o.module == "seek_ball"):
+            to_ball = self._to_predicted_ball(ws)
+            if to_ball is not None:
+                fwd, strafe, turn = to_ball
+                self.counts["predicted_ball_frames"] += 1
+            elif head.turn is not None:
+                fwd, strafe, turn = 0.0, 0.0, head.turn  # searching: turn on the spot
+                self.counts["search_frames"] += 1
         kick = self._kick(dec, sit, ws)
         return Command(p.tick, p.team, p.number, fwd, strafe, turn, head.pan, head.nod, kick)
+
+    def _to_predicted_ball(self, ws: WorldState) -> tuple[float, float, float] | None:
+        """(forward m/s, strafe m/s, turn rad/s) towards a ball predicted out of the image, or None.
+
+        hierarchy.toml [predicted_ball]: turn = turn_max * clip(bearing / turn_full_angle, -1, 1);
+        forward = walk_fraction * forward_max when |bearing| <= walk_bearing and the ball is at
+        least walk_min_distance away.  The world model's best ball: the own tracker's prediction,
+        else the freshest mate's.
+        """
+        a = self.approach
+        rel = ws.ball_in_robot_frame() if a.enabled else None
+        if rel is None:
+            return None
+        bx, by = rel
+        bearing = math.atan2(by, bx)
+        w = self.robot.walk
+        turn = w.turn_max * min(1.0, max(-1.0, bearing / a.turn_full_angle))
+        walk = abs(bearing) <= a.walk_bearing and math.hypot(bx, by) >= a.walk_min_distance
+        return (a.walk_fraction * w.forward_max if walk else 0.0), 0.0, turn
 
     def _kick(self, dec: Decision, sit: dict, ws: WorldState) -> Kick | None:
         if not sit.get("have_ball"):
@@ -212,7 +238,7 @@ class AiboBrain:
         self.behaviour = "seek"
         self.counts: Counter = Counter()
         self.situation = SituationFeatures(self.config.params, pitch, self.team)
-        self.motion = MotionCommand(robot, pitch, self.team, self.config.params, self.counts)
+        self.motion = MotionCommand(robot, pitch, self.team, self.config.params, self.counts, self.config.predicted_ball)
         self.last_decision: Decision | None = None
         self.retrieval_s: deque = deque(maxlen=LATENCY_WINDOW)  #: hierarchy step wall times, s (the newest)
         #: wall time of each part's work per step, s (the newest PART_WINDOW), by part class name (PARTS),

@@ -98,12 +98,27 @@ class ObjectPermanence:
 
 
 @dataclass(frozen=True)
+class PredictedBallApproach:
+    """The body turns (and walks) to a ball that is predicted but not in the image (hierarchy.toml [predicted_ball]).
+
+    Angles in rad, distances in m, speeds as fractions of the walk's limits.
+    """
+
+    enabled: bool = False
+    turn_full_angle: float = math.radians(60.0)  #: a ball this far off the body axis turns at the full rate
+    walk_bearing: float = math.radians(30.0)  #: walk towards the ball only when it is within this bearing
+    walk_min_distance: float = 0.6  #: ... and at least this far away
+    walk_fraction: float = 0.6  #: of the walk's forward_max
+
+
+@dataclass(frozen=True)
 class HierarchyConfig:
     name: str
     params: SituationParams
     modules: tuple[ModuleDecl, ...]
     source: str
     permanence: ObjectPermanence = ObjectPermanence()
+    predicted_ball: PredictedBallApproach = PredictedBallApproach()
 
     @property
     def reactive(self) -> tuple[ModuleDecl, ...]:
@@ -155,8 +170,10 @@ def load_hierarchy_config(path: str | Path | None = None) -> HierarchyConfig:
                 raise HierarchyConfigError(f"{where} ({m.name}) case #{j + 1}: {exc}") from None
         mods.append(ModuleDecl(m.name, m.level, layout, tuple(m.requires), tuple(m.provides),
                                tuple(m.lower), m.learn, tuple(cases)))
-    op = f.object_permanence
-    return HierarchyConfig(h.name, params, tuple(mods), source, ObjectPermanence(op.enabled, op.occlusion_margin_m))
+    op, pb = f.object_permanence, f.predicted_ball
+    approach = PredictedBallApproach(pb.enabled, math.radians(pb.turn_full_angle_deg), math.radians(pb.walk_bearing_deg),
+                                     pb.walk_min_distance_m, pb.walk_fraction)
+    return HierarchyConfig(h.name, params, tuple(mods), source, ObjectPermanence(op.enabled, op.occlusion_margin_m), approach)
 
 
 # ------------------------------------------------------------------ representations

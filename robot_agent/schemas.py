@@ -178,6 +178,14 @@ class ObjectPermanenceFile(Schema):
     occlusion_margin_m: NonNegative = 0.05  #: m, added to the robot's half width and the ball radius
 
 
+class PredictedBallFile(Schema):
+    enabled: bool = False
+    turn_full_angle_deg: Range(1.0, 180.0) = 60.0
+    walk_bearing_deg: Range(0.0, 180.0) = 30.0
+    walk_min_distance_m: NonNegative = 0.6
+    walk_fraction: Fraction = 0.6
+
+
 class HierarchyCaseFile(Schema):
     when: dict[str, float]  #: scalar -> value
     behaviour: str
@@ -201,6 +209,7 @@ class HierarchyFile(Schema):
 
     hierarchy: HierarchyParamsFile
     object_permanence: ObjectPermanenceFile = ObjectPermanenceFile()
+    predicted_ball: PredictedBallFile = PredictedBallFile()
     module: list[HierarchyModuleFile] = []
 
     def __post_init__(self) -> None:

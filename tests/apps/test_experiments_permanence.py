@@ -26,7 +26,8 @@ HIDE_S = 3.0  #: longer than the tracker's lost_timeout (2 s, tracker.toml)
 def _hierarchy(tmp_path, enabled: bool, margin: str = "0.05") -> str:
     text = load_hierarchy_config().source
     src = open(text, encoding="utf-8").read()
-    src = src.replace("enabled = true", f"enabled = {'true' if enabled else 'false'}").replace("occlusion_margin_m = 0.05", f"occlusion_margin_m = {margin}")
+    src = src.replace("[object_permanence]\nenabled = true", f"[object_permanence]\nenabled = {'true' if enabled else 'false'}")
+    src = src.replace("occlusion_margin_m = 0.05", f"occlusion_margin_m = {margin}")
     p = tmp_path / "hierarchy.toml"
     p.write_text(src)
     return str(p)
@@ -103,7 +104,9 @@ def test_demonstration_records_only_what_the_camera_saw(tmp_path):
 def test_bad_permanence_config_is_refused(tmp_path, bad):
     src = open(load_hierarchy_config().source, encoding="utf-8").read()
     key = bad.split(" = ")[0]
-    if key in ("enabled", "occlusion_margin_m"):
+    if key == "enabled":
+        src = src.replace("[object_permanence]\nenabled = true", f"[object_permanence]\n{bad}")
+    elif key == "occlusion_margin_m":
         src = "\n".join(bad if line.startswith(key + " =") else line for line in src.splitlines())
     else:
         src = src.replace("[object_permanence]\n", f"[object_permanence]\n{bad}\n")

@@ -1,0 +1,124 @@
+"""The predicted ball (hierarchy.toml [predicted_ball]): a tracked ball out of the image is turned to.
+
+A ball that leaves the image at the robot's side or behind it, beyond the
+head's pan range, gives the seek-ball module no percept.  The tracker still
+predicts it (it is out of view, so not missed).  With the approach on, the body
+turns towards the prediction until the ball is in the image again; without it
+the robot stands until the tracker gives the ball up.
+"""
+
+from __future__ import annotations
+
+import math
+
+import msgspec
+import pytest
+
+from field_server.sim import FieldSimulation
+from robot_agent.brain import AiboBrain
+from robot_agent.hierarchy import HierarchyConfigError, load_hierarchy_config
+from team_runtime.messages import BallEstimate, ObjectKind, Pose2D, TeamWorld
+from team_runtime.specs import load_pitch, load_robot
+
+ROBOT = load_robot("aibo-ers7")
+PITCH = load_pitch("four-legged")
+ME, MATE, RIVAL = ("blue", 1), ("blue", 2), ("red", 1)
+SPIN_RAD_S = 1.5  #: the Aibo's turn_max (robots/aibo-ers7.toml)
+GIVE_S = 3.0  #: the brain's control after the spin; well below the tracker's max_age (8 s)
+
+
+def _hierarchy(tmp_path, enabled: bool) -> str:
+    src = open(load_hierarchy_config().source, encoding="utf-8").read()
+    assert "[predicted_ball]\nenabled = true" in src
+    p = tmp_path / "hierarchy.toml"
+    p.write_text(src.replace("[predicted_ball]\nenabled = true", f"[predicted_ball]\nenabled = {'true' if enabled else 'false'}"))
+    return str(p)
+
+
+def _ball_seen(p) -> bool:
+    return any(o.kind is ObjectKind.BALL for o in p.objects)
+
+
+def _spin_away_then_let_go(brain: AiboBrain):
+    """Ball 1 m ahead, seen for 1 s; the robot is spun left until the ball is behind it (its head
+    following as far as it can); then the brain drives for GIVE_S.  Returns the brain's frames."""
+    sim = FieldSimulation(scenario="p1_ball_rival", seed=4)
+    sim.place(ball=(0.5, 0.0), robots={ME: (-0.5, 0.0, 0.0), RIVAL: (2.0, 1.6, math.pi)}, heads={ME: (0.0, 0.3)})
+    brain.reset()
+    for _ in range(30):
+        p = sim.perceptions()[ME]
+        assert _ball_seen(p)
+        brain.step(p, sim.state)
+        sim.step()
+    spin_ticks = int(2.4 / SPIN_RAD_S * sim.frame_rate)
+    for _ in range(spin_ticks):  # body turned by us, head by the brain
+        p = sim.perceptions()[ME]
+        cmd = brain.step(p, sim.state)
+        sim.step({ME: msgspec.structs.replace(cmd, forward=0.0, strafe=0.0, turn=SPIN_RAD_S, kick=None)})
+    frames = []
+    for _ in range(int(GIVE_S * sim.frame_rate)):
+        p = sim.perceptions()[ME]
+        cmd = brain.step(p, sim.state)
+        frames.append((_ball_seen(p), cmd, brain.tracker.estimate))
+        sim.step({ME: cmd})
+    return frames
+
+
+def test_a_ball_behind_the_robot_is_turned_to_until_it_is_seen_again():
+    brain = AiboBrain(ROBOT, PITCH, *ME, mode="play")
+    frames = _spin_away_then_let_go(brain)
+    seen0, _, est0 = frames[0]
+    assert not seen0 and est0 is not None and not est0.lost  # out of view, still predicted
+    assert math.atan2(est0.y, est0.x) < -math.radians(100)  # behind on the right: beyond the head's reach
+    first = next(i for i, (seen, _, _) in enumerate(frames) if seen)
+    turns = [cmd.turn for _, cmd, _ in frames[:first]]
+    assert turns and all(t < 0.0 for t in turns)  # towards the prediction (right), not the search's side
+    assert brain.counts["predicted_ball_frames"] >= len(turns)
+    assert first < 2.0 * 30  # seen again within 2 s
+    brain.close()
+
+
+def test_without_the_approach_the_robot_stands_while_the_ball_is_predicted(tmp_path):
+    brain = AiboBrain(ROBOT, PITCH, *ME, mode="play", hierarchy=_hierarchy(tmp_path, enabled=False))
+    frames = _spin_away_then_let_go(brain)
+    assert not any(seen for seen, _, _ in frames)
+    assert all(cmd.turn == 0.0 and cmd.forward == 0.0 for _, cmd, _ in frames)
+    assert all(est is not None and not est.lost for _, _, est in frames)  # predicted all along, never searched for
+    assert brain.counts["predicted_ball_frames"] == 0
+    brain.close()
+
+
+def test_a_mates_ball_is_walked_to_when_the_own_tracker_has_none():
+    """The robot never saw the ball (it is far behind it); a mate reports it 2 m straight ahead
+    of the robot: the robot walks there (its head searching), rather than turning on the spot."""
+    brain = AiboBrain(ROBOT, PITCH, *ME, mode="play")
+    sim = FieldSimulation(scenario="p1_ball_rival", seed=4)
+    sim.place(ball=(-2.4, 1.6), robots={ME: (-1.0, 0.0, 0.0), RIVAL: (2.0, -1.6, math.pi)}, heads={ME: (0.0, 0.3)})
+    brain.reset()
+    cmds = []
+    for _ in range(15):
+        p = sim.perceptions()[ME]
+        assert not _ball_seen(p)
+        pose = p.pose
+        brain.receive(TeamWorld(p.tick, *MATE, Pose2D(1.0, -1.5, 0.0), BallEstimate(pose.x + 2.0, pose.y, 0.0, 0.0, 0.01, 0.0, 0.01, 0.0)))
+        cmds.append(brain.step(p, sim.state))
+        sim.step({ME: cmds[-1]})
+    assert brain.counts["predicted_ball_frames"] == len(cmds)
+    assert all(c.forward > 0.0 and abs(c.turn) < 0.2 for c in cmds[1:])  # walking at it, nearly straight
+    brain.close()
+
+
+@pytest.mark.parametrize("bad", ['enabled = "yes"', "turn_full_angle_deg = 0.0", "walk_fraction = 1.5", "speed = 1"])
+def test_bad_predicted_ball_config_is_refused(tmp_path, bad):
+    src = open(load_hierarchy_config().source, encoding="utf-8").read()
+    key = bad.split(" = ")[0]
+    head, _, rest = src.partition("[predicted_ball]\n")
+    lines = rest.splitlines()
+    if any(line.startswith(key + " =") for line in lines):
+        lines = [bad if line.startswith(key + " =") else line for line in lines]
+    else:
+        lines.insert(0, bad)
+    p = tmp_path / "h.toml"
+    p.write_text(head + "[predicted_ball]\n" + "\n".join(lines) + "\n")
+    with pytest.raises(HierarchyConfigError, match="predicted_ball"):
+        load_hierarchy_config(p)
