@@ -6,7 +6,10 @@ p99 <= 1.5 ms in the 3 v 3; 3 v 3 lockstep >= 10 x real time and >= 0.4 of the
 field-server-alone baseline; 5 v 5 lockstep >= 4 x real time; realtime
 perception -> command round trip at the field server p50 <= 2 ms, p99 <= 10 ms
 (3 v 3) with 0 stale perceptions skipped.  Each target is printed as met /
-MISSED with its figure.
+MISSED with its figure.  The brain step is reported twice: in wall time (the
+target's figure) and in the agent thread's CPU time (``thread_time``), which
+leaves out the time the step waited for one of the cores that the field
+server, the router and the other agents share.
 
 Phases (real processes started by :class:`team_runtime.apps.launcher.Launcher`,
 each ended by its own pid; every message signed with the run's HMAC key):
@@ -642,6 +645,7 @@ def main(argv=None) -> int:
     tick_ms = lock["speed"]["tick_ms"]
     step = mean_of(st_lock, "step_ms_p50")
     step99 = mean_of(st_lock, "step_ms_p99")
+    step_cpu, step99_cpu = mean_of(st_lock, "step_cpu_ms_p50"), mean_of(st_lock, "step_cpu_ms_p99")
     hier = mean_of(st_lock, "brain", "hierarchy_ms_p50")
     retr = mean_of(st_lock, "brain", "retrieval_ms_p50")
     stale = stale_of(st_real)
@@ -691,6 +695,10 @@ def main(argv=None) -> int:
     targets = {
         "brain_step_p50_le_0.4ms": target(step, TARGET_STEP_P50_MS, False, "3 v 3 lockstep: agent brain step p50, ms (mean over the six agents)"),
         "brain_step_p99_le_1.5ms": target(step99, TARGET_STEP_P99_MS, False, "3 v 3 lockstep: agent brain step p99, ms (mean over the six agents)"),
+        "brain_step_cpu_p50_le_0.4ms": target(step_cpu, TARGET_STEP_P50_MS, False,
+                                              "3 v 3 lockstep: agent brain step p50 in the agent thread's CPU time, ms (the wall figure minus waiting for a core)"),
+        "brain_step_cpu_p99_le_1.5ms": target(step99_cpu, TARGET_STEP_P99_MS, False,
+                                              "3 v 3 lockstep: agent brain step p99 in the agent thread's CPU time, ms"),
         "lockstep_3v3_x_realtime_ge_10": target(x_lock, TARGET_X_REALTIME, True, "3 v 3 lockstep, x real time"),
         "lockstep_3v3_over_baseline_ge_0.4": target(over, TARGET_OVER_BASELINE, True, "3 v 3 lockstep / field server alone, same run"),
         "lockstep_5v5_x_realtime_ge_4": target(x_five, TARGET_X_REALTIME_5V5, True, f"5 v 5 lockstep ({PITCH_5V5} pitch, Aibos), x real time"),
@@ -759,6 +767,8 @@ def main(argv=None) -> int:
         "agent_step_ms_p50": step,
         "agent_step_ms_p99": step99,
         "agent_step_ms_p99_worst": max_of(st_lock, "step_ms_p99"),
+        "agent_step_cpu_ms_p50": step_cpu,
+        "agent_step_cpu_ms_p99": step99_cpu,
         "hierarchy_ms_p50": hier,
         "retrieval_ms_p50": retr,
         "parts_ms_3v3": parts3,

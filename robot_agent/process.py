@@ -146,7 +146,8 @@ class AgentProcess:
         self._answered: tuple[bytes, bytes] | None = None
         self._accepted_tick = 0  #: tick of the last accepted perception
         self.stats = {"dropped_foreign_robot": 0, "dropped_tick_ahead": 0, "perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0,
-                      "team_worlds_dropped": 0, "no_clock": 0, "repeated": 0, "skipped_stale": 0, "telemetry_out": 0, "step_s": deque(maxlen=LATENCY_WINDOW)}
+                      "team_worlds_dropped": 0, "no_clock": 0, "repeated": 0, "skipped_stale": 0, "telemetry_out": 0, "step_s": deque(maxlen=LATENCY_WINDOW),
+                      "step_cpu_s": deque(maxlen=LATENCY_WINDOW)}
         self.config = load_agent_config()
         hz = self.config.telemetry_hz if getattr(args, "telemetry_hz", None) is None else args.telemetry_hz
         robot = getattr(brain, "robot", None)
@@ -429,7 +430,7 @@ class AgentProcess:
             self.stats["no_clock"] += 1  # realtime, or the clock of this tick lost: the newest state
         self._deliver_before(p.tick)
         self._acted_clock = clock
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         try:
             cmd = self.brain.step(p, clock.state if clock is not None else self.state)
         except Exception:  # a bug or a bad input must not end the robot: stand still this tick
@@ -437,7 +438,8 @@ class AgentProcess:
             if self.stats["brain_errors"] <= 5:
                 self.node.log.exception("brain failed on tick %d; standing still", p.tick)
             cmd = M.Command(p.tick, p.team, p.number, 0.0, 0.0, 0.0, p.head_pan, p.head_nod, None)
-        self.stats["step_s"].append(time.perf_counter() - t0)
+        self.stats["step_s"].append(time.perf_counter() - t0)  # wall: includes waiting for a core
+        self.stats["step_cpu_s"].append(time.thread_time() - c0)  # what the step cost this thread
         self.stats["perceptions"] += 1
         self.node.info["tick"] = p.tick  # last tick seen, for team-runtime status
         if p.tick % TEAM_WORLD_EVERY == 0:  # before the command: mates must have it before tick + 1 is published
@@ -469,8 +471,10 @@ class AgentProcess:
         if not self.args.stats_out:
             return
         lat = percentiles_ms(self.stats.pop("step_s"))
+        cpu = percentiles_ms(self.stats.pop("step_cpu_s"))
         out = dict(self.stats)
         out["step_ms_p50"], out["step_ms_p99"] = lat["p50"], lat["p99"]
+        out["step_cpu_ms_p50"], out["step_cpu_ms_p99"] = cpu["p50"], cpu["p99"]
         out["rejected"] = dict(self.node.rejected)
         out["unsigned"] = dict(self.node.unsigned)
         out["brain"] = self.brain.stats()

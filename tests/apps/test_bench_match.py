@@ -19,7 +19,7 @@ import pytest
 
 from conftest import ROOT
 
-TARGETS = {"brain_step_p50_le_0.4ms", "brain_step_p99_le_1.5ms", "lockstep_3v3_x_realtime_ge_10", "lockstep_3v3_over_baseline_ge_0.4",
+TARGETS = {"brain_step_p50_le_0.4ms", "brain_step_p99_le_1.5ms", "brain_step_cpu_p50_le_0.4ms", "brain_step_cpu_p99_le_1.5ms", "lockstep_3v3_x_realtime_ge_10", "lockstep_3v3_over_baseline_ge_0.4",
            "lockstep_5v5_x_realtime_ge_4", "rtt_p50_le_2ms", "rtt_p99_le_10ms", "stale_skipped_eq_0"}
 PHASES = {"baseline", "lockstep", "floor_echo", "floor_shell", "secured", "realtime", "baseline_5v5", "lockstep_5v5"}
 
@@ -69,6 +69,8 @@ def test_bench_match_quick_reports_every_phase(tmp_path):
                 "agent_step_ms_p99", "secured_3v3_x_realtime", "baseline_5v5_field_alone_x_realtime", "lockstep_5v5_x_realtime",
                 "floor_echo_3v3_x_realtime", "floor_shell_3v3_x_realtime"):
         assert isinstance(r[key], float) and r[key] > 0, key
+    assert 0 < r["agent_step_cpu_ms_p50"] <= r["agent_step_cpu_ms_p99"]
+    assert r["agent_step_cpu_ms_p50"] <= 1.05 * r["agent_step_ms_p50"]  # CPU time of a step never exceeds its wall time
     assert 0 < r["lockstep_over_baseline"] and 0 < r["lockstep_5v5_over_baseline"] and 0 < r["secured_over_unsecured"]
     assert set(r["phases"]) == PHASES
     assert [k for k, ph in r["phases"].items() if ph["secured"]] == ["secured"]
