@@ -64,7 +64,7 @@ from .cbr import Case, MotionVector, Provenance, Solution
 from .demonstrate import Recorder, ScriptedExpert
 from .errors import BrainConfigError, require_spec
 from .experience import ExperienceLearner
-from .hierarchy import Decision, Hierarchy, PredictedBallApproach, SituationFeatures, SituationParams, load_hierarchy_config
+from .hierarchy import Decision, Hierarchy, PredictedBallApproach, SituationFeatures, SituationParams, WallGuard, load_hierarchy_config
 from .parts import parts_table
 from .tracking import BallTracker
 from .vision import ActiveVision, HeadCommand, point_to_image, robot_from_image
@@ -93,6 +93,25 @@ def denormalize_motion(m: MotionVector, robot: RobotSpec) -> tuple[float, float,
     return fwd, m.strafe * w.strafe_max, m.rotation * w.turn_max
 
 
+def _segment_meets_box(ax: float, ay: float, bx: float, by: float, x_max: float, y_half: float) -> bool:
+    """Whether segment (a, b) meets the box 0 <= x <= x_max, |y| <= y_half (Liang-Barsky clipping)."""
+    t0, t1 = 0.0, 1.0
+    dx, dy = bx - ax, by - ay
+    for p, q in ((-dx, ax), (dx, x_max - ax), (-dy, ay + y_half), (dy, y_half - ay)):
+        if p == 0.0:
+            if q < 0.0:
+                return False  # parallel to this edge and outside it
+            continue
+        r = q / p
+        if p < 0.0:
+            t0 = max(t0, r)
+        else:
+            t1 = min(t1, r)
+        if t0 > t1:
+            return False
+    return True
+
+
 class MotionCommand:
     """Decision and head → Command: the emergent motion in m/s and rad/s, turning on the spot while the
     head searches the ball, and a straight kick when the behaviour shoots or passes with the ball at the feet."""
@@ -101,10 +120,15 @@ class MotionCommand:
     PROVIDES: tuple[str, ...] = ("Command",)
 
     def __init__(self, robot: RobotSpec, pitch: PitchSpec, team: str, params: SituationParams, counts: Counter,
-                 approach: PredictedBallApproach | None = None):
+                 approach: PredictedBallApproach | None = None, guard: WallGuard | None = None):
         self.robot, self.pitch, self.team, self.params = robot, pitch, team, params
-        self.counts = counts  #: the brain's counters (search_frames, predicted_ball_frames, kicks.*)
+        self.counts = counts  #: the brain's counters (search_frames, predicted_ball_frames, wall_guard_frames, kicks.*)
         self.approach = approach if approach is not None else PredictedBallApproach()
+        self.guard = guard if guard is not None else WallGuard()
+        self._barriers = pitch.barriers()
+        #: the box ahead of the body that forward walking sweeps first (robot frame, m): x in [0, ahead], |y| <= side
+        self._guard_ahead = robot.body.length / 2.0 + self.guard.clearance
+        self._guard_side = robot.body.width / 2.0 + self.guard.side_clearance
 
     def step(self, p: Perception, dec: Decision, head: HeadCommand, sit: dict, ws: WorldState) -> Command:
         fwd, strafe, turn = denormalize_motion(dec.motion, self.robot)
@@ -116,6 +140,12 @@ class MotionCommand:
             elif head.turn is not None:
                 fwd, strafe, turn = 0.0, 0.0, head.turn  # searching: turn on the spot
                 self.counts["search_frames"] += 1
+        if fwd > 0.0 and self.guard.enabled and self._blocked(ws):
+            fwd = 0.0
+            rel = ws.ball_in_robot_frame()
+            if rel is not None:
+                turn = self._turn_to(math.atan2(rel[1], rel[0]))
+            self.counts["wall_guard_frames"] += 1
         kick = self._kick(dec, sit, ws)
         return Command(p.tick, p.team, p.number, fwd, strafe, turn, head.pan, head.nod, kick)
 
@@ -133,10 +163,25 @@ class MotionCommand:
             return None
         bx, by = rel
         bearing = math.atan2(by, bx)
-        w = self.robot.walk
-        turn = w.turn_max * min(1.0, max(-1.0, bearing / a.turn_full_angle))
         walk = abs(bearing) <= a.walk_bearing and math.hypot(bx, by) >= a.walk_min_distance
-        return (a.walk_fraction * w.forward_max if walk else 0.0), 0.0, turn
+        return (a.walk_fraction * self.robot.walk.forward_max if walk else 0.0), 0.0, self._turn_to(bearing)
+
+    def _turn_to(self, bearing: float) -> float:
+        """Turn rate (rad/s) towards a robot-frame bearing: turn_max * clip(bearing / turn_full_angle, -1, 1)."""
+        return self.robot.walk.turn_max * min(1.0, max(-1.0, bearing / self.approach.turn_full_angle))
+
+    def _blocked(self, ws: WorldState) -> bool:
+        """Whether a wall or goal box (pitch barriers, by the fused pose) crosses the box just ahead of the body
+        (``_guard_ahead`` forward, ``_guard_side`` to either side), nearer than the ball."""
+        rel = ws.ball_in_robot_frame()
+        ahead = min(self._guard_ahead, rel[0]) if rel is not None and rel[0] > 0.0 and abs(rel[1]) <= self._guard_side else self._guard_ahead
+        side = self._guard_side
+        for p0, p1 in self._barriers:
+            ax, ay = ws.in_robot_frame(*p0)
+            bx, by = ws.in_robot_frame(*p1)
+            if _segment_meets_box(ax, ay, bx, by, ahead, side):
+                return True
+        return False
 
     def _kick(self, dec: Decision, sit: dict, ws: WorldState) -> Kick | None:
         if not sit.get("have_ball"):
@@ -238,7 +283,8 @@ class AiboBrain:
         self.behaviour = "seek"
         self.counts: Counter = Counter()
         self.situation = SituationFeatures(self.config.params, pitch, self.team)
-        self.motion = MotionCommand(robot, pitch, self.team, self.config.params, self.counts, self.config.predicted_ball)
+        self.motion = MotionCommand(robot, pitch, self.team, self.config.params, self.counts, self.config.predicted_ball,
+                                    self.config.wall_guard)
         self.last_decision: Decision | None = None
         self.retrieval_s: deque = deque(maxlen=LATENCY_WINDOW)  #: hierarchy step wall times, s (the newest)
         #: wall time of each part's work per step, s (the newest PART_WINDOW), by part class name (PARTS),

@@ -112,6 +112,18 @@ class PredictedBallApproach:
 
 
 @dataclass(frozen=True)
+class WallGuard:
+    """Forward walking stops at a wall or goal box ahead, and the body turns to the ball (hierarchy.toml [wall_guard]).
+
+    Distances in m, angles in rad.
+    """
+
+    enabled: bool = False
+    clearance: float = 0.06  #: a barrier this close ahead of the body's front stops the walk
+    side_clearance: float = 0.0  #: ... if it lies within the body's half width plus this to either side
+
+
+@dataclass(frozen=True)
 class HierarchyConfig:
     name: str
     params: SituationParams
@@ -119,6 +131,7 @@ class HierarchyConfig:
     source: str
     permanence: ObjectPermanence = ObjectPermanence()
     predicted_ball: PredictedBallApproach = PredictedBallApproach()
+    wall_guard: WallGuard = WallGuard()
 
     @property
     def reactive(self) -> tuple[ModuleDecl, ...]:
@@ -173,7 +186,9 @@ def load_hierarchy_config(path: str | Path | None = None) -> HierarchyConfig:
     op, pb = f.object_permanence, f.predicted_ball
     approach = PredictedBallApproach(pb.enabled, math.radians(pb.turn_full_angle_deg), math.radians(pb.walk_bearing_deg),
                                      pb.walk_min_distance_m, pb.walk_fraction)
-    return HierarchyConfig(h.name, params, tuple(mods), source, ObjectPermanence(op.enabled, op.occlusion_margin_m), approach)
+    wg = f.wall_guard
+    guard = WallGuard(wg.enabled, wg.clearance_m, wg.side_clearance_m)
+    return HierarchyConfig(h.name, params, tuple(mods), source, ObjectPermanence(op.enabled, op.occlusion_margin_m), approach, guard)
 
 
 # ------------------------------------------------------------------ representations

@@ -186,6 +186,12 @@ class PredictedBallFile(Schema):
     walk_fraction: Fraction = 0.6
 
 
+class WallGuardFile(Schema):
+    enabled: bool = False
+    clearance_m: Range(0.0, 1.0) = 0.06
+    side_clearance_m: Range(0.0, 1.0) = 0.0
+
+
 class HierarchyCaseFile(Schema):
     when: dict[str, float]  #: scalar -> value
     behaviour: str
@@ -210,6 +216,7 @@ class HierarchyFile(Schema):
     hierarchy: HierarchyParamsFile
     object_permanence: ObjectPermanenceFile = ObjectPermanenceFile()
     predicted_ball: PredictedBallFile = PredictedBallFile()
+    wall_guard: WallGuardFile = WallGuardFile()
     module: list[HierarchyModuleFile] = []
 
     def __post_init__(self) -> None:

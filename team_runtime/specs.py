@@ -137,6 +137,21 @@ class PitchSpec:
         """x of the goal line that ``team`` attacks (blue attacks +x), m."""
         return self.half_length if team == "blue" else -self.half_length
 
+    def barriers(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        """Field-frame segments ((x0, y0), (x1, y1)) that a robot cannot cross, m: the goal boxes and,
+        if the pitch has them, the walls on the field boundary beside the goals and along the sides."""
+        L, W = self.half_length, self.half_width
+        g, dpt = self.goals.width / 2.0, self.goals.depth
+        segs = []
+        for sx in (1.0, -1.0):
+            back = sx * (L + dpt)
+            segs += [((back, -g), (back, g)), ((sx * L, g), (back, g)), ((sx * L, -g), (back, -g))]
+            if self.walls:
+                segs += [((sx * L, g), (sx * L, W)), ((sx * L, -g), (sx * L, -W))]
+        if self.walls:
+            segs += [((-L, W), (L, W)), ((-L, -W), (L, -W))]
+        return segs
+
 
 _CONFIG = resources.files("team_runtime") / "config"
 

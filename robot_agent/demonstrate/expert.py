@@ -146,21 +146,6 @@ class Percept:
     seen: float
 
 
-def _pitch_segments(pitch: PitchSpec) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-    """Field-frame segments that a robot cannot cross: the walls (if the pitch has them) and the goal boxes."""
-    L, W = pitch.half_length, pitch.half_width
-    g, dpt = pitch.goals.width / 2.0, pitch.goals.depth
-    segs = []
-    for sx in (1.0, -1.0):
-        back = sx * (L + dpt)
-        segs += [((back, -g), (back, g)), ((sx * L, g), (back, g)), ((sx * L, -g), (back, -g))]
-        if pitch.walls:
-            segs += [((sx * L, g), (sx * L, W)), ((sx * L, -g), (sx * L, -W))]
-    if pitch.walls:
-        segs += [((-L, W), (L, W)), ((-L, -W), (L, -W))]
-    return segs
-
-
 def _clamp(v: float, lim: float) -> float:
     return min(max(v, -lim), lim)
 
@@ -200,7 +185,7 @@ class ScriptedExpert:
         self._pose: Pose2D | None = None  # own pose estimate of this frame
         self._centre = (0.0, 0.0)  # the centre spot in the robot frame this frame
         self._side_set = False  # whether an approach side has been chosen this episode
-        self._segments = _pitch_segments(self.pitch)
+        self._segments = self.pitch.barriers()
         self._last_time: float | None = None
 
     def reset(self) -> None:

@@ -122,3 +122,82 @@ def test_bad_predicted_ball_config_is_refused(tmp_path, bad):
     p.write_text(head + "[predicted_ball]\n" + "\n".join(lines) + "\n")
     with pytest.raises(HierarchyConfigError, match="predicted_ball"):
         load_hierarchy_config(p)
+
+
+# ------------------------------------------------------------------ the wall guard (hierarchy.toml [wall_guard])
+
+
+@pytest.mark.parametrize("seg, meets", [
+    (((0.1, -1.0), (0.1, 1.0)), True),     # a wall across the path, 0.1 m ahead
+    (((0.3, -1.0), (0.3, 1.0)), False),    # beyond the box
+    (((-0.1, -1.0), (-0.1, 1.0)), False),  # behind
+    (((0.1, 0.2), (0.1, 1.0)), False),     # beside the path
+    (((0.05, 0.05), (0.15, 0.05)), True),  # wholly inside
+    (((-1.0, -1.0), (1.0, 1.0)), True),    # a diagonal through the box
+    (((0.0, 0.5), (0.5, 0.0)), False),     # a diagonal that passes the corner outside
+])
+def test_segment_meets_the_box_ahead(seg, meets):
+    from robot_agent.brain import _segment_meets_box
+
+    (ax, ay), (bx, by) = seg
+    assert _segment_meets_box(ax, ay, bx, by, 0.2, 0.1) is meets
+    assert _segment_meets_box(bx, by, ax, ay, 0.2, 0.1) is meets  # either direction
+
+
+def _motion_near_the_wall(guard_on: bool, ball_bearing: float):
+    """MotionCommand on a decision that walks straight on, the robot 0.05 m from the side wall and facing it,
+    the ball 0.6 m away at ``ball_bearing`` (robot frame)."""
+    from collections import Counter
+
+    from robot_agent.brain import MotionCommand
+    from robot_agent.cbr import MotionVector
+    from robot_agent.hierarchy import Decision, HigherOutput, ReactiveOutput, WallGuard
+    from robot_agent.vision import HeadCommand
+    from robot_agent.world import FieldBall, WorldState
+    from robot_agent.cbr.case import InputInstance
+
+    cfg = load_hierarchy_config()
+    counts: Counter = Counter()
+    mc = MotionCommand(ROBOT, PITCH, "blue", cfg.params, counts, cfg.predicted_ball, WallGuard(guard_on, 0.06, 0.0))
+    y0 = PITCH.half_width - ROBOT.body.length / 2.0 - 0.05
+    pose = Pose2D(0.0, y0, math.pi / 2.0)
+    th = pose.theta + ball_bearing
+    ball = FieldBall(pose.x + 0.6 * math.cos(th), pose.y + 0.6 * math.sin(th), 0.0, 0.0, 0.01, 0.0, 0.01, 0.0, "own")
+    ws = WorldState(0, 0.0, "blue", 1, pose, ((0.0,) * 3,) * 3, ball, ball, (), ())
+    seek = ReactiveOutput("seek_ball", True, InputInstance(), None, None, MotionVector(0.0, 1.0, 0.0))
+    dec = Decision(MotionVector(0.0, 1.0, 0.0), "seek", "seek_ball", (seek,), HigherOutput("play", "seek", {}, InputInstance(), None),
+                   {"seek_ball": 1.0})
+    from team_runtime.messages import Perception
+
+    p = Perception(0, 0.0, "blue", 1, 0.0, 0.3, 0.0, 0.0, 0.0, pose)
+    cmd = mc.step(p, dec, HeadCommand(0.0, 0.3, None, True, "image"), {}, ws)
+    return cmd, counts
+
+
+def test_the_guard_stops_walking_into_a_wall_and_turns_to_the_ball():
+    cmd, counts = _motion_near_the_wall(True, math.radians(80.0))  # the ball along the wall, to the left
+    assert cmd.forward == 0.0 and cmd.turn > 0.0 and counts["wall_guard_frames"] == 1
+    cmd, counts = _motion_near_the_wall(True, math.radians(-80.0))
+    assert cmd.forward == 0.0 and cmd.turn < 0.0
+
+
+def test_without_the_guard_the_case_walks_into_the_wall():
+    cmd, counts = _motion_near_the_wall(False, math.radians(80.0))
+    assert cmd.forward == ROBOT.walk.forward_max and cmd.turn == 0.0 and counts["wall_guard_frames"] == 0
+
+
+def test_the_guard_lets_the_robot_walk_along_a_wall():
+    """Facing along the wall (the wall beside the path, not in it), the walk goes on."""
+    from collections import Counter
+
+    from robot_agent.brain import MotionCommand
+    from robot_agent.hierarchy import WallGuard
+
+    mc = MotionCommand(ROBOT, PITCH, "blue", load_hierarchy_config().params, Counter(), None, WallGuard(True, 0.06, 0.0))
+    y_side = PITCH.half_width - ROBOT.body.width / 2.0 - 0.02
+    from robot_agent.world import WorldState
+
+    ws = WorldState(0, 0.0, "blue", 1, Pose2D(0.0, y_side, 0.0), ((0.0,) * 3,) * 3, None, None, (), ())
+    assert not mc._blocked(ws)
+    ws = WorldState(0, 0.0, "blue", 1, Pose2D(0.0, y_side, math.pi / 2.0), ((0.0,) * 3,) * 3, None, None, (), ())
+    assert mc._blocked(ws)
