@@ -172,10 +172,11 @@ class MotionCommand:
 
     def _blocked(self, ws: WorldState) -> bool:
         """Whether a wall or goal box (pitch barriers, by the fused pose) crosses the box just ahead of the body
-        (``_guard_ahead`` forward, ``_guard_side`` to either side), nearer than the ball."""
+        (``_guard_ahead`` forward, ``_guard_side`` to either side) while the ball is not ahead."""
         rel = ws.ball_in_robot_frame()
-        ahead = min(self._guard_ahead, rel[0]) if rel is not None and rel[0] > 0.0 and abs(rel[1]) <= self._guard_side else self._guard_ahead
-        side = self._guard_side
+        if rel is not None and abs(math.atan2(rel[1], rel[0])) <= self.guard.ball_ahead:
+            return False  # walking at the ball: the ball lies on the pitch, the walk slides along a wall to it
+        ahead, side = self._guard_ahead, self._guard_side
         for p0, p1 in self._barriers:
             ax, ay = ws.in_robot_frame(*p0)
             bx, by = ws.in_robot_frame(*p1)

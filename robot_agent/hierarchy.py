@@ -121,6 +121,7 @@ class WallGuard:
     enabled: bool = False
     clearance: float = 0.06  #: a barrier this close ahead of the body's front stops the walk
     side_clearance: float = 0.0  #: ... if it lies within the body's half width plus this to either side
+    ball_ahead: float = math.radians(30.0)  #: ... unless the ball lies within this bearing of the body axis
 
 
 @dataclass(frozen=True)
@@ -187,7 +188,7 @@ def load_hierarchy_config(path: str | Path | None = None) -> HierarchyConfig:
     approach = PredictedBallApproach(pb.enabled, math.radians(pb.turn_full_angle_deg), math.radians(pb.walk_bearing_deg),
                                      pb.walk_min_distance_m, pb.walk_fraction)
     wg = f.wall_guard
-    guard = WallGuard(wg.enabled, wg.clearance_m, wg.side_clearance_m)
+    guard = WallGuard(wg.enabled, wg.clearance_m, wg.side_clearance_m, math.radians(wg.ball_ahead_deg))
     return HierarchyConfig(h.name, params, tuple(mods), source, ObjectPermanence(op.enabled, op.occlusion_margin_m), approach, guard)
 
 

@@ -190,6 +190,7 @@ class WallGuardFile(Schema):
     enabled: bool = False
     clearance_m: Range(0.0, 1.0) = 0.06
     side_clearance_m: Range(0.0, 1.0) = 0.0
+    ball_ahead_deg: Range(0.0, 180.0) = 30.0
 
 
 class HierarchyCaseFile(Schema):

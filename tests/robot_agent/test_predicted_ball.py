@@ -158,7 +158,7 @@ def _motion_near_the_wall(guard_on: bool, ball_bearing: float):
 
     cfg = load_hierarchy_config()
     counts: Counter = Counter()
-    mc = MotionCommand(ROBOT, PITCH, "blue", cfg.params, counts, cfg.predicted_ball, WallGuard(guard_on, 0.06, 0.0))
+    mc = MotionCommand(ROBOT, PITCH, "blue", cfg.params, counts, cfg.predicted_ball, WallGuard(guard_on, 0.06, 0.0, math.radians(30.0)))
     y0 = PITCH.half_width - ROBOT.body.length / 2.0 - 0.05
     pose = Pose2D(0.0, y0, math.pi / 2.0)
     th = pose.theta + ball_bearing
@@ -181,6 +181,12 @@ def test_the_guard_stops_walking_into_a_wall_and_turns_to_the_ball():
     assert cmd.forward == 0.0 and cmd.turn < 0.0
 
 
+def test_the_guard_never_stops_a_walk_at_the_ball():
+    """The ball within ball_ahead (30 deg) of the body axis: the walk goes on (into a corner, it slides along the wall)."""
+    cmd, counts = _motion_near_the_wall(True, math.radians(20.0))
+    assert cmd.forward == ROBOT.walk.forward_max and counts["wall_guard_frames"] == 0
+
+
 def test_without_the_guard_the_case_walks_into_the_wall():
     cmd, counts = _motion_near_the_wall(False, math.radians(80.0))
     assert cmd.forward == ROBOT.walk.forward_max and cmd.turn == 0.0 and counts["wall_guard_frames"] == 0
@@ -193,7 +199,7 @@ def test_the_guard_lets_the_robot_walk_along_a_wall():
     from robot_agent.brain import MotionCommand
     from robot_agent.hierarchy import WallGuard
 
-    mc = MotionCommand(ROBOT, PITCH, "blue", load_hierarchy_config().params, Counter(), None, WallGuard(True, 0.06, 0.0))
+    mc = MotionCommand(ROBOT, PITCH, "blue", load_hierarchy_config().params, Counter(), None, WallGuard(True, 0.06, 0.0, math.radians(30.0)))
     y_side = PITCH.half_width - ROBOT.body.width / 2.0 - 0.02
     from robot_agent.world import WorldState
 
