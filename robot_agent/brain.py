@@ -113,8 +113,10 @@ def _segment_meets_box(ax: float, ay: float, bx: float, by: float, x_max: float,
 
 
 class MotionCommand:
-    """Decision and head → Command: the emergent motion in m/s and rad/s, turning on the spot while the
-    head searches the ball, and a straight kick when the behaviour shoots or passes with the ball at the feet."""
+    """Decision and head → Command: the emergent motion in m/s and rad/s; with no ball in the image, a turn
+    (and walk) towards the world model's predicted ball, else the search's turn on the spot; the wall guard;
+    and a straight kick when the behaviour shoots or passes with the ball at the feet (hierarchy.toml
+    [predicted_ball], [wall_guard])."""
 
     REQUIRES: tuple[str, ...] = ("Perception", "Decision", "HeadCommand", "Situation", "WorldState")
     PROVIDES: tuple[str, ...] = ("Command",)
@@ -129,6 +131,9 @@ class MotionCommand:
         #: the box ahead of the body that forward walking sweeps first (robot frame, m): x in [0, ahead], |y| <= side
         self._guard_ahead = robot.body.length / 2.0 + self.guard.clearance
         self._guard_side = robot.body.width / 2.0 + self.guard.side_clearance
+        # every barrier lies at |x| >= half_length or |y| >= half_width: farther inside, none can be in the box
+        reach = math.hypot(self._guard_ahead, self._guard_side)
+        self._free_x, self._free_y = pitch.half_length - reach, pitch.half_width - reach
 
     def step(self, p: Perception, dec: Decision, head: HeadCommand, sit: dict, ws: WorldState) -> Command:
         fwd, strafe, turn = denormalize_motion(dec.motion, self.robot)
@@ -173,9 +178,12 @@ class MotionCommand:
     def _blocked(self, ws: WorldState) -> bool:
         """Whether a wall or goal box (pitch barriers, by the fused pose) crosses the box just ahead of the body
         (``_guard_ahead`` forward, ``_guard_side`` to either side) while the ball is not ahead."""
+        pose = ws.pose
+        if abs(pose.x) < self._free_x and abs(pose.y) < self._free_y:
+            return False  # well inside the pitch
         rel = ws.ball_in_robot_frame()
         if rel is not None and abs(math.atan2(rel[1], rel[0])) <= self.guard.ball_ahead:
-            return False  # walking at the ball: the ball lies on the pitch, the walk slides along a wall to it
+            return False  # walking at the ball is never stopped (that left a robot facing a ball in a corner for good)
         ahead, side = self._guard_ahead, self._guard_side
         for p0, p1 in self._barriers:
             ax, ay = ws.in_robot_frame(*p0)

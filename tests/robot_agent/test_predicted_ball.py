@@ -207,3 +207,12 @@ def test_the_guard_lets_the_robot_walk_along_a_wall():
     assert not mc._blocked(ws)
     ws = WorldState(0, 0.0, "blue", 1, Pose2D(0.0, y_side, math.pi / 2.0), ((0.0,) * 3,) * 3, None, None, (), ())
     assert mc._blocked(ws)
+
+
+def test_pitch_barriers_are_the_goal_boxes_and_the_walls_where_there_are_walls():
+    spl = load_pitch("spl")
+    assert not spl.walls and len(spl.barriers()) == 6  # three sides of each goal box
+    segs = PITCH.barriers()
+    assert PITCH.walls and len(segs) == 6 + 4 + 2  # plus the end walls beside each goal and the two side walls
+    for (x0, y0), (x1, y1) in segs:  # all on or beyond the field boundary: the guard's early exit relies on it
+        assert min(abs(x0), abs(x1)) >= PITCH.half_length - 1e-12 or min(abs(y0), abs(y1)) >= PITCH.half_width - 1e-12
