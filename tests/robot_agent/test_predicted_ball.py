@@ -10,14 +10,33 @@ the robot stands until the tracker gives the ball up.
 from __future__ import annotations
 
 import math
+from collections import Counter
+from pathlib import Path
 
 import msgspec
 import pytest
 
 from field_server.sim import FieldSimulation
-from robot_agent.brain import AiboBrain
-from robot_agent.hierarchy import HierarchyConfigError, load_hierarchy_config
-from team_runtime.messages import BallEstimate, ObjectKind, Pose2D, TeamWorld
+from robot_agent.brain import AiboBrain, MotionCommand, _segment_meets_box
+from robot_agent.cbr import MotionVector
+from robot_agent.cbr.case import InputInstance
+from robot_agent.hierarchy import (
+    Decision,
+    HierarchyConfigError,
+    HigherOutput,
+    ReactiveOutput,
+    WallGuard,
+    load_hierarchy_config,
+)
+from robot_agent.vision import HeadCommand
+from robot_agent.world import FieldBall, WorldState
+from team_runtime.messages import (
+    BallEstimate,
+    ObjectKind,
+    Perception,
+    Pose2D,
+    TeamWorld,
+)
 from team_runtime.specs import load_pitch, load_robot
 
 ROBOT = load_robot("aibo-ers7")
@@ -28,7 +47,7 @@ GIVE_S = 3.0  #: the brain's control after the spin; well below the tracker's ma
 
 
 def _hierarchy(tmp_path, enabled: bool) -> str:
-    src = open(load_hierarchy_config().source, encoding="utf-8").read()
+    src = Path(load_hierarchy_config().source).read_text(encoding="utf-8")
     assert "[predicted_ball]\nenabled = true" in src
     p = tmp_path / "hierarchy.toml"
     p.write_text(src.replace("[predicted_ball]\nenabled = true", f"[predicted_ball]\nenabled = {'true' if enabled else 'false'}"))
@@ -110,7 +129,7 @@ def test_a_mates_ball_is_walked_to_when_the_own_tracker_has_none():
 
 @pytest.mark.parametrize("bad", ['enabled = "yes"', "turn_full_angle_deg = 0.0", "walk_fraction = 1.5", "speed = 1"])
 def test_bad_predicted_ball_config_is_refused(tmp_path, bad):
-    src = open(load_hierarchy_config().source, encoding="utf-8").read()
+    src = Path(load_hierarchy_config().source).read_text(encoding="utf-8")
     key = bad.split(" = ")[0]
     head, _, rest = src.partition("[predicted_ball]\n")
     lines = rest.splitlines()
@@ -137,8 +156,6 @@ def test_bad_predicted_ball_config_is_refused(tmp_path, bad):
     (((0.0, 0.5), (0.5, 0.0)), False),     # a diagonal that passes the corner outside
 ])
 def test_segment_meets_the_box_ahead(seg, meets):
-    from robot_agent.brain import _segment_meets_box
-
     (ax, ay), (bx, by) = seg
     assert _segment_meets_box(ax, ay, bx, by, 0.2, 0.1) is meets
     assert _segment_meets_box(bx, by, ax, ay, 0.2, 0.1) is meets  # either direction
@@ -147,15 +164,6 @@ def test_segment_meets_the_box_ahead(seg, meets):
 def _motion_near_the_wall(guard_on: bool, ball_bearing: float):
     """MotionCommand on a decision that walks straight on, the robot 0.05 m from the side wall and facing it,
     the ball 0.6 m away at ``ball_bearing`` (robot frame)."""
-    from collections import Counter
-
-    from robot_agent.brain import MotionCommand
-    from robot_agent.cbr import MotionVector
-    from robot_agent.hierarchy import Decision, HigherOutput, ReactiveOutput, WallGuard
-    from robot_agent.vision import HeadCommand
-    from robot_agent.world import FieldBall, WorldState
-    from robot_agent.cbr.case import InputInstance
-
     cfg = load_hierarchy_config()
     counts: Counter = Counter()
     mc = MotionCommand(ROBOT, PITCH, "blue", cfg.params, counts, cfg.predicted_ball, WallGuard(guard_on, 0.06, 0.0, math.radians(30.0)))
@@ -167,8 +175,6 @@ def _motion_near_the_wall(guard_on: bool, ball_bearing: float):
     seek = ReactiveOutput("seek_ball", True, InputInstance(), None, None, MotionVector(0.0, 1.0, 0.0))
     dec = Decision(MotionVector(0.0, 1.0, 0.0), "seek", "seek_ball", (seek,), HigherOutput("play", "seek", {}, InputInstance(), None),
                    {"seek_ball": 1.0})
-    from team_runtime.messages import Perception
-
     p = Perception(0, 0.0, "blue", 1, 0.0, 0.3, 0.0, 0.0, 0.0, pose)
     cmd = mc.step(p, dec, HeadCommand(0.0, 0.3, None, True, "image"), {}, ws)
     return cmd, counts
@@ -182,7 +188,7 @@ def test_the_guard_stops_walking_into_a_wall_and_turns_to_the_ball():
 
 
 def test_the_guard_never_stops_a_walk_at_the_ball():
-    """The ball within ball_ahead (30 deg) of the body axis: the walk goes on (into a corner, it slides along the wall)."""
+    """The ball within ball_ahead (30 deg) of the body axis: the walk goes on (stopping it deadlocked a robot facing a ball in a corner)."""
     cmd, counts = _motion_near_the_wall(True, math.radians(20.0))
     assert cmd.forward == ROBOT.walk.forward_max and counts["wall_guard_frames"] == 0
 
@@ -194,15 +200,8 @@ def test_without_the_guard_the_case_walks_into_the_wall():
 
 def test_the_guard_lets_the_robot_walk_along_a_wall():
     """Facing along the wall (the wall beside the path, not in it), the walk goes on."""
-    from collections import Counter
-
-    from robot_agent.brain import MotionCommand
-    from robot_agent.hierarchy import WallGuard
-
     mc = MotionCommand(ROBOT, PITCH, "blue", load_hierarchy_config().params, Counter(), None, WallGuard(True, 0.06, 0.0, math.radians(30.0)))
     y_side = PITCH.half_width - ROBOT.body.width / 2.0 - 0.02
-    from robot_agent.world import WorldState
-
     ws = WorldState(0, 0.0, "blue", 1, Pose2D(0.0, y_side, 0.0), ((0.0,) * 3,) * 3, None, None, (), ())
     assert not mc._blocked(ws)
     ws = WorldState(0, 0.0, "blue", 1, Pose2D(0.0, y_side, math.pi / 2.0), ((0.0,) * 3,) * 3, None, None, (), ())
