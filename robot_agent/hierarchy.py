@@ -304,6 +304,9 @@ class HigherModule:
         self.name = decl.name
         if decl.manual_cases:
             casebase.seed(decl.manual_cases)  # one transaction: none or all, never a part
+        #: the last retrieval, (casebase revision, scalars, result): the situation repeats frame after frame,
+        #: and the same instance against the same cases retrieves the same case
+        self._last: tuple[int, tuple, RetrievalResult | None] | None = None
 
     def step(self, lower: tuple[ReactiveOutput, ...], situation: Mapping[str, float]) -> HigherOutput:
         scalars = {s: 0.0 for s in self.layout.scalars}
@@ -314,8 +317,14 @@ class HigherModule:
         for k, v in situation.items():
             if k in scalars:
                 scalars[k] = min(1.0, max(0.0, float(v)))
-        inst = InputInstance.unchecked((), 0.5, 0.5, tuple(sorted(scalars.items())))  # each value clipped to [0, 1] above
-        res = self.casebase.retrieve(inst) if len(self.casebase) else None
+        key = tuple(sorted(scalars.items()))
+        inst = InputInstance.unchecked((), 0.5, 0.5, key)  # each value clipped to [0, 1] above
+        last, rev = self._last, self.casebase.revision
+        if last is not None and last[0] == rev and last[1] == key:
+            res = last[2]
+        else:
+            res = self.casebase.retrieve(inst) if len(self.casebase) else None
+            self._last = (rev, key, res)
         if res is None:
             return HigherOutput(self.name, "default", {o.module: 1.0 for o in lower}, inst, None)
         sol = res.solution

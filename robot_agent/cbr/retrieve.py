@@ -418,6 +418,7 @@ class Casebase:
         self._n = 0
         self._next_id = 1
         self._removed: set[int] = set()
+        self.revision = getattr(self, "revision", -1) + 1  #: grows with every change of the cases (a memo's validity)
 
     @classmethod
     def open(
@@ -521,6 +522,7 @@ class Casebase:
     def _insert(self, cases: list[Case]) -> list[int]:
         if not cases:
             return []
+        self.revision += 1
         out = []
         for c in cases:
             if c.id is None:
@@ -645,6 +647,7 @@ class Casebase:
             return 0
         if self.store is not None:
             self.store.delete(ids)
+        self.revision += 1
         drop = np.array(ids, dtype=np.int64)
         keep = ~np.isin(self._all_ids[: self._n], drop)
         self._all = np.ascontiguousarray(self._all[: self._n][keep])

@@ -168,3 +168,23 @@ def test_own_experience_cases_are_reused_as_they_are_and_adaptation_can_be_switc
     reused = seek.step(far)
     assert reused.retrieval.case.provenance is Provenance.OWN_EXPERIENCE and reused.retrieval.distance > 0.0
     assert reused.motion == MotionVector(-0.5, 0.6, 0.2) and not reused.adaptation.adapted
+
+
+def test_the_higher_module_retrieves_again_once_its_casebase_changes():
+    """The play module remembers its last retrieval for an unchanged situation; a change of its cases ends that."""
+    hi = Hierarchy.open(CFG, ROBOT).higher
+    calls = []
+    real = hi.casebase.retrieve
+    hi.casebase.retrieve = lambda inst, *a, **k: calls.append(inst) or real(inst, *a, **k)
+    lower = ()
+    a = hi.step(lower, {"have_ball": 0.0})
+    b = hi.step(lower, {"have_ball": 0.0})
+    assert len(calls) == 1 and b.retrieval is a.retrieval  # the same situation: remembered
+    scal = {s: 0.0 for s in hi.layout.scalars}
+    scal["have_ball"] = 1.0
+    hi.casebase.add(Case(hi.layout.name, InputInstance(scalars=tuple(sorted(scal.items()))),
+                         Solution.activate("dribble", {"seek_ball": 1.0}), provenance=Provenance.MANUAL))
+    hi.step(lower, {"have_ball": 0.0})
+    assert len(calls) == 2  # the cases changed: retrieved again
+    c = hi.step(lower, {"have_ball": 1.0})
+    assert len(calls) == 3 and c.behaviour == "dribble"  # another situation: retrieved
