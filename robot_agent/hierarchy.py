@@ -233,6 +233,9 @@ class Decision:
 # ------------------------------------------------------------------ modules
 
 
+_IDLE = Adaptation(MotionVector(), 0.0, MotionVector(), MotionVector())  #: the output of a module that is not active
+
+
 class ReactiveModule:
     """Level 0 (Fig. 2): camera instance → retrieval → Eq. 2 adaptation → motion.
 
@@ -272,6 +275,8 @@ class ReactiveModule:
             active = any(s.name in present for s in self.layout.slots if s.name == target or s.kind == target)
         else:
             active = bool(present)
+        if not active:  # nothing of its own in view: it does not vote (combine), so nothing to retrieve or adapt
+            return ReactiveOutput(self.name, False, inst, None, _IDLE, _IDLE.motion)
         if len(self.casebase):
             t0 = time.perf_counter()
             res = self.casebase.retrieve(inst)

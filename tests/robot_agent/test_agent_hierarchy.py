@@ -188,3 +188,14 @@ def test_the_higher_module_retrieves_again_once_its_casebase_changes():
     assert len(calls) == 2  # the cases changed: retrieved again
     c = hi.step(lower, {"have_ball": 1.0})
     assert len(calls) == 3 and c.behaviour == "dribble"  # another situation: retrieved
+
+
+def test_a_module_with_nothing_in_view_neither_retrieves_nor_votes():
+    h = hand_made()
+    goal = h.module("go_to_goal")
+    before = goal.retrievals
+    out = goal.step(perception(BALL_LEFT))  # no goal in view
+    assert not out.active and out.retrieval is None and goal.retrievals == before
+    assert out.motion == MotionVector()
+    seek = h.module("seek_ball").step(perception(BALL_LEFT))
+    assert seek.active and seek.retrieval is not None
