@@ -21,12 +21,14 @@ def test_golden_run_replays_identically():
 
 
 def test_golden_run_covers_the_brain():
-    """The recording exercises what it guards: retrievals (at least one a tick; learning retrieves more), learning, the expert, kicks, mates' messages."""
+    """The recording exercises what it guards: retrievals (every learner retrieves; only modules with their objects in
+    view do, so the team averages at least one a tick), learning, the expert, kicks, mates' messages."""
     g = golden_run.load()
     assert len(g["match"]["frames"]) == golden_run.MATCH_TICKS and len(g["demo"]["frames"]) == golden_run.DEMO_TICKS
     assert all(len(f["commands"]) == 6 for f in g["match"]["frames"])
     blue = [b for k, b in g["match"]["brains"].items() if k.startswith("blue")]
-    assert all(b["retrievals"] >= golden_run.MATCH_TICKS and b["counts"]["mate_messages"] > 0 for b in blue)
+    assert all(b["retrievals"] > 0 and b["counts"]["mate_messages"] > 0 for b in blue)
+    assert sum(b["retrievals"] for b in blue) >= golden_run.MATCH_TICKS
     assert sum(sum(b["candidates"].values()) for b in blue) > 0
     assert any(k.startswith("kicks.") for b in blue for k in b["counts"])
     assert g["demonstration"]["recorded"] > g["demonstration"]["after_vote"] > 0
