@@ -215,3 +215,19 @@ def test_pitch_barriers_are_the_goal_boxes_and_the_walls_where_there_are_walls()
     assert PITCH.walls and len(segs) == 6 + 4 + 2  # plus the end walls beside each goal and the two side walls
     for (x0, y0), (x1, y1) in segs:  # all on or beyond the field boundary: the guard's early exit relies on it
         assert min(abs(x0), abs(x1)) >= PITCH.half_length - 1e-12 or min(abs(y0), abs(y1)) >= PITCH.half_width - 1e-12
+
+
+@pytest.mark.parametrize("bad", ["clearance_m = -0.1", "ball_ahead_deg = 200.0", "enabled = 1.5", "margin = 1"])
+def test_bad_wall_guard_config_is_refused(tmp_path, bad):
+    src = Path(load_hierarchy_config().source).read_text(encoding="utf-8")
+    key = bad.split(" = ")[0]
+    head, _, rest = src.partition("[wall_guard]\n")
+    lines = rest.splitlines()
+    if any(line.startswith(key + " =") for line in lines):
+        lines = [bad if line.startswith(key + " =") else line for line in lines]
+    else:
+        lines.insert(0, bad)
+    p = tmp_path / "h.toml"
+    p.write_text(head + "[wall_guard]\n" + "\n".join(lines) + "\n")
+    with pytest.raises(HierarchyConfigError, match="wall_guard"):
+        load_hierarchy_config(p)
