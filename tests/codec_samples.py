@@ -60,7 +60,7 @@ def samples() -> list[tuple[str, object]]:
                                       agents=tuple(M.RobotRef("blue" if i % 2 else "red", 1 + i % M.MAX_ROBOT_NUMBER) for i in range(M.MAX_ROBOTS)))),
     ]
     # Perception
-    base = dict(tick=3, sim_time=0.1, team="blue", number=2, head_pan=0.0, head_nod=0.3, odom_dx=0.0, odom_dy=0.0, odom_dtheta=0.0, pose=pose0)
+    base = {"tick": 3, "sim_time": 0.1, "team": "blue", "number": 2, "head_pan": 0.0, "head_nod": 0.3, "odom_dx": 0.0, "odom_dy": 0.0, "odom_dtheta": 0.0, "pose": pose0}
     out += [
         ("perception_empty", M.Perception(**base)),
         ("perception_one_ball", M.Perception(**base, objects=(M.CameraObject(M.ObjectKind.BALL, 0.5, 0.5, 0.01),))),
@@ -72,7 +72,7 @@ def samples() -> list[tuple[str, object]]:
         ("perception_tiny", M.Perception(tick=1, sim_time=5e-324, team="blue", number=5, head_pan=-0.0, head_nod=1e-300, odom_dx=-1e-17, odom_dy=2.2250738585072014e-308, odom_dtheta=0.1 + 0.2, pose=M.Pose2D(-0.0, 1 / 3, -2 / 3), objects=())),
     ]
     # Command
-    cbase = dict(tick=1, team="red", number=1, forward=0.1, strafe=0.0, turn=0.0, head_pan=0.0, head_nod=0.0)
+    cbase = {"tick": 1, "team": "red", "number": 1, "forward": 0.1, "strafe": 0.0, "turn": 0.0, "head_pan": 0.0, "head_nod": 0.0}
     out += [("command_no_kick", M.Command(**cbase))]
     out += [(f"command_kick_{k.value}", M.Command(**{**cbase, "tick": 1000 + i, "kick": k})) for i, k in enumerate(M.Kick)]
     out += [
@@ -103,11 +103,11 @@ def samples() -> list[tuple[str, object]]:
     out += [(f"referee_kind_{k}", M.RefereeEvent(tick=100 + i, sim_time=3.0 + i, kind=k, state=M.GameState.SET, team="red" if i % 2 else "", detail=k * 3)) for i, k in enumerate(sorted(M.REFEREE_KINDS))]
     # Telemetry
     contrib = (M.FeatureContribution("ball.u", 0.07), M.FeatureContribution("ball.area", 0.05))
-    tbase = dict(
-        tick=42, sim_time=1.4, team="blue", number=2, model="aibo-ers7", mode="play", behaviour="seek", module="seek_ball", case_id=17, distance=0.125,
-        contributions=contrib, casebase_size=230, step_ms_p50=0.9, pose=M.Pose2D(-1.0, 0.5, 0.25), head_pan=0.3, head_nod=0.2, ball=ball,
-        objects=(M.CameraObject(M.ObjectKind.BALL, 0.45, 0.6, 0.004, False), M.CameraObject(M.ObjectKind.GOAL, 0.99, 0.3, 0.1, True, "goal_yellow")),
-    )
+    tbase = {
+        "tick": 42, "sim_time": 1.4, "team": "blue", "number": 2, "model": "aibo-ers7", "mode": "play", "behaviour": "seek", "module": "seek_ball", "case_id": 17, "distance": 0.125,
+        "contributions": contrib, "casebase_size": 230, "step_ms_p50": 0.9, "pose": M.Pose2D(-1.0, 0.5, 0.25), "head_pan": 0.3, "head_nod": 0.2, "ball": ball,
+        "objects": (M.CameraObject(M.ObjectKind.BALL, 0.45, 0.6, 0.004, False), M.CameraObject(M.ObjectKind.GOAL, 0.99, 0.3, 0.1, True, "goal_yellow")),
+    }
     out += [
         ("telemetry_retrieval", M.Telemetry(**tbase)),
         ("telemetry_nothing", M.Telemetry(**{**tbase, "module": "", "case_id": None, "distance": None, "contributions": (), "ball": None, "objects": ()})),

@@ -227,7 +227,7 @@ def test_blocking_corridor_separates_fig9_from_fig11_starts():
     from team_runtime.apps.experiments.common import Start, blocks_path
 
     me = ("blue", 1)
-    base = dict(scenario="x", seed=0, ball=(1.0, 0.0), heads={})
+    base = {"scenario": "x", "seed": 0, "ball": (1.0, 0.0), "heads": {}}
     on_path = Start(poses={me: (-1.0, 0.0, 0.0), ("red", 1): (0.6, 0.1, math.pi)}, **base)
     beside = Start(poses={me: (-1.0, 0.0, 0.0), ("red", 1): (0.6, 0.6, math.pi)}, **base)
     beyond = Start(poses={me: (-1.0, 0.0, 0.0), ("red", 1): (1.5, 0.0, math.pi)}, **base)

@@ -95,11 +95,11 @@ def test_wrong_typed_bodies_raise_only_decode_error(code, body):
 
 
 def _perception(**over):
-    base = dict(
-        tick=3, sim_time=0.1, team="blue", number=2, head_pan=0.0, head_nod=0.3,
-        odom_dx=0.0, odom_dy=0.0, odom_dtheta=0.0, pose=M.Pose2D(0.0, 0.0, 0.0),
-        objects=(M.CameraObject(M.ObjectKind.BALL, 0.5, 0.5, 0.01),),
-    )
+    base = {
+        "tick": 3, "sim_time": 0.1, "team": "blue", "number": 2, "head_pan": 0.0, "head_nod": 0.3,
+        "odom_dx": 0.0, "odom_dy": 0.0, "odom_dtheta": 0.0, "pose": M.Pose2D(0.0, 0.0, 0.0),
+        "objects": (M.CameraObject(M.ObjectKind.BALL, 0.5, 0.5, 0.01),),
+    }
     base.update(over)
     return M.Perception(**base)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import msgpack
+import msgspec
 import pytest
 
 from team_runtime import codec
@@ -11,7 +12,8 @@ from team_runtime.keys import Keys, is_reliable, parse
 
 
 def telemetry(**over) -> M.Telemetry:
-    base = dict(
+    """A full telemetry message; keywords replace its fields."""
+    msg = M.Telemetry(
         tick=42, sim_time=1.4, team="blue", number=2, model="aibo-ers7", mode="play", behaviour="seek",
         module="seek_ball", case_id=17, distance=0.125,
         contributions=(M.FeatureContribution("ball.u", 0.07), M.FeatureContribution("ball.area", 0.05)),
@@ -19,8 +21,7 @@ def telemetry(**over) -> M.Telemetry:
         ball=M.BallEstimate(0.4, -0.2, 0.1, 0.0, 0.01, 0.002, 0.03, 0.1),
         objects=(M.CameraObject(M.ObjectKind.BALL, 0.45, 0.6, 0.004, False), M.CameraObject(M.ObjectKind.GOAL, 0.99, 0.3, 0.1, True, "goal_yellow")),
     )
-    base.update(over)
-    return M.Telemetry(**base)
+    return msgspec.structs.replace(msg, **over)
 
 
 def test_telemetry_round_trips_with_and_without_a_retrieval():

@@ -75,8 +75,8 @@ def test_heading_from_a_goal_box_cut_at_one_side(pan):
     assert o is not None and (box[0] < 0.0) != (box[1] > 1.0)  # cut at exactly one side
     per = Perception(0, 0.0, "blue", 1, pan, nod, 0.0, 0.0, 0.0, true, (o,))
     believed = Pose2D(true.x, true.y, math.radians(4.0))  # localization 4 deg off
-    kw = dict(camera_forward=robot.camera.forward, goal=goal, goal_centre_x=pitch.half_length + g.depth / 2.0,
-              goalie=None, goalie_body=robot.body, max_correction=math.radians(12.0))
+    kw = {"camera_forward": robot.camera.forward, "goal": goal, "goal_centre_x": pitch.half_length + g.depth / 2.0,
+              "goalie": None, "goalie_body": robot.body, "max_correction": math.radians(12.0)}
     assert heading_from_goal(per, believed, robot.camera, **kw) is None  # the cut box is not used by default
     got = heading_from_goal(per, believed, robot.camera, one_side_cut=True, **kw)
     assert got == pytest.approx(true.theta, abs=1e-6)
