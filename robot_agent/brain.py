@@ -64,7 +64,15 @@ from .cbr import Case, MotionVector, Provenance, Solution
 from .demonstrate import Recorder, ScriptedExpert
 from .errors import BrainConfigError, require_spec
 from .experience import ExperienceLearner
-from .hierarchy import Decision, Hierarchy, PredictedBallApproach, SituationFeatures, SituationParams, WallGuard, load_hierarchy_config
+from .hierarchy import (
+    Decision,
+    Hierarchy,
+    PredictedBallApproach,
+    SituationFeatures,
+    SituationParams,
+    WallGuard,
+    load_hierarchy_config,
+)
 from .parts import parts_table
 from .tracking import BallTracker
 from .vision import ActiveVision, HeadCommand, point_to_image, robot_from_image
@@ -137,25 +145,25 @@ class MotionCommand:
 
     def step(self, p: Perception, dec: Decision, head: HeadCommand, sit: dict, ws: WorldState) -> Command:
         fwd, strafe, turn = denormalize_motion(dec.motion, self.robot)
+        rel = ws.ball_in_robot_frame()  # the world model's best ball, robot frame (None: no ball anywhere)
         if not any(o.active for o in dec.lower if o.module == "seek_ball"):
-            to_ball = self._to_predicted_ball(ws)
+            to_ball = self._to_predicted_ball(rel)
             if to_ball is not None:
                 fwd, strafe, turn = to_ball
                 self.counts["predicted_ball_frames"] += 1
             elif head.turn is not None:
                 fwd, strafe, turn = 0.0, 0.0, head.turn  # searching: turn on the spot
                 self.counts["search_frames"] += 1
-        if fwd > 0.0 and self.guard.enabled and self._blocked(ws):
+        if fwd > 0.0 and self.guard.enabled and self._blocked(ws, rel):
             fwd = 0.0
-            rel = ws.ball_in_robot_frame()
             if rel is not None:
                 turn = self._turn_to(math.atan2(rel[1], rel[0]))
             self.counts["wall_guard_frames"] += 1
         kick = self._kick(dec, sit, ws)
         return Command(p.tick, p.team, p.number, fwd, strafe, turn, head.pan, head.nod, kick)
 
-    def _to_predicted_ball(self, ws: WorldState) -> tuple[float, float, float] | None:
-        """(forward m/s, strafe m/s, turn rad/s) towards a ball predicted out of the image, or None.
+    def _to_predicted_ball(self, rel: tuple[float, float] | None) -> tuple[float, float, float] | None:
+        """(forward m/s, strafe m/s, turn rad/s) towards a ball predicted out of the image (``rel``, robot frame), or None.
 
         hierarchy.toml [predicted_ball]: turn = turn_max * clip(bearing / turn_full_angle, -1, 1);
         forward = walk_fraction * forward_max when |bearing| <= walk_bearing and the ball is at
@@ -163,8 +171,7 @@ class MotionCommand:
         else the freshest mate's.
         """
         a = self.approach
-        rel = ws.ball_in_robot_frame() if a.enabled else None
-        if rel is None:
+        if rel is None or not a.enabled:
             return None
         bx, by = rel
         bearing = math.atan2(by, bx)
@@ -175,13 +182,12 @@ class MotionCommand:
         """Turn rate (rad/s) towards a robot-frame bearing: turn_max * clip(bearing / turn_full_angle, -1, 1)."""
         return self.robot.walk.turn_max * min(1.0, max(-1.0, bearing / self.approach.turn_full_angle))
 
-    def _blocked(self, ws: WorldState) -> bool:
+    def _blocked(self, ws: WorldState, rel: tuple[float, float] | None) -> bool:
         """Whether a wall or goal box (pitch barriers, by the fused pose) crosses the box just ahead of the body
-        (``_guard_ahead`` forward, ``_guard_side`` to either side) while the ball is not ahead."""
+        (``_guard_ahead`` forward, ``_guard_side`` to either side) while the ball (``rel``, robot frame) is not ahead."""
         pose = ws.pose
         if abs(pose.x) < self._free_x and abs(pose.y) < self._free_y:
             return False  # well inside the pitch
-        rel = ws.ball_in_robot_frame()
         if rel is not None and abs(math.atan2(rel[1], rel[0])) <= self.guard.ball_ahead:
             return False  # walking at the ball is never stopped (that left a robot facing a ball in a corner for good)
         ahead, side = self._guard_ahead, self._guard_side

@@ -127,22 +127,6 @@ def test_a_mates_ball_is_walked_to_when_the_own_tracker_has_none():
     brain.close()
 
 
-@pytest.mark.parametrize("bad", ['enabled = "yes"', "turn_full_angle_deg = 0.0", "walk_fraction = 1.5", "speed = 1"])
-def test_bad_predicted_ball_config_is_refused(tmp_path, bad):
-    src = Path(load_hierarchy_config().source).read_text(encoding="utf-8")
-    key = bad.split(" = ")[0]
-    head, _, rest = src.partition("[predicted_ball]\n")
-    lines = rest.splitlines()
-    if any(line.startswith(key + " =") for line in lines):
-        lines = [bad if line.startswith(key + " =") else line for line in lines]
-    else:
-        lines.insert(0, bad)
-    p = tmp_path / "h.toml"
-    p.write_text(head + "[predicted_ball]\n" + "\n".join(lines) + "\n")
-    with pytest.raises(HierarchyConfigError, match="predicted_ball"):
-        load_hierarchy_config(p)
-
-
 # ------------------------------------------------------------------ the wall guard (hierarchy.toml [wall_guard])
 
 
@@ -203,9 +187,9 @@ def test_the_guard_lets_the_robot_walk_along_a_wall():
     mc = MotionCommand(ROBOT, PITCH, "blue", load_hierarchy_config().params, Counter(), None, WallGuard(True, 0.06, 0.0, math.radians(30.0)))
     y_side = PITCH.half_width - ROBOT.body.width / 2.0 - 0.02
     ws = WorldState(0, 0.0, "blue", 1, Pose2D(0.0, y_side, 0.0), ((0.0,) * 3,) * 3, None, None, (), ())
-    assert not mc._blocked(ws)
+    assert not mc._blocked(ws, None)
     ws = WorldState(0, 0.0, "blue", 1, Pose2D(0.0, y_side, math.pi / 2.0), ((0.0,) * 3,) * 3, None, None, (), ())
-    assert mc._blocked(ws)
+    assert mc._blocked(ws, None)
 
 
 def test_pitch_barriers_are_the_goal_boxes_and_the_walls_where_there_are_walls():
@@ -217,17 +201,22 @@ def test_pitch_barriers_are_the_goal_boxes_and_the_walls_where_there_are_walls()
         assert min(abs(x0), abs(x1)) >= PITCH.half_length - 1e-12 or min(abs(y0), abs(y1)) >= PITCH.half_width - 1e-12
 
 
-@pytest.mark.parametrize("bad", ["clearance_m = -0.1", "ball_ahead_deg = 200.0", "enabled = 1.5", "margin = 1"])
-def test_bad_wall_guard_config_is_refused(tmp_path, bad):
+@pytest.mark.parametrize("section, bad", [
+    ("predicted_ball", 'enabled = "yes"'), ("predicted_ball", "turn_full_angle_deg = 0.0"),
+    ("predicted_ball", "walk_fraction = 1.5"), ("predicted_ball", "speed = 1"),
+    ("wall_guard", "clearance_m = -0.1"), ("wall_guard", "ball_ahead_deg = 200.0"),
+    ("wall_guard", "enabled = 1.5"), ("wall_guard", "margin = 1"),
+])
+def test_bad_values_are_refused_with_the_section_named(tmp_path, section, bad):
     src = Path(load_hierarchy_config().source).read_text(encoding="utf-8")
     key = bad.split(" = ")[0]
-    head, _, rest = src.partition("[wall_guard]\n")
+    head, _, rest = src.partition(f"[{section}]\n")
     lines = rest.splitlines()
     if any(line.startswith(key + " =") for line in lines):
         lines = [bad if line.startswith(key + " =") else line for line in lines]
     else:
         lines.insert(0, bad)
     p = tmp_path / "h.toml"
-    p.write_text(head + "[wall_guard]\n" + "\n".join(lines) + "\n")
-    with pytest.raises(HierarchyConfigError, match="wall_guard"):
+    p.write_text(head + f"[{section}]\n" + "\n".join(lines) + "\n")
+    with pytest.raises(HierarchyConfigError, match=section):
         load_hierarchy_config(p)
