@@ -277,8 +277,9 @@ def _fit_grid(head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple:
     w2 = cfg.robot_cross_section_fraction * (body.length + body.width) / 4.0  # half width, m
     cn, sn = math.cos(head_nod), math.sin(head_nod)
     a = cfg.robot_range_grid
-    X0, Z0 = geometry.nod_rotate(a, -H, cn, sn)  # depth and height of the bottom edge (z = 0)
-    X1, Z1 = geometry.nod_rotate(a, h - H, cn, sn)  # the top edge (z = h)
+    acn, asn = a * cn, a * sn  # geometry.nod_rotate of the grid, its products shared by both edges
+    X0, Z0 = acn - (-H) * sn, asn + (-H) * cn  # depth and height of the bottom edge (z = 0)
+    X1, Z1 = acn - (h - H) * sn, asn + (h - H) * cn  # the top edge (z = h)
     ok = np.minimum(X0, X1) > 1e-3
     X0, X1 = np.maximum(X0, 1e-3), np.maximum(X1, 1e-3)
     vb = 0.5 - kv * Z0 / X0
@@ -290,13 +291,19 @@ def _fit_grid(head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple:
     xm = 0.5 * (X0 + X1)
     hw = (ku * w2) / xm  # half image width of the box
     mid_v = 0.5 * (cv0 + cv1)
-    wide = 2.0 * hw > 1.0
+    width = 2.0 * hw
+    wide = width > 1.0
     inside_v = (v0 >= 0.0) & (v1 <= 1.0)
-    log_vis0 = np.log(np.maximum(np.minimum(2.0 * hw, 1.0) * vis_h, 1e-12))  # not cut sideways
-    out = (a, ku, ok, vis_h, xm, hw, mid_v, wide, inside_v, log_vis0, cfg.camera_forward_for(robot))
+    log_vis0 = np.log(np.maximum(np.minimum(width, 1.0) * vis_h, 1e-12))  # not cut sideways
+    ok_inside = ok & inside_v  # an unclipped blob's box lies wholly inside the frame
+    ok_wide = ok & wide
+    out = (a, ku, ok, vis_h, xm, hw, mid_v, ok_wide, ok_inside, log_vis0, cfg.camera_forward_for(robot))
     _GRID.clear()
     _GRID[key] = (cfg, robot, out)
     return out
+
+
+_SIDE_EPS = 1e-9  #: margin around u = 0.5 beyond which an edge hypothesis cannot fit, far above the rounding of uc
 
 
 def _fit_robot(obj: CameraObject, head_pan: float, head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple[float, float] | None:
@@ -304,39 +311,39 @@ def _fit_robot(obj: CameraObject, head_pan: float, head_nod: float, robot: Robot
         return None
     if obj.clipped and min(obj.u, 1.0 - obj.u) < cfg.robot_edge_margin:
         return None  # a sliver at the side edge: a far robot mostly in view or a near one mostly out
-    a, ku, ok, vis_h, xm, hw, mid_v, wide, inside_v, log_vis0, forward = _fit_grid(head_nod, robot, cfg)
+    a, ku, ok, vis_h, xm, hw, mid_v, ok_wide, ok_inside, log_vis0, forward = _fit_grid(head_nod, robot, cfg)
     u = obj.u
     sv, sa = cfg.robot_v_sigma, cfg.robot_log_area_sigma
     row = ((mid_v - obj.v) / sv) ** 2
     log_a = math.log(obj.area)
     best = (math.inf, 0, 0.0)
     # the box centre's image column under three hypotheses: not cut sideways,
-    # cut by the right edge, cut by the left edge (the visible part's middle is u)
+    # cut by the right edge, cut by the left edge (the visible part's middle is u);
+    # a hypothesis no candidate fits has every cost inf and never beats ``best``
     for hyp in range(3):
         if hyp == 0:
             uc = u
+            inside = hw <= min(u, 1.0 - u)
             if obj.clipped:
-                fit = (hw <= min(u, 1.0 - u)) | wide  # inside, or wider than the frame
+                good = (inside & ok) | ok_wide  # inside, or wider than the frame
             else:
-                fit = (hw <= min(u, 1.0 - u)) & inside_v
+                good = inside & ok_inside
             log_vis = log_vis0
         elif not obj.clipped:
             break
+        elif (hyp == 1 and u < 0.5 - _SIDE_EPS) or (hyp == 2 and u > 0.5 + _SIDE_EPS):
+            continue  # cut by the right edge needs u >= 0.5 (uc >= hw), by the left edge u <= 0.5 (uc + hw <= 1)
         else:
             if hyp == 1:
                 uc = 2.0 * u - 1.0 + hw
-                fit = (uc + hw > 1.0) & (uc >= hw)
+                good = (uc + hw > 1.0) & (uc >= hw) & ok
                 vis_w = 1.0 - uc + hw
             else:
                 uc = 2.0 * u - hw
-                fit = (uc < hw) & (uc + hw <= 1.0)
+                good = (uc < hw) & (uc + hw <= 1.0) & ok
                 vis_w = uc + hw
             log_vis = np.log(np.maximum(vis_w * vis_h, 1e-12))
-        good = fit & ok
-        if not good.any():
-            continue
-        cost = row + ((log_vis - log_a) / sa) ** 2
-        cost[~good] = np.inf
+        cost = np.where(good, row + ((log_vis - log_a) / sa) ** 2, np.inf)
         k = int(np.argmin(cost))
         if cost[k] < best[0]:
             best = (float(cost[k]), k, float(uc if hyp == 0 else uc[k]))

@@ -258,11 +258,28 @@ class JointPolarEKF(_FilterBase):
         self.ekf.predict(u=u)
 
     def nis(self, obs: BallObservation) -> float:
-        z, rm = self._z(obs)
-        h = self.h_jacobian(self.ekf.x, obs.sensor_x)
-        s = h @ self.ekf.P @ h.T + rm
-        y = self.residual(z, self.hx(self.ekf.x, obs.sensor_x))
-        return float(y @ np.linalg.solve(s, y))
+        """The normalized innovation squared ``yᵀ S⁻¹ y`` with ``S = H P Hᵀ + R`` of the update ``obs`` would make.
+
+        Written out for the 2 x 2 ``S``: ``H`` (:meth:`h_jacobian`) has zero
+        velocity columns, so only the position block of ``P`` enters; the
+        same quantity as ``y @ solve(S, y)`` to rounding, at a tenth of its
+        cost (it only decides the gate).
+        """
+        x, p = self.ekf.x, self.ekf.P
+        px, py = float(x[0]) - obs.sensor_x, float(x[1])
+        r2 = max(px * px + py * py, 1e-6)
+        r = math.sqrt(r2)
+        a0, a1, b0, b1 = px / r, py / r, -py / r2, px / r2  # the rows of H
+        p00, p01, p10, p11 = float(p[0, 0]), float(p[0, 1]), float(p[1, 0]), float(p[1, 1])
+        pa0, pa1 = p00 * a0 + p01 * a1, p10 * a0 + p11 * a1  # P a
+        pb0, pb1 = p00 * b0 + p01 * b1, p10 * b0 + p11 * b1  # P b
+        s00 = a0 * pa0 + a1 * pa1 + obs.sigma_range**2
+        s01 = a0 * pb0 + a1 * pb1
+        s10 = b0 * pa0 + b1 * pa1
+        s11 = b0 * pb0 + b1 * pb1 + obs.sigma_bearing**2
+        y0 = obs.range - math.hypot(px, py)
+        y1 = wrap_angle(obs.bearing - math.atan2(py, px))
+        return (s11 * y0 * y0 - (s01 + s10) * y0 * y1 + s00 * y1 * y1) / (s00 * s11 - s01 * s10)
 
     def update(self, obs: BallObservation) -> None:
         z, rm = self._z(obs)

@@ -60,3 +60,21 @@ def test_world_takes_the_trackers_estimate_as_the_constructor_would():
     fast = RobotBall.from_any(tb)
     checked = RobotBall(tb.x, tb.y, tb.vx, tb.vy, tb.cov, tb.age, tb.lost)
     assert fast == checked and fast.cov == checked.cov
+
+
+def test_written_out_nis_equals_the_matrix_quadratic_form():
+    """The gate's NIS for the 2 x 2 S, written out, is y @ solve(H P Hᵀ + R, y) to rounding, also for an asymmetric P."""
+    flt = JointPolarEKF(load_tracker_config())
+    tracker = BallTracker.for_robot(load_robot("aibo-ers7"), ball_radius=0.04)
+    rng = np.random.default_rng(7)
+    for _ in range(500):
+        x = rng.normal(0.0, 1.0, 4) + np.array([1.5, 0.0, 0.0, 0.0])
+        a = rng.normal(0.0, 0.3, (4, 4))
+        p = a @ a.T + 1e-3 * np.eye(4) + rng.normal(0.0, 1e-4, (4, 4))  # not quite symmetric, as after many updates
+        flt.ekf.x, flt.ekf.P = x, p
+        obs = tracker.observation_from_point(*(float(v) for v in rng.uniform([0.2, -2.0], [3.0, 2.0])))
+        z, rm = flt._z(obs)
+        h = flt.h_jacobian(x, obs.sensor_x)
+        y = flt.residual(z, flt.hx(x, obs.sensor_x))
+        ref = float(y @ np.linalg.solve(h @ p @ h.T + rm, y))
+        assert math.isclose(flt.nis(obs), ref, rel_tol=1e-9, abs_tol=1e-12)
