@@ -379,11 +379,17 @@ class PoseFilter:
         if self._x is None:
             self.reset(pose)
             return True
-        inn = [z[0] - self._x[0], z[1] - self._x[1], wrap_angle(z[2] - self._x[2])]
+        x0, x1, x2 = self._x
+        inn = (z[0] - x0, z[1] - x1, wrap_angle(z[2] - x2))
         P = self._P
-        S = [[P[i][j] + (self._R[i] if i == j else 0.0) for j in range(3)] for i in range(3)]
-        Si = _inv3(S)
-        d2 = sum(inn[i] * Si[i][j] * inn[j] for i in range(3) for j in range(3))
+        (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = P
+        r0, r1, r2 = self._R
+        # S = P + R, R diagonal (the off-diagonal "+ 0.0" kept: -0.0 + 0.0 is 0.0, as in a matrix sum)
+        Si = _inv3([[p00 + r0, p01 + 0.0, p02 + 0.0], [p10 + 0.0, p11 + r1, p12 + 0.0], [p20 + 0.0, p21 + 0.0, p22 + r2]])
+        d2 = 0.0  # innᵀ S⁻¹ inn, summed term by term in row order
+        for a, row in zip(inn, Si):
+            for s_ab, b in zip(row, inn):
+                d2 += a * s_ab * b
         if d2 > self.cfg.gate_chi2:
             self.outliers += 1
             if self.outliers >= self.cfg.relocalize_after:
@@ -393,11 +399,18 @@ class PoseFilter:
             return False
         self.outliers = 0
         K = _mm(P, Si)
-        self._x = [self._x[i] + sum(K[i][j] * inn[j] for j in range(3)) for i in range(3)]
-        self._x[2] = wrap_angle(self._x[2])
-        IK = [[(1.0 if i == j else 0.0) - K[i][j] for j in range(3)] for i in range(3)]
-        P = _mm(IK, P)
-        self._P = [[(P[i][j] + P[j][i]) / 2.0 for j in range(3)] for i in range(3)]
+        i0, i1, i2 = inn
+        x = [xi + (0.0 + k0 * i0 + k1 * i1 + k2 * i2) for xi, (k0, k1, k2) in zip(self._x, K)]
+        x[2] = wrap_angle(x[2])
+        self._x = x
+        (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = K
+        IK = [[1.0 - k00, 0.0 - k01, 0.0 - k02], [0.0 - k10, 1.0 - k11, 0.0 - k12], [0.0 - k20, 0.0 - k21, 1.0 - k22]]
+        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = _mm(IK, P)
+        self._P = [  # (P + Pᵀ) / 2
+            [(a00 + a00) / 2.0, (a01 + a10) / 2.0, (a02 + a20) / 2.0],
+            [(a10 + a01) / 2.0, (a11 + a11) / 2.0, (a12 + a21) / 2.0],
+            [(a20 + a02) / 2.0, (a21 + a12) / 2.0, (a22 + a22) / 2.0],
+        ]
         return True
 
     def pose(self) -> Pose2D:

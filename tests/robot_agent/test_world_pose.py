@@ -111,3 +111,36 @@ def test_pose_filter_wrap_keeps_its_upper_edge_on_the_shared_wrap():
     assert wrap_angle(-math.pi) == math.pi
     for a in (0.3, -2.0, 7.0, -7.0, 3.0 * math.pi + 0.1):
         assert wrap_angle(a) == shared(a)
+
+
+def test_pose_update_is_the_matrix_ekf_update():
+    """The written-out 3 x 3 correction equals the textbook EKF in numpy: gate, mean and covariance."""
+    cfg = load_world_config()
+    pf = PoseFilter(cfg)
+    r = np.diag([cfg.loc_sigma_xy**2, cfg.loc_sigma_xy**2, cfg.loc_sigma_theta**2])
+    rng = np.random.default_rng(5)
+    pf.update(Pose2D(0.0, 0.0, 0.0))
+    gated = corrected = 0
+    for k in range(400):
+        pf.predict(*(float(v) for v in rng.normal(0.0, [0.01, 0.005, 0.03])))
+        x, p = pf.x, pf.P
+        far = k % 40 == 39  # now and then a measurement the gate refuses
+        z = x + (rng.normal(0.0, 1.0, 3) if far else rng.normal(0.0, [0.05, 0.05, 0.05]))
+        inn = z - x
+        inn[2] = wrap_angle(float(inn[2]))
+        s = p + r
+        d2 = float(inn @ np.linalg.solve(s, inn))
+        accepted = pf.update(Pose2D(*(float(v) for v in z)))
+        if d2 > cfg.gate_chi2:
+            gated += 1
+            assert not accepted or pf.relocalizations  # refused, unless it relocalized
+            continue
+        corrected += 1
+        k_gain = p @ np.linalg.inv(s)
+        want_x = x + k_gain @ inn
+        want_x[2] = wrap_angle(float(want_x[2]))
+        want_p = (np.eye(3) - k_gain) @ p
+        assert accepted
+        assert np.allclose(pf.x, want_x, rtol=0, atol=1e-12)
+        assert np.allclose(pf.P, (want_p + want_p.T) / 2.0, rtol=1e-9, atol=1e-15)
+    assert gated >= 5 and corrected >= 300
