@@ -201,6 +201,9 @@ class JointPolarEKF(_FilterBase):
         self._F, self._B, self._Q, self._u = np.zeros((4, 4)), np.zeros((4, 2)), np.zeros((4, 4)), np.zeros(2)
         self.ekf.F, self.ekf.B, self.ekf.Q = self._F, self._B, self._Q
         self._s2 = config.accel_sigma**2
+        # the update's measurement, its noise, Jacobian and predicted measurement, filled in place each update:
+        # filterpy copies z (deepcopy) and uses the others only inside update, so no frame allocates them anew
+        self._zb, self._rb, self._hb, self._hxb = np.zeros(2), np.zeros((2, 2)), np.zeros((2, 4)), np.zeros(2)
 
     @staticmethod
     def hx(x: np.ndarray, sensor_x: float = 0.0) -> np.ndarray:
@@ -282,10 +285,33 @@ class JointPolarEKF(_FilterBase):
         return (s11 * y0 * y0 - (s01 + s10) * y0 * y1 + s00 * y1 * y1) / (s00 * s11 - s01 * s10)
 
     def update(self, obs: BallObservation) -> None:
-        z, rm = self._z(obs)
-        self.ekf.update(
-            z, self.h_jacobian, self.hx, R=rm, args=(obs.sensor_x,), hx_args=(obs.sensor_x,), residual=self.residual
-        )
+        """filterpy's EKF update with ``obs``: the values of :meth:`_z`, :meth:`h_jacobian`, :meth:`hx` and
+        :meth:`residual`, written into the buffers of ``__init__`` instead of new arrays."""
+        z, rm = self._zb, self._rb
+        z[0], z[1] = obs.range, obs.bearing
+        rm[0, 0], rm[1, 1] = obs.sigma_range**2, obs.sigma_bearing**2
+        self.ekf.update(z, self._h_into, self._hx_into, R=rm, args=(obs.sensor_x,), hx_args=(obs.sensor_x,),
+                        residual=self._residual)
+
+    def _h_into(self, x: np.ndarray, sensor_x: float) -> np.ndarray:
+        px, py = float(x[0]) - sensor_x, float(x[1])
+        r2 = max(px * px + py * py, 1e-6)
+        r = math.sqrt(r2)
+        h = self._hb  # its velocity columns stay 0
+        h[0, 0], h[0, 1], h[1, 0], h[1, 1] = px / r, py / r, -py / r2, px / r2
+        return h
+
+    def _hx_into(self, x: np.ndarray, sensor_x: float) -> np.ndarray:
+        px, py = float(x[0]) - sensor_x, float(x[1])
+        hx = self._hxb
+        hx[0], hx[1] = math.hypot(px, py), math.atan2(py, px)
+        return hx
+
+    @staticmethod
+    def _residual(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        d = a - b  # a new array: filterpy keeps it as the innovation y
+        d[1] = wrap_angle(float(d[1]))
+        return d
 
     def inflate(self, pos_var: float, vel_var: float) -> None:
         self.ekf.P = self.ekf.P + np.diag([pos_var, pos_var, vel_var, vel_var])

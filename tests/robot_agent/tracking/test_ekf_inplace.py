@@ -1,4 +1,4 @@
-"""The EKF's in-place model matrices give exactly what building them anew each step gives."""
+"""The EKF's in-place model matrices and measurement buffers give exactly what building them anew each step gives."""
 
 from __future__ import annotations
 
@@ -33,6 +33,12 @@ def reference_predict(flt: JointPolarEKF, dt: float, dx: float, dy: float, dthet
     flt.ekf.predict(u=np.array([dx, dy]))
 
 
+def reference_update(flt: JointPolarEKF, obs) -> None:
+    """The measurement, its noise and the model functions as fresh arrays, handed to filterpy."""
+    z, rm = flt._z(obs)
+    flt.ekf.update(z, flt.h_jacobian, flt.hx, R=rm, args=(obs.sensor_x,), hx_args=(obs.sensor_x,), residual=flt.residual)
+
+
 def test_inplace_predict_is_bit_identical_to_fresh_matrices():
     cfg = load_tracker_config()
     tracker = BallTracker.for_robot(load_robot("aibo-ers7"), ball_radius=0.04)
@@ -48,7 +54,10 @@ def test_inplace_predict_is_bit_identical_to_fresh_matrices():
         if k % 3 == 0:
             o = tracker.observation_from_point(*(float(v) for v in rng.uniform([0.3, -1.0], [2.0, 1.0])))
             a.update(o)
-            b.update(o)
+            reference_update(b, o)
+            # what filterpy keeps of the update is its own copy, not a reused buffer
+            assert np.array_equal(a.ekf.z, b.ekf.z) and np.array_equal(a.ekf.y, b.ekf.y) and np.array_equal(a.ekf.K, b.ekf.K)
+            assert a.ekf.z is not a._zb and a.ekf.y is not a._hxb
         assert np.array_equal(a.ekf.x, b.ekf.x) and np.array_equal(a.ekf.P, b.ekf.P)
     assert a.position() == (float(a.ekf.x[0]), float(a.ekf.x[1]))
 
