@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import re
 import logging
+import os
 import threading
 import time
 from dataclasses import dataclass, field
@@ -37,6 +38,13 @@ DEFAULT_PORT = 7447  #: Zenoh's default TCP port (docs/design.md "Sessions and t
 DEFAULT_HOST = "127.0.0.1"
 CONNECT_TIMEOUT_S = 10.0  #: how long a client keeps trying to reach its router
 CONNECT_ATTEMPT_S = 1.0  #: one attempt of zenoh's own; between attempts the process handles its signals
+
+#: Zenoh's own threads (its ``ZENOH_RUNTIME`` variable, RON): every internal runtime (receive, transmit,
+#: accept, network) handed over to the application runtime's one worker, so a process runs one Zenoh
+#: thread instead of five.  A field server, its router and up to ten agents share a few cores; with the
+#: fewer threads the lockstep 3 v 3 ran about 4 % and the 5 v 5 about 10 % faster, the realtime round
+#: trip unchanged (docs/benchmarks.md "Zenoh's threads").  A ``ZENOH_RUNTIME`` set by the user wins.
+ZENOH_RUNTIME = "(rx: (handover: app), acc: (handover: app), tx: (handover: app), net: (handover: app))"
 
 SampleCallback = Callable[[str, bytes], None]
 QueryHandler = Callable[[str, "bytes | None"], bytes]
@@ -331,6 +339,8 @@ class ZenohBus:
     """A :class:`Bus` on a real Zenoh session."""
 
     def __init__(self, config: BusConfig):
+        # read by Zenoh when the process's first session starts its runtime: before zenoh.open
+        os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
         import zenoh
 
         self._zenoh = zenoh

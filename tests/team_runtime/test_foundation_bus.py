@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import queue
 import subprocess
 import sys
@@ -259,3 +260,39 @@ def test_coordinator_names_who_has_not_answered():
     assert c.unanswered() == {("blue", 1), ("red", 1)}
     c.answer(("blue", 1), 7)
     assert c.unanswered() == {("red", 1)} and not c.complete()
+
+
+_THREADS_PROBE = """
+import os, sys, time
+from team_runtime.bus import BusConfig, ZenohBus
+bus = ZenohBus(BusConfig.embedded_router(int(sys.argv[1])))
+got = []
+bus.subscribe("probe/x", lambda key, payload: got.append(payload))
+pub = bus.publisher("probe/x", reliable=True)
+deadline = time.monotonic() + 10.0
+while not got and time.monotonic() < deadline:
+    pub.put(b"ping")
+    time.sleep(0.05)
+print(os.environ["ZENOH_RUNTIME"], len(os.listdir("/proc/self/task")), len(got) > 0, sep="|")
+bus.close()
+"""
+
+
+def test_zenoh_runs_on_one_thread_unless_the_user_says_otherwise(procs, free_port):
+    """A bus session hands Zenoh's runtimes to one worker (ZENOH_RUNTIME), which runs fewer OS threads
+    than Zenoh's own defaults ("()"); a ZENOH_RUNTIME of the user's own is kept."""
+    from team_runtime.bus import ZENOH_RUNTIME
+
+    threads = {}
+    for user_value in (None, "()"):
+        env = {k: v for k, v in os.environ.items() if k != "ZENOH_RUNTIME"}
+        if user_value is not None:
+            env["ZENOH_RUNTIME"] = user_value
+        p = procs.start("-c", _THREADS_PROBE, str(free_port), env=env)
+        out, err = p.communicate(timeout=60)
+        assert p.returncode == 0, err
+        value, n, delivered = out.strip().splitlines()[-1].split("|")
+        assert delivered == "True"  # the session works
+        assert value == (ZENOH_RUNTIME if user_value is None else user_value)
+        threads[value] = int(n)
+    assert threads[ZENOH_RUNTIME] < threads["()"], threads
