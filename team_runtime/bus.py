@@ -39,11 +39,12 @@ DEFAULT_HOST = "127.0.0.1"
 CONNECT_TIMEOUT_S = 10.0  #: how long a client keeps trying to reach its router
 CONNECT_ATTEMPT_S = 1.0  #: one attempt of zenoh's own; between attempts the process handles its signals
 
-#: Zenoh's own threads (its ``ZENOH_RUNTIME`` variable, RON): every internal runtime (receive, transmit,
-#: accept, network) handed over to the application runtime's one worker, so a process runs one Zenoh
-#: thread instead of five.  A field server, its router and up to ten agents share a few cores; with the
-#: fewer threads the lockstep 3 v 3 ran about 4 % and the 5 v 5 about 10 % faster, the realtime round
-#: trip unchanged (docs/benchmarks.md "Zenoh's threads").  A ``ZENOH_RUNTIME`` set by the user wins.
+#: Zenoh's own threads (its ``ZENOH_RUNTIME`` variable, RON): every internal runtime (receive,
+#: transmit, accept, network) handed over to the application runtime's one worker, so a process
+#: runs one Zenoh worker thread instead of up to six.  A field server, its router and up to ten
+#: agents share a few cores; with the fewer threads the lockstep 3 v 3 ran about 4 % and the 5 v 5
+#: about 10 % faster, the realtime round trip unchanged (docs/benchmarks.md "Zenoh's threads").
+#: A ``ZENOH_RUNTIME`` set by the user wins.
 ZENOH_RUNTIME = "(rx: (handover: app), acc: (handover: app), tx: (handover: app), net: (handover: app))"
 
 SampleCallback = Callable[[str, bytes], None]
