@@ -137,3 +137,41 @@ def test_bad_options_are_refused(tmp_path, capsys):
     assert "seed" in capsys.readouterr().out
     assert run("--quick", "--eval-draws", "1", "--out", str(tmp_path / "y")) == 2
     assert "--eval-draws" in capsys.readouterr().out and not (tmp_path / "y").exists()
+
+
+def test_over_seeds_pools_every_draw_paired(tmp_path):
+    """--seeds: one run per seed, and the pooled paired statistics are those of all the seeds' draws together."""
+    out = tmp_path / "seeds"
+    assert run("--quick", "--seeds", "4,5", "--out", str(out)) == 0
+    s = json.loads((out / "limp_seeds.json").read_text())
+    runs = [json.loads((out / f"seed-{sd}" / "limp.json").read_text()) for sd in (4, 5)]
+    assert s["seeds"] == [4, 5] and [r["seed"] for r in runs] == [4, 5]
+    pooled = s["pooled"]
+    n = sum(r["config"]["eval_draws"] for r in runs)
+    for cond in ("a", "b", "c"):
+        assert pooled[cond]["episodes"] == n
+        assert pooled[cond]["reached"] == sum(r["results"][cond]["reached"] for r in runs)
+    for key, (first, second) in (("a_minus_c", ("c", "a")), ("b_minus_a", ("a", "b"))):
+        diffs = []
+        for r in runs:
+            limit = r["config"]["episode_s"]
+            t = {c: [e["time_s"] if e["reached"] else limit for e in r["results"][c]["per_episode"]] for c in (first, second)}
+            diffs += [b - a for a, b in zip(t[first], t[second])]
+        p = pooled["paired"][key]
+        assert p["time_censored_s"]["n"] == n and p["time_censored_s"]["mean"] == pytest.approx(sum(diffs) / n)
+        sg = p["time_sign_test"]
+        for field in ("longer", "shorter", "ties"):  # the pooled sign test counts every seed's draws
+            assert sg[field] == sum(r["results"]["paired"][key]["time_sign_test"][field] for r in runs)
+        means = [r["results"]["paired"][key]["time_censored_s"]["mean"] for r in runs]
+        assert s["over_seed_means"][key]["mean"] == pytest.approx(sum(means) / 2)
+    assert set(s["targets"]) >= {"a_reached_share_within_of_c", "a_time_within_of_c", "b_measurably_worse_than_a"}
+    png = out / "limp_seeds.png"
+    assert s["plots"] == [str(png)] and png.read_bytes()[:8] == PNG_MAGIC
+    assert (out / MARKER).read_text().splitlines()[0] == "experiment limp"
+
+
+def test_bad_seed_lists_are_refused(tmp_path, capsys):
+    for bad in ("4", "4,4", "4,x"):
+        assert run("--quick", "--seeds", bad, "--out", str(tmp_path / "z")) == 2
+        assert "--seeds" in capsys.readouterr().out
+    assert not (tmp_path / "z").exists()

@@ -80,12 +80,14 @@ from .common import (
     mean_ci95,
     paired,
     parse_rid,
+    parse_seeds,
     pick,
     pitch_axes,
     pyplot,
     run_episode,
     save_figure,
     scenario_path,
+    seed_runs,
     seed_stream,
     stats_of,
     table,
@@ -119,6 +121,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--eval-draws", type=int, default=None, help="held-out evaluation draws, each run in (a), (b), (c) (default from the config)")
     p.add_argument("--bias-turn-deg-per-m", type=float, default=None,
                    help="the limp: heading drift per metre walked forward, deg/m, counter-clockwise positive (default from the config)")
+    p.add_argument("--seeds", default=None, help="comma-separated seeds: one run each into OUT/seed-<s>/, then the paired "
+                                                 "statistics over all of them (OUT/limp_seeds.json, .png)")
 
 
 class LimpingSimulation(FieldSimulation):
@@ -344,6 +348,9 @@ def fmt_ci(s: dict[str, Any], unit: str = "", pct: bool = False) -> str:
 
 def main(args: argparse.Namespace) -> int:
     try:
+        seeds = parse_seeds(getattr(args, "seeds", None))
+        if seeds is not None:
+            return over_seeds(args, seeds)
         cfg = load_config(NAME, args.config)
         rng = seed_stream(args.seed)
         q = args.quick
@@ -472,6 +479,117 @@ def main(args: argparse.Namespace) -> int:
     js = write_json(out / "limp.json", summary)
     progress(f"wrote {js}, {png}")
     return 0
+
+
+def pooled_results(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The per-episode results of several seeds' runs taken together, in the shape of one run's ``results``.
+
+    Each draw stays paired across the conditions of its own run (the same
+    start and noise seed); a draw that did not reach the ball counts with its
+    run's time limit.  ``tie_s`` of the sign test is the runs' own.
+    """
+    tie = runs[0]["results"]["paired"]["b_minus_a"]["time_sign_test"]["tie_s"]
+    reached: dict[str, list[float]] = {c: [] for c in ("expert",) + CONDITIONS}
+    times: dict[str, list[float]] = {c: [] for c in reached}
+    for r in runs:
+        limit = float(r["config"]["episode_s"])
+        for c in reached:
+            for e in r["results"][c]["per_episode"]:
+                reached[c].append(1.0 if e["reached"] else 0.0)
+                times[c].append(float(e["time_s"]) if e["reached"] else limit)
+    res: dict[str, Any] = {}
+    for c in reached:
+        n = len(reached[c])
+        res[c] = {"episodes": n, "reached": int(sum(reached[c])), "reached_share": sum(reached[c]) / n if n else None,
+                  "time_to_ball_censored_s": mean_ci95(times[c])}
+
+    def compare_pooled(first: str, second: str) -> dict[str, Any]:
+        diffs = [b - a for a, b in zip(times[first], times[second])]
+        return {"reached": paired(reached[first], reached[second]), "time_censored_s": paired(times[first], times[second]),
+                "time_sign_test": sign_test(diffs, tie)}
+
+    res["paired"] = {"a_minus_c": compare_pooled("c", "a"), "b_minus_a": compare_pooled("a", "b")}
+    return res
+
+
+def over_seeds(args: argparse.Namespace, seeds: list[int]) -> int:
+    """One run per seed, then the paired differences (a) - (c) and (b) - (a) over all the seeds' draws, beside each
+    seed's own and the interval over the seeds' means; the targets judged on the pooled draws."""
+    try:
+        cfg = load_config(NAME, args.config)
+        out = outdir.prepare(args.out, COMMAND, [f"seed-{sd}" for sd in seeds] + ["limp_seeds.json", "limp_seeds.png"])
+    except (ExperimentError, UsageError) as exc:
+        print(f"experiment limp: {exc}")
+        return 2
+    runs = seed_runs(main, args, seeds, "limp.json")
+    if isinstance(runs, int):
+        return runs
+    pooled = pooled_results(runs)
+    within = float(cfg["within_frac"])
+    tg = targets(pooled, within)
+    per_seed = {key: [r["results"]["paired"][key] for r in runs] for key in ("a_minus_c", "b_minus_a")}
+    seed_means = {key: mean_ci95(p["time_censored_s"]["mean"] for p in ps) for key, ps in per_seed.items()}
+    rows = []
+    for key, label in (("a_minus_c", "(a) - (c)"), ("b_minus_a", "(b) - (a)")):
+        for sd, p in zip(seeds, per_seed[key]):
+            sg = p["time_sign_test"]
+            rows.append([f"{label}, seed {sd}", fmt_ci(p["time_censored_s"], " s"),
+                         f"{sg['longer']} / {sg['shorter']} / {sg['ties']}, p = {sg['p_two_sided']:.2g}"])
+        pp = pooled["paired"][key]
+        sg = pp["time_sign_test"]
+        rows.append([f"{label}, all {pp['time_censored_s']['n']} draws", fmt_ci(pp["time_censored_s"], " s"),
+                     f"{sg['longer']} / {sg['shorter']} / {sg['ties']}, p = {sg['p_two_sided']:.2g}"])
+        rows.append([f"{label}, mean of the {len(seeds)} seeds' means", fmt_ci(seed_means[key], " s"), ""])
+    for c in CONDITIONS:
+        o = pooled[c]
+        rows.append([f"{LABELS[c]}: reached, time", f"{o['reached']}/{o['episodes']}",
+                     fmt_ci(o["time_to_ball_censored_s"], " s").lstrip("+")])
+    header = [f"over seeds {', '.join(map(str, seeds))}", "time to the ball (censored), mean [95 % interval]",
+              "draws longer / shorter / tied, sign test"]
+    print()
+    print(table(rows, header))
+    ok_a = tg["a_reached_share_within_of_c"] and tg["a_time_within_of_c"]
+    notes = [
+        f"targets over the seeds' {pooled['a']['episodes']} draws: (a) within {100 * within:.0f} % of (c) in reached share "
+        f"and time: {'met' if ok_a else 'not met'}; (b) measurably worse than (a) (95 % interval of the paired difference "
+        f"excludes 0): {'met' if tg['b_measurably_worse_than_a'] else 'not met'}.",
+        "the draws of one seed share that seed's two casebases, so the interval over all draws treats them as independent "
+        "although they come from one training set per seed; the interval over the seeds' means is the cautious one "
+        f"({len(seeds)} values).",
+    ]
+    for n in notes:
+        print(f"- {n}")
+    png = plot_seeds(out, seeds, per_seed, pooled)
+    summary = {"experiment": NAME, "seeds": seeds, "paper": PAPER, "pooled": pooled, "per_seed": per_seed,
+               "over_seed_means": seed_means, "targets": tg, "differences": notes, "plots": [str(png)],
+               "runs": [str(out / f"seed-{sd}" / "limp.json") for sd in seeds]}
+    js = write_json(out / "limp_seeds.json", summary)
+    print(f"[limp] wrote {js}, {png}")
+    return 0
+
+
+def plot_seeds(out: Path, seeds: list[int], per_seed: dict[str, list[dict[str, Any]]], pooled: dict[str, Any]) -> Path:
+    """The paired time differences of each seed and of all draws, with their 95 % intervals."""
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 3.8), sharey=True)
+    labels = [f"seed {sd}" for sd in seeds] + ["all draws"]
+    for ax, (key, title) in zip(axes, (("a_minus_c", "(a) - (c): limping robot, own cases vs sound robot"),
+                                       ("b_minus_a", "(b) - (a): sound robot's cases vs own, limping robot"))):
+        stats = [p["time_censored_s"] for p in per_seed[key]] + [pooled["paired"][key]["time_censored_s"]]
+        for y, st in enumerate(stats):
+            color = "k" if y == len(stats) - 1 else "tab:blue"
+            ci = st.get("ci95")
+            if ci:
+                ax.plot(ci, [y, y], color=color, lw=2)
+            ax.plot([st["mean"]], [y], "o", color=color)
+        ax.axvline(0.0, color="0.5", lw=1, ls="--")
+        ax.set_yticks(range(len(labels)))
+        ax.set_yticklabels(labels, fontsize=8)
+        ax.set_xlabel("paired difference of the time to the ball, s (mean, 95 % interval)", fontsize=8)
+        ax.set_title(title, fontsize=9)
+        ax.grid(True, axis="x", alpha=0.3)
+    fig.suptitle(f"limping robot over seeds {', '.join(map(str, seeds))} (paper 1: a claim without numbers)", fontsize=10)
+    return save_figure(fig, out / "limp_seeds.png")
 
 
 def differences(res: dict[str, Any], tg: dict[str, Any], probe, bias_deg: float, trainers: dict[str, dict[str, float]],
