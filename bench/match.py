@@ -228,11 +228,13 @@ def stop_agents(launcher: Any, grace_s: float = AGENT_STOP_S) -> None:
     stop_procs([p for name, p in launcher.procs.items() if name.startswith("agent ")], grace_s)
 
 
-def start_floor_agents(kind: str, field: str, port: int, key_file: str | None, robots=ROBOTS) -> list[subprocess.Popen]:
-    """Stand-in agents of ``bench/support/floor_agent.py`` (``echo`` or ``shell``) for ``robots``, each its own process."""
+def start_floor_agents(kind: str, field: str, port: int, key_file: str | None, robots=ROBOTS, env_of=None) -> list[subprocess.Popen]:
+    """Stand-in agents of ``bench/support/floor_agent.py`` (``echo`` or ``shell``) for ``robots``, each its own process;
+    ``env_of(name)``: each one's environment (the launcher's :meth:`child_env`, so they get CPUs as agents would)."""
     key = ["--field-key", key_file] if key_file else []
     return [subprocess.Popen([sys.executable, str(ROOT / "bench" / "support" / "floor_agent.py"), "--kind", kind, "--field", field,
-                              "--team", t, "--number", str(n), "--port", str(port), *key], cwd=ROOT, stdin=subprocess.DEVNULL)
+                              "--team", t, "--number", str(n), "--port", str(port), *key], cwd=ROOT, stdin=subprocess.DEVNULL,
+                             env=env_of(f"agent {t}/{n}") if env_of else None)
             for t, n in robots]
 
 
@@ -265,7 +267,7 @@ def run_phase(name: str, mode: str, agents, sim_s: float | None, wall_s: float |
                      agents=tuple(agents), field_extra=extra, source=Path(tempfile.gettempdir()) / f"{field}.match")
     launcher = Launcher(spec, log_level="WARNING", credentials=credentials)
     launcher.start()
-    stand_ins = start_floor_agents(floor, field, launcher.port, getattr(launcher, "key_file", None)) if floor else []
+    stand_ins = start_floor_agents(floor, field, launcher.port, getattr(launcher, "key_file", None), env_of=launcher.child_env) if floor else []
     try:
         with Probe(field, launcher.client_config("monitor"), round_trip) as probe:
             probe.wait_up(len(agents) or len(stand_ins))

@@ -94,6 +94,9 @@ def shell(field: str, team: str, number: int, port: int, key_file: str | None) -
 
 
 def main(argv=None) -> int:
+    from team_runtime.apps.cli import pin_to_cpu
+
+    pin_to_cpu()  # the CPU the bench's launcher dealt this stand-in, as it deals the agents theirs
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--kind", choices=("echo", "shell"), required=True)
     ap.add_argument("--field", required=True)

@@ -87,6 +87,25 @@ def _die_with_parent() -> None:
         raise SystemExit(EXIT_SIGTERM)
 
 
+CPU_ENV = "TEAM_RUNTIME_CPU"  #: set by the launcher for each process it starts: the CPU that process runs on
+
+
+def pin_to_cpu() -> None:
+    """Run this process, and every thread it starts later (Zenoh's, the agent's), on the CPU named by ``TEAM_RUNTIME_CPU``.
+
+    The launcher spreads a match's processes over the CPUs this way (:class:`~team_runtime.apps.launcher.Launcher`,
+    ``pin_cpus``); called first thing, before any thread exists.  A value that is not a CPU this process may use is
+    reported on stderr and ignored: the process runs where the system puts it.
+    """
+    want = os.environ.get(CPU_ENV)
+    if not want:
+        return
+    try:
+        os.sched_setaffinity(0, {int(want)})
+    except (ValueError, OSError, AttributeError) as exc:  # not an integer, not an allowed CPU, or not Linux
+        print(f"team-runtime: {CPU_ENV}={want!r} ignored ({exc})", file=sys.stderr, flush=True)
+
+
 def _terminate(signum: int, frame: object) -> None:
     """SIGTERM ends the command through its normal clean-up paths (``finally``, ``with``), like Ctrl-C."""
     raise SystemExit(EXIT_SIGTERM)
@@ -107,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     name = argv[0]
     signal.signal(signal.SIGTERM, _terminate)  # a command that starts processes cleans up as on Ctrl-C
     _die_with_parent()
+    pin_to_cpu()
     sub, module = build_subparser(name)
     args = sub.parse_args(argv[1:])
     from team_runtime.node import setup_logging

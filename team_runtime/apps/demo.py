@@ -76,6 +76,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="a short run for the test suite")
     p.add_argument("--no-record", action="store_true", help="do not record the phases into <out>/recordings/*.mcap")
     p.add_argument("--insecure", action="store_true", help="no authentication or access control on the bus")
+    p.add_argument("--no-pin-cpus", action="store_true", help="let the system place the processes (default: each on one CPU, dealt round)")
 
 
 @dataclass
@@ -246,7 +247,7 @@ def run_episode(drv: Driver, phase: str, scenario: str, seed: int, limit_s: floa
 
 
 def _phase(out: Path, name: str, field_name: str, scenario: str, seed: int, duration: float, agents: list[AgentSpec], log: Any,
-           record: bool = True) -> tuple[Launcher, Driver]:
+           record: bool = True, pin_cpus: bool = True) -> tuple[Launcher, Driver]:
     spec = MatchSpec(field=field_name, pitch="four-legged", scenario=scenario, mode="lockstep", seed=seed, duration_s=duration,
                      port=0, agents=tuple(agents), field_extra={"driver": DRIVER_NAME}, source=out / f"{name}.match")
     rec = None
@@ -254,7 +255,7 @@ def _phase(out: Path, name: str, field_name: str, scenario: str, seed: int, dura
         (out / "recordings").mkdir(parents=True, exist_ok=True)
         rec = out / "recordings" / f"{name}.mcap"
     creds = out / CREDENTIALS_DIR  # made by main unless --insecure
-    launcher = Launcher(spec, log_level="WARNING", record=rec, credentials=creds if creds.is_dir() else None)
+    launcher = Launcher(spec, log_level="WARNING", record=rec, credentials=creds if creds.is_dir() else None, pin_cpus=pin_cpus)
     launcher.start()
     drv = Driver(field_name, launcher.port, launcher.key_file, launcher.client_config(S.OPERATOR)).__enter__()
     try:
@@ -390,7 +391,8 @@ def main(args: argparse.Namespace) -> int:
 
     # ---- phase 1: demonstration
     agent = AgentSpec("blue", 1, "aibo-ers7", str(cb1), "demonstrate", {"stats_out": str(out / "agents" / "demonstrate-blue-1.json")})
-    launcher, drv = _phase(out, "demonstration", "demo-train", TRAINED[0], args.seed, 1e6, [agent], log, not args.no_record)
+    launcher, drv = _phase(out, "demonstration", "demo-train", TRAINED[0], args.seed, 1e6, [agent], log, not args.no_record,
+                           not args.no_pin_cpus)
     train_eps: list[Episode] = []
     sim_s = 0.0
     try:
@@ -415,7 +417,8 @@ def main(args: argparse.Namespace) -> int:
 
     # ---- phase 2: autonomous episodes with learning by own experience
     agent = AgentSpec("blue", 1, "aibo-ers7", str(cb1), "learn", {"stats_out": str(out / "agents" / "learn-blue-1.json")})
-    launcher, drv = _phase(out, "autonomous", "demo-play", TRAINED[0], args.seed + 1, 1e6, [agent], log, not args.no_record)
+    launcher, drv = _phase(out, "autonomous", "demo-play", TRAINED[0], args.seed + 1, 1e6, [agent], log, not args.no_record,
+                           not args.no_pin_cpus)
     play_eps: list[Episode] = []
     try:
         scen = TRAINED + UNTRAINED
@@ -442,7 +445,8 @@ def main(args: argparse.Namespace) -> int:
     for n in (1, 2, 3):
         agents.append(AgentSpec("red", n, "aibo-ers7", None, "expert", {"stats_out": str(out / "agents" / f"match-red-{n}.json")}))
     # the field server runs a little longer than the match so that its statistics can still be asked
-    launcher, drv = _phase(out, "match", "demo-match", "match_3v3", args.seed + 2, args.match_s + MATCH_SLACK_S, agents, log, not args.no_record)
+    launcher, drv = _phase(out, "match", "demo-match", "match_3v3", args.seed + 2, args.match_s + MATCH_SLACK_S, agents, log, not args.no_record,
+                           not args.no_pin_cpus)
     try:
         last, t = -1, None
         next_report = 10.0

@@ -64,6 +64,7 @@ from team_runtime.signing import new_key_file
 from team_runtime.specs import SpecError, load_pitch, load_robot
 
 from . import outdir
+from .cli import CPU_ENV
 
 GRACE_S = 3.0  #: wall seconds a process has to end after SIGTERM before SIGKILL (all end within 5 s)
 RECORDER_FINISH_S = 1.5  #: wall seconds the recorder may take to finish its file after the field ended
@@ -323,9 +324,11 @@ class Launcher:
 
     def __init__(self, spec: MatchSpec, *, log_level: str = "WARNING", stdout: Any = None, record: Path | None = None,
                  stats_dir: Path | None = None, log: Any = None, credentials: str | Path | None = None,
-                 tls: str | Path | None = None):
+                 tls: str | Path | None = None, pin_cpus: bool = True):
         """``record``: MCAP file the match is recorded into (None: no recorder); ``stats_dir``: agents' stats files;
-        ``credentials``: a folder of :func:`team_runtime.security.generate_credentials` (None: no security)."""
+        ``credentials``: a folder of :func:`team_runtime.security.generate_credentials` (None: no security);
+        ``pin_cpus``: each process runs on one CPU, the processes dealt round the CPUs this one may use in the
+        order they start (:meth:`child_env`; a restarted agent keeps its CPU)."""
         self.spec = spec
         self.record = record
         self.stats_dir = stats_dir
@@ -345,15 +348,33 @@ class Launcher:
         self._stop = threading.Event()
         self.log = log or (lambda line: print(line, file=sys.stderr, flush=True))
         self.key_file: str | None = None  #: the run's signing key (team_runtime.signing), while the run lasts
+        self._cpus = sorted(os.sched_getaffinity(0)) if pin_cpus and hasattr(os, "sched_getaffinity") else []
+        self.cpu_of: dict[str, int] = {}  #: name -> the CPU its process runs on (pinned processes only)
+
+    def child_env(self, name: str) -> dict[str, str]:
+        """The environment of the process ``name``: it ends if we die (``TEAM_RUNTIME_PARENT``,
+        :mod:`team_runtime.apps.cli`); string hashing is fixed, so that no iteration order over a set or dict
+        of names differs between two runs of one seed (Python randomizes it per process otherwise); and,
+        when pinning, its CPU (``TEAM_RUNTIME_CPU``): the next one round the allowed CPUs, or its own again.
+
+        Pinning: a match's processes wake each other every tick, and a process that stays on one CPU keeps
+        its caches; in lockstep on two cores the 3 v 3 ran about 10 % and the 5 v 5 about 14 % faster, the
+        agents' brain step p99 fell from about 2 ms to 1.2 ms (docs/benchmarks.md "Pinned processes").
+        """
+        env = {**os.environ, "TEAM_RUNTIME_PARENT": str(os.getpid()), "PYTHONHASHSEED": HASH_SEED}
+        env.pop(CPU_ENV, None)
+        if self._cpus:
+            cpu = self.cpu_of.get(name)
+            if cpu is None:
+                cpu = self.cpu_of[name] = self._cpus[len(self.cpu_of) % len(self._cpus)]
+            env[CPU_ENV] = str(cpu)
+        return env
 
     def _start(self, name: str, cmd: list[str]) -> subprocess.Popen:
         """Start a process in the match's own process group (the field server's, which it leads)."""
         group = 0 if self._pgid is None else self._pgid
-        # it ends if we die (team_runtime.apps.cli); string hashing is fixed, so that no iteration order over a
-        # set or dict of names differs between two runs of one seed (Python randomizes it per process otherwise)
-        env = {**os.environ, "TEAM_RUNTIME_PARENT": str(os.getpid()), "PYTHONHASHSEED": HASH_SEED}
         p = subprocess.Popen(cmd + ["--log-level", self.log_level], stdin=subprocess.DEVNULL, stdout=self.stdout,
-                             process_group=group, env=env)
+                             process_group=group, env=self.child_env(name))
         if self._pgid is None:
             self._pgid = p.pid
         self.procs[name] = p
@@ -505,6 +526,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-record", action="store_true", help="do not record the match into <out>/<field>.mcap")
     p.add_argument("--quiet", action="store_true", help="no progress lines while the match runs (the result is still printed)")
     p.add_argument("--insecure", action="store_true", help="no authentication or access control (overrides [security].enabled)")
+    p.add_argument("--no-pin-cpus", action="store_true", help="let the system place the processes (default: each on one CPU, dealt round)")
 
 
 def prepare_security(spec: MatchSpec, out: Path, insecure: bool) -> tuple[Path | None, str | None]:
@@ -639,7 +661,8 @@ def main(args: argparse.Namespace) -> int:
     out = outdir.prepare(args.out if args.out else spec.source.parent / f"out-{spec.field}", "launch", LAUNCH_OWNED)
     record = None if args.no_record else fresh_path(out / f"{spec.field}.mcap")
     creds, tls = prepare_security(spec, out, args.insecure)
-    launcher = Launcher(spec, log_level=args.child_log_level, record=record, stats_dir=out / "agents", credentials=creds, tls=tls)
+    launcher = Launcher(spec, log_level=args.child_log_level, record=record, stats_dir=out / "agents", credentials=creds, tls=tls,
+                        pin_cpus=not args.no_pin_cpus)
     signal.signal(signal.SIGTERM, launcher.request_stop)
     signal.signal(signal.SIGINT, launcher.request_stop)
     secured = f"users from {launcher.credentials}" if launcher.credentials else "no authentication"

@@ -105,3 +105,73 @@ def test_launch_prints_progress_and_writes_the_summary_with_the_table(tmp_path):
 
     rec = Recording(out / "lt.mcap")  # recorded by default, a valid file
     assert "rc/lt/truth" in rec.keys and "rc/lt/robot/blue/1/cmd" in rec.keys
+
+
+def _affinities(pid: int) -> set[frozenset[int]]:
+    """The CPU sets of every thread of process ``pid``."""
+    import os
+
+    out = set()
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            out.add(frozenset(os.sched_getaffinity(int(tid))))
+        except ProcessLookupError:  # a thread that just ended
+            pass
+    return out
+
+
+def test_child_env_deals_the_cpus_round_and_a_restart_keeps_its_cpu(tmp_path, monkeypatch):
+    import os
+
+    from team_runtime.apps.cli import CPU_ENV
+    from team_runtime.apps.launcher import Launcher
+
+    spec = load_match(write(tmp_path, MATCH.format(duration=3, mode="learn")))
+    monkeypatch.setenv(CPU_ENV, "99")  # an inherited value is never passed on
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {1, 3, 5})
+    pinned = Launcher(spec)
+    cpus = [pinned.child_env(n)[CPU_ENV] for n in ("field server", "recorder", "agent blue/1", "agent red/1")]
+    assert cpus == ["1", "3", "5", "1"]
+    assert pinned.child_env("agent blue/1")[CPU_ENV] == "5"  # restarted: the same CPU
+    env = pinned.child_env("agent red/1")
+    assert env["PYTHONHASHSEED"] and env["TEAM_RUNTIME_PARENT"] == str(os.getpid())
+    assert CPU_ENV not in Launcher(spec, pin_cpus=False).child_env("field server")
+
+
+def test_a_process_runs_with_all_its_threads_on_its_cpu_and_a_bad_cpu_is_ignored():
+    import os
+
+    from team_runtime.apps.cli import CPU_ENV
+
+    probe = ("import os, threading; from team_runtime.apps.cli import pin_to_cpu; pin_to_cpu(); got = []; "
+             "t = threading.Thread(target=lambda: got.append(sorted(os.sched_getaffinity(0)))); t.start(); t.join(); "
+             "print(sorted(os.sched_getaffinity(0)), got[0])")
+    allowed = sorted(os.sched_getaffinity(0))
+    for want, expect in ((str(allowed[-1]), f"[{allowed[-1]}] [{allowed[-1]}]"), ("x", f"{allowed} {allowed}"),
+                         ("100000", f"{allowed} {allowed}")):
+        r = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True, text=True, timeout=60,
+                           env={**os.environ, CPU_ENV: want}, stdin=subprocess.DEVNULL)
+        assert r.returncode == 0, r.stderr
+        assert r.stdout.strip() == expect
+        assert (f"{CPU_ENV}={want!r} ignored" in r.stderr) == (want != str(allowed[-1]))
+
+
+def test_a_launched_match_runs_each_process_on_its_own_dealt_cpu(tmp_path):
+    import os
+    import time
+
+    from team_runtime.apps.launcher import Launcher
+
+    spec = load_match(write(tmp_path, MATCH.format(duration=100000, mode="play")))  # runs until stopped
+    allowed = sorted(os.sched_getaffinity(0))
+    launcher = Launcher(spec, log_level="WARNING")
+    launcher.start()
+    try:
+        time.sleep(3.0)  # the processes are up and have started their threads (Zenoh's among them)
+        assert set(launcher.cpu_of) == set(launcher.procs)
+        for name, p in launcher.procs.items():
+            assert p.poll() is None, name
+            assert _affinities(p.pid) == {frozenset({launcher.cpu_of[name]})}, name
+        assert [launcher.cpu_of[n] for n in launcher.procs] == [allowed[i % len(allowed)] for i in range(len(launcher.procs))]
+    finally:
+        launcher.stop_all()
