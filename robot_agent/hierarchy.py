@@ -255,6 +255,10 @@ class ReactiveModule:
         self.layout = decl.layout
         self.requires, self.provides = decl.requires, decl.provides
         self.name = decl.name
+        target = self.layout.target
+        #: the slots whose object makes the module active: its target's (by slot name or kind), else any slot
+        self._active_slots: frozenset[str] | None = None if target is None else frozenset(
+            s.name for s in self.layout.slots if s.name == target or s.kind == target)
         self.retrieve_s: deque = deque(maxlen=LATENCY_WINDOW)  #: wall time of each retrieval, s (the newest, for latency reports)
         self.retrievals = 0  #: retrievals so far (all of them, unlike the bounded latency window)
         #: Eq. 2 on (default); off, the module answers the closest case's motion unchanged (paper 1 §4.2 Fig. 11:
@@ -269,12 +273,8 @@ class ReactiveModule:
 
     def step(self, p: Perception, scene: CameraScene | None = None) -> ReactiveOutput:
         inst = self.instance(p, scene)
-        present = {slot for slot, _ in inst.objects}
-        target = self.layout.target
-        if target is not None:
-            active = any(s.name in present for s in self.layout.slots if s.name == target or s.kind == target)
-        else:
-            active = bool(present)
+        wanted = self._active_slots
+        active = bool(inst.objects) if wanted is None else any(slot in wanted for slot, _ in inst.objects)
         if not active:  # nothing of its own in view: it does not vote (combine), so nothing to retrieve or adapt
             return ReactiveOutput(self.name, False, inst, None, _IDLE, _IDLE.motion)
         if len(self.casebase):
@@ -312,11 +312,15 @@ class HigherModule:
         #: the last retrieval, (casebase revision, scalars, result): the situation repeats frame after frame,
         #: and the same instance against the same cases retrieves the same case
         self._last: tuple[int, tuple, RetrievalResult | None] | None = None
+        self._active_names: dict[str, str] = {}  #: module -> its "active_<module>" scalar's name
 
     def step(self, lower: tuple[ReactiveOutput, ...], situation: Mapping[str, float]) -> HigherOutput:
-        scalars = {s: 0.0 for s in self.layout.scalars}
+        scalars = dict.fromkeys(self.layout.scalars, 0.0)
+        names = self._active_names
         for o in lower:
-            key = f"active_{o.module}"
+            key = names.get(o.module)
+            if key is None:
+                key = names[o.module] = f"active_{o.module}"
             if key in scalars:
                 scalars[key] = 1.0 if o.active else 0.0
         for k, v in situation.items():
@@ -397,18 +401,20 @@ def combine(lower: tuple[ReactiveOutput, ...], higher: HigherOutput) -> Decision
     (its objects are not in view) does not vote.  With no active weighted
     module the motion is null (the agent then searches).
     """
-    used = {o.module: float(higher.weights.get(o.module, 0.0)) for o in lower if o.active}
-    used = {k: w for k, w in used.items() if w > 0.0}
+    weights = higher.weights
+    used = {o.module: w for o in lower if o.active and (w := float(weights.get(o.module, 0.0))) > 0.0}
     total = sum(used.values())
     if total <= 0.0:
         return Decision(MotionVector(), higher.behaviour, "", lower, higher, {})
-    acc = [0.0, 0.0, 0.0]
+    a0 = a1 = a2 = 0.0
     for o in lower:
         w = used.get(o.module, 0.0)
         if w:
-            for i, c in enumerate(o.motion.as_tuple()):
-                acc[i] += w * c
-    motion = MotionVector.clipped(*(a / total for a in acc))
+            c0, c1, c2 = o.motion.as_tuple()
+            a0 += w * c0
+            a1 += w * c1
+            a2 += w * c2
+    motion = MotionVector.clipped(a0 / total, a1 / total, a2 / total)
     dominant = max(used, key=lambda k: (used[k], k))
     return Decision(motion, higher.behaviour, dominant, lower, higher, used)
 

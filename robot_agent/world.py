@@ -690,7 +690,7 @@ class World:
             team=self.team,
             number=self.number,
             pose=pose,
-            pose_cov=tuple(tuple(float(v) for v in row) for row in P),
+            pose_cov=tuple((float(a), float(b), float(c)) for a, b, c in P),
             ball=own if own is not None else self._mate_ball(),
             own_ball=own,
             mates=tuple(mates),
