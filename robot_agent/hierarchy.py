@@ -259,6 +259,9 @@ class ReactiveModule:
         #: the slots whose object makes the module active: its target's (by slot name or kind), else any slot
         self._active_slots: frozenset[str] | None = None if target is None else frozenset(
             s.name for s in self.layout.slots if s.name == target or s.kind == target)
+        #: the object kinds those slots hold: with none of them in the frame the module cannot be active
+        self._active_kinds: tuple[str, ...] = tuple(dict.fromkeys(
+            s.kind for s in self.layout.slots if self._active_slots is None or s.name in self._active_slots))
         self.retrieve_s: deque = deque(maxlen=LATENCY_WINDOW)  #: wall time of each retrieval, s (the newest, for latency reports)
         self.retrievals = 0  #: retrievals so far (all of them, unlike the bounded latency window)
         #: Eq. 2 on (default); off, the module answers the closest case's motion unchanged (paper 1 §4.2 Fig. 11:
@@ -272,6 +275,13 @@ class ReactiveModule:
         return self.layout.instance_from_scene(scene, ROLES)
 
     def step(self, p: Perception, scene: CameraScene | None = None) -> ReactiveOutput:
+        if scene is None:
+            scene = CameraScene.of(p.objects, p.head_pan, p.head_nod, self.robot.head)
+        by_kind = scene.by_kind
+        if not any(by_kind.get(k) for k in self._active_kinds):
+            # nothing of the kinds that make it active is in the frame: inactive without building its instance
+            # (an inactive module's output carries an instance of no objects; nothing reads it)
+            return ReactiveOutput(self.name, False, InputInstance.unchecked((), scene.pan, scene.nod), None, _IDLE, _IDLE.motion)
         inst = self.instance(p, scene)
         wanted = self._active_slots
         active = bool(inst.objects) if wanted is None else any(slot in wanted for slot, _ in inst.objects)

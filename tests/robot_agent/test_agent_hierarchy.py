@@ -199,3 +199,22 @@ def test_a_module_with_nothing_in_view_neither_retrieves_nor_votes():
     assert out.motion == MotionVector()
     seek = h.module("seek_ball").step(perception(BALL_LEFT))
     assert seek.active and seek.retrieval is not None
+
+
+def test_a_module_whose_target_kind_is_not_in_the_frame_is_inactive_without_building_its_instance(monkeypatch):
+    """No object of the kinds that make a module active: the same inactive answer, and its instance is not built;
+    with such an object in the frame (here the own goal, which the opponent-goal slot does not take) it is built."""
+    h = hand_made()
+    goal = h.module("go_to_goal")
+    built = []
+    real = goal.layout.instance_from_scene
+    monkeypatch.setattr(type(goal.layout), "instance_from_scene",
+                        lambda self, scene, roles=None, scalars=None: built.append(self.name) or real(scene, roles, scalars))
+    out = goal.step(perception(BALL_LEFT))  # no goal at all in view
+    assert not out.active and out.retrieval is None and out.motion == MotionVector() and out.instance.objects == ()
+    assert built == []
+    own_goal = CameraObject(ObjectKind.GOAL, 0.5, 0.4, 0.1, tag="goal_own")
+    out = goal.step(perception(BALL_LEFT, own_goal))
+    assert not out.active and built == ["go_to_goal"]  # a goal in view, but not its target: decided on the instance
+    out = goal.step(perception(BALL_LEFT, GOAL_AHEAD))
+    assert out.active and built == ["go_to_goal", "go_to_goal"]
