@@ -274,6 +274,9 @@ class ReactiveModule:
             scene = CameraScene.of(p.objects, p.head_pan, p.head_nod, self.robot.head)
         return self.layout.instance_from_scene(scene, ROLES)
 
+    def _inactive(self, inst: InputInstance) -> ReactiveOutput:
+        return ReactiveOutput(self.name, False, inst, None, _IDLE, _IDLE.motion)
+
     def step(self, p: Perception, scene: CameraScene | None = None) -> ReactiveOutput:
         if scene is None:
             scene = CameraScene.of(p.objects, p.head_pan, p.head_nod, self.robot.head)
@@ -281,12 +284,12 @@ class ReactiveModule:
         if not any(by_kind.get(k) for k in self._active_kinds):
             # nothing of the kinds that make it active is in the frame: inactive without building its instance
             # (an inactive module's output carries an instance of no objects; nothing reads it)
-            return ReactiveOutput(self.name, False, InputInstance.unchecked((), scene.pan, scene.nod), None, _IDLE, _IDLE.motion)
+            return self._inactive(InputInstance.unchecked((), scene.pan, scene.nod))
         inst = self.instance(p, scene)
         wanted = self._active_slots
         active = bool(inst.objects) if wanted is None else any(slot in wanted for slot, _ in inst.objects)
         if not active:  # nothing of its own in view: it does not vote (combine), so nothing to retrieve or adapt
-            return ReactiveOutput(self.name, False, inst, None, _IDLE, _IDLE.motion)
+            return self._inactive(inst)
         if len(self.casebase):
             t0 = time.perf_counter()
             res = self.casebase.retrieve(inst)
@@ -322,16 +325,15 @@ class HigherModule:
         #: the last retrieval, (casebase revision, scalars, result): the situation repeats frame after frame,
         #: and the same instance against the same cases retrieves the same case
         self._last: tuple[int, tuple, RetrievalResult | None] | None = None
-        self._active_names: dict[str, str] = {}  #: module -> its "active_<module>" scalar's name
+        #: module -> its "active_<module>" scalar (only the modules the layout has such a scalar for)
+        self._active_names = {n[len("active_"):]: n for n in self.layout.scalars if n.startswith("active_")}
 
     def step(self, lower: tuple[ReactiveOutput, ...], situation: Mapping[str, float]) -> HigherOutput:
         scalars = dict.fromkeys(self.layout.scalars, 0.0)
         names = self._active_names
         for o in lower:
             key = names.get(o.module)
-            if key is None:
-                key = names[o.module] = f"active_{o.module}"
-            if key in scalars:
+            if key is not None:
                 scalars[key] = 1.0 if o.active else 0.0
         for k, v in situation.items():
             if k in scalars:

@@ -279,7 +279,7 @@ bus.close()
 
 
 def test_zenoh_runs_on_one_thread_unless_the_user_says_otherwise(procs, free_port):
-    """A bus session hands Zenoh's runtimes to one worker (ZENOH_RUNTIME), which runs fewer OS threads
+    """A bus session hands Zenoh's runtimes to one worker (ZENOH_RUNTIME), which runs fewer threads
     than Zenoh's own defaults ("()"); a ZENOH_RUNTIME of the user's own is kept."""
     from team_runtime.bus import ZENOH_RUNTIME
 

@@ -249,10 +249,15 @@ def compare(first: list[Episode], second: list[Episode], episode_s: float, tie_s
     Beside the mean and its 95 % t interval, the median and a sign test of
     the time differences (one long failed episode dominates the mean).
     """
-    t1, t2 = censored(first, episode_s), censored(second, episode_s)
+    return compare_times([float(e.reached) for e in first], censored(first, episode_s),
+                         [float(e.reached) for e in second], censored(second, episode_s), tie_s)
+
+
+def compare_times(r1: Sequence[float], t1: Sequence[float], r2: Sequence[float], t2: Sequence[float],
+                  tie_s: float) -> dict[str, Any]:
+    """:func:`compare` of paired draws given as reached (0/1) and censored times: second - first."""
     diffs = [b - a for a, b in zip(t1, t2)]
-    return {"reached": paired([float(e.reached) for e in first], [float(e.reached) for e in second]),
-            "time_censored_s": paired(t1, t2), "time_sign_test": sign_test(diffs, tie_s)}
+    return {"reached": paired(r1, r2), "time_censored_s": paired(t1, t2), "time_sign_test": sign_test(diffs, tie_s)}
 
 
 def targets(res: dict[str, Any], within: float) -> dict[str, Any]:
@@ -493,22 +498,18 @@ def pooled_results(runs: list[dict[str, Any]]) -> dict[str, Any]:
     times: dict[str, list[float]] = {c: [] for c in reached}
     for r in runs:
         limit = float(r["config"]["episode_s"])
-        for c in reached:
+        for c, got in reached.items():
             for e in r["results"][c]["per_episode"]:
-                reached[c].append(1.0 if e["reached"] else 0.0)
+                got.append(1.0 if e["reached"] else 0.0)
                 times[c].append(float(e["time_s"]) if e["reached"] else limit)
     res: dict[str, Any] = {}
-    for c in reached:
-        n = len(reached[c])
-        res[c] = {"episodes": n, "reached": int(sum(reached[c])), "reached_share": sum(reached[c]) / n if n else None,
+    for c, got in reached.items():
+        n = len(got)
+        res[c] = {"episodes": n, "reached": int(sum(got)), "reached_share": sum(got) / n if n else None,
                   "time_to_ball_censored_s": mean_ci95(times[c])}
 
-    def compare_pooled(first: str, second: str) -> dict[str, Any]:
-        diffs = [b - a for a, b in zip(times[first], times[second])]
-        return {"reached": paired(reached[first], reached[second]), "time_censored_s": paired(times[first], times[second]),
-                "time_sign_test": sign_test(diffs, tie)}
-
-    res["paired"] = {"a_minus_c": compare_pooled("c", "a"), "b_minus_a": compare_pooled("a", "b")}
+    res["paired"] = {key: compare_times(reached[first], times[first], reached[second], times[second], tie)
+                     for key, (first, second) in (("a_minus_c", ("c", "a")), ("b_minus_a", ("a", "b")))}
     return res
 
 
