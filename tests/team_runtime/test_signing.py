@@ -9,7 +9,15 @@ import pytest
 
 from team_runtime.bus import FakeBus, FakeNetwork
 from team_runtime.node import Node
-from team_runtime.signing import KEY_BYTES, TAG_BYTES, KeyFileError, Signer, load_key_file, new_key_file, signed
+from team_runtime.signing import (
+    KEY_BYTES,
+    TAG_BYTES,
+    KeyFileError,
+    Signer,
+    load_key_file,
+    new_key_file,
+    signed,
+)
 
 
 def test_a_tag_binds_the_key_expression_and_the_payload():
