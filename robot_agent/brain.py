@@ -277,6 +277,8 @@ class AiboBrain:
         self._disc_area = math.pi / (4.0 * math.tan(robot.camera.hfov / 2.0) * math.tan(robot.camera.vfov / 2.0))
         self.hidden_ball = False  #: the last step predicted a ball hidden behind a robot
         self.learners: dict[str, ExperienceLearner] = {}
+        self._episode_end: float | None = None  #: sim time of the newest step of this episode (learn mode)
+        self._nearest_ball = math.inf  #: m, the nearest the ball estimate came this episode (learn mode)
         if mode == "learn":
             for m in self.hierarchy.reactive:
                 if m.decl.learn:
@@ -330,8 +332,20 @@ class AiboBrain:
         if self.world.receive(msg):
             self.counts["mate_messages"] += 1
 
+    def end_episode(self) -> None:
+        """The training episode is over: the learners judge it by the nearest the ball estimate came
+        (:meth:`ExperienceLearner.episode_over`).  Nothing to judge without a step since the last one."""
+        if self._episode_end is None:
+            return
+        for lr in self.learners.values():
+            n = lr.forgotten
+            lr.episode_over(self._episode_end, self._nearest_ball)
+            self.counts["experience.forgotten"] += lr.forgotten - n
+        self._episode_end, self._nearest_ball = None, math.inf
+
     def reset(self) -> None:
-        """A new episode (the field server reset a scenario): forget the short-term state."""
+        """A new episode (the field server reset a scenario): the last one judged, the short-term state forgotten."""
+        self.end_episode()
         self.tracker.reset()
         self.world.reset()
         self.vision.reset()  # the search side must not depend on how many ticks ran before the reset
@@ -485,6 +499,9 @@ class AiboBrain:
         t = clock()
         parts["MotionCommand"].append(t - t1)
         if self.learners:
+            self._episode_end = p.sim_time
+            if not lost:
+                self._nearest_ball = min(self._nearest_ball, math.hypot(ball.x, ball.y))
             executed = normalize_motion(cmd.forward, cmd.strafe, cmd.turn, self.robot)
             for lo in dec.lower:
                 lr = self.learners.get(lo.module)

@@ -28,6 +28,16 @@ measured in ``docs/notes/fig11.md``):
   With ``blame_target_lost`` the same holds when the module's target left
   the view while the module drove (the other failure that abandons a
   candidate).
+* **credit assignment over an episode** (``blame_failed_episode``): a
+  retained case is judged over ``window_s``, but what its motion leads to
+  shows only later (a detour that, continued, loses the ball beside the
+  rival).  The brain tells the learner when a training episode ends
+  (:meth:`ExperienceLearner.episode_over`, with the nearest its ball
+  estimate came); when that never came within ``target_reached_m``, every
+  own-experience case that drove the robot in the episode (retrieved while
+  its module's output was part of the motion, or retained in it) is
+  forgotten in the same way, whichever module it belongs to: the episode's
+  outcome judges the combined behaviour that every module served.
   Demonstrated cases are never blamed: the demonstration is the teacher.
 
 A candidate is abandoned (not retained) when the module goes inactive (its
@@ -73,6 +83,7 @@ class ExperienceEvent:
     case_id: int | None
     reason: str  #: retained, low_eta, no_gain, inactive, collision, reset, forgotten
     case_eta: float | None = None  #: η of the retrieved case's own motion on the same frames (judged candidates)
+    failure: str | None = None  #: what made a forgotten case fail: collision, target_lost or episode
 
 
 class ExperienceLearner:
@@ -102,6 +113,9 @@ class ExperienceLearner:
         #: own-experience cases of the casebase (the only ones credit assignment may forget)
         self.own_ids: set[int] = {c.id for c in casebase if c.provenance is Provenance.OWN_EXPERIENCE and c.id is not None}
         self._recent: deque[tuple[float, int]] = deque()  #: (sim time, case id) of own cases retrieved lately
+        self.judges_episodes = cfg.blame_failed_episode  #: whether an episode that never reached the ball forgets
+        self.target_reached = cfg.target_reached
+        self._episode: dict[int, float] = {}  #: own case id -> when it was last retrieved or retained this episode
 
     @property
     def retained(self) -> int:
@@ -114,29 +128,49 @@ class ExperienceLearner:
     def collided(self, sim_time: float) -> list[int]:
         """The robot collided: abandon the candidate, forget the own cases retrieved within the blame window."""
         self.abandon(sim_time, "collision")
-        return self._blame(sim_time, "a collision")
+        return self._blame(sim_time, "a collision", "collision")
 
     def lost_target(self, sim_time: float) -> list[int]:
         """The module's target left the view while it drove: forget the own cases retrieved within the window."""
         self.abandon(sim_time, "inactive")
-        return self._blame(sim_time, "the target left the view") if self.blame_target_lost else []
+        return self._blame(sim_time, "the target left the view", "target_lost") if self.blame_target_lost else []
 
-    def _blame(self, sim_time: float, what: str) -> list[int]:
+    def episode_over(self, sim_time: float, nearest_ball: float) -> list[int]:
+        """A training episode ended at ``sim_time``; its ball estimate came ``nearest_ball`` m close at best.
+
+        When that is farther than ``target_reached_m`` (the ball never
+        reached), the own cases retrieved or retained in the episode are
+        forgotten (when :attr:`judges_episodes`).  Returns the
+        forgotten ids.
+        """
+        used, self._episode = self._episode, {}
+        self.abandon(sim_time, "reset")
+        if not self.judges_episodes or nearest_ball <= self.target_reached:
+            return []
+        what = f"an episode that never reached the ball (nearest estimate {nearest_ball:.2f} m, reached: {self.target_reached:g} m)"
+        return self._forget(used, sim_time, what, "episode", lambda t: f"own-experience case last used at t = {t:.2f} s in {what}, "
+                                                            f"ended at t = {sim_time:.2f} s")
+
+    def _blame(self, sim_time: float, what: str, failure: str) -> list[int]:
         blamed: dict[int, float] = {}
         for t, cid in self._recent:
             if 0.0 <= sim_time - t <= self.blame_window:
                 blamed[cid] = t  # the latest retrieval of each case
         self._recent.clear()
+        return self._forget(blamed, sim_time, what, failure, lambda t: f"own-experience case retrieved {sim_time - t:.2f} s before "
+                                                              f"{what} at t = {sim_time:.2f} s (blame window {self.blame_window:g} s)")
+
+    def _forget(self, blamed: dict[int, float], sim_time: float, what: str, failure: str, why) -> list[int]:
+        """Forget the own cases of ``blamed`` (case id -> when last used); ``why(t)`` is each one's logged reason."""
         out = []
         for cid, t in sorted(blamed.items()):
             if cid not in self.own_ids:
                 continue
-            reason = (f"own-experience case retrieved {sim_time - t:.2f} s before {what} at t = {sim_time:.2f} s "
-                      f"(blame window {self.blame_window:g} s)")
+            reason = why(t)
             case = self.casebase.forget(cid, reason, sim_time=sim_time, detail={"retrieved_at": t, "failure_at": sim_time, "failure": what})
             self.own_ids.discard(cid)
             out.append(cid)
-            self.events.append(ExperienceEvent(self.module, sim_time, False, case.efficiency or 0.0, cid, "forgotten"))
+            self.events.append(ExperienceEvent(self.module, sim_time, False, case.efficiency or 0.0, cid, "forgotten", failure=failure))
         return out
 
     def abandon(self, sim_time: float, reason: str) -> None:
@@ -151,6 +185,7 @@ class ExperienceLearner:
         event = None
         if out.active and out.retrieval is not None and int(out.retrieval.case_id) in self.own_ids:
             self._recent.append((sim_time, int(out.retrieval.case_id)))
+            self._episode[int(out.retrieval.case_id)] = sim_time
         while self._recent and sim_time - self._recent[0][0] > self.blame_window:
             self._recent.popleft()
         if not out.active:
@@ -184,4 +219,6 @@ class ExperienceLearner:
         d = retain(self.casebase, case, eta)
         if d.retained and d.case_id is not None:
             self.own_ids.add(d.case_id)
+            self._episode[d.case_id] = sim_time
         return ExperienceEvent(self.module, sim_time, d.retained, d.eta, d.case_id, "retained" if d.retained else "low_eta", base)
+

@@ -78,6 +78,8 @@ class RetainFile(Schema):
     improvement_margin: Annotated[float, msgspec.Meta(ge=0.0, le=1.0)]
     blame_window_s: NonNegative
     blame_target_lost: bool
+    blame_failed_episode: bool
+    target_reached_m: Positive
 
 
 class VoteFile(Schema):
@@ -239,6 +241,8 @@ class CbrConfig:
     improvement_margin: float = 0.0  #: η an adapted case must gain over its retrieved case's motion (``[retain]``)
     blame_window: float = 0.0  #: s; own-experience cases retrieved this long before a collision are forgotten
     blame_target_lost: bool = False  #: ... and before the module's target left the view
+    blame_failed_episode: bool = False  #: ... and in a training episode that never reached the ball
+    target_reached: float = 0.0  #: m; the ball estimate this close counts as the episode's ball reached
 
 
 def load_config(path: str | Path | None = None) -> CbrConfig:
@@ -256,6 +260,8 @@ def load_config(path: str | Path | None = None) -> CbrConfig:
         improvement_margin=f.retain.improvement_margin,
         blame_window=f.retain.blame_window_s,
         blame_target_lost=f.retain.blame_target_lost,
+        blame_failed_episode=f.retain.blame_failed_episode,
+        target_reached=f.retain.target_reached_m,
     )
 
 

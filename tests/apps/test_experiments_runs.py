@@ -104,9 +104,12 @@ def test_fig11_quick_result_is_complete_and_sane(tmp_path):
     assert before == [(e["scenario"], e["seed"]) for e in r["results"]["after"]["per_episode"]]
     lr = r["learning"]
     assert len(lr["episodes"]) == r["config"]["learn_episodes"]
-    # credit assignment may forget retained cases again (a failure soon after retrieving them)
-    assert lr["cases_after"] == r["training"]["cases_before"] + lr["retained"] - lr["candidates"].get("forgotten", 0)
-    assert lr["retained"] == lr["candidates"].get("retained", 0)
+    # credit assignment may forget retained cases again (a collision soon after retrieving them, or an
+    # episode that never reached the ball); `retained` counts the own cases the casebase keeps at the end
+    c = lr["candidates"]
+    assert lr["cases_after"] == r["training"]["cases_before"] + c.get("retained", 0) - c.get("forgotten", 0)
+    assert lr["retained"] == c.get("retained", 0) - c.get("forgotten", 0) >= 0
+    assert sum(lr["forgotten_by"].values()) == c.get("forgotten", 0)
     et = lr["eta_terms"]
     assert et["frames"] > 0 and sum(b["frames"] for b in et["by_ball_area"]) == et["frames"]
     assert all(share(et[k]) for k in ("smoothness_mean", "safety_mean", "directness_mean", "eta_above_threshold_share"))

@@ -80,7 +80,9 @@ def test_learning_by_own_experience_retains_and_persists_cases(tmp_path):
     n = len(brain.hierarchy.module("seek_ball").casebase)
     # persisted at once: another reader sees them before the brain closes
     other = Casebase.open(db, "seek_ball")
-    assert len(other) == n and sum(c.provenance is Provenance.OWN_EXPERIENCE for c in other) == retained
+    # (less those forgotten again: an episode that never reached the ball forgets the cases retained in it)
+    kept = retained - brain.learners["seek_ball"].forgotten
+    assert len(other) == n and sum(c.provenance is Provenance.OWN_EXPERIENCE for c in other) == kept >= 1
     other.close()
     brain.close()
 
@@ -149,3 +151,27 @@ def test_each_seen_robot_is_fitted_once_per_frame(monkeypatch):
         sim.step({ME: brain.step(p, sim.state)})
     brain.close()
     assert blobs > 0 and calls == {"brain": blobs, "world": 0}
+
+
+def test_a_learning_brain_judges_each_episode_by_the_nearest_its_ball_estimate_came(monkeypatch):
+    brain = AiboBrain(ROBOT, PITCH, "blue", 1, mode="learn")
+    judged: list[tuple[str, float, float]] = []
+    for lr in brain.learners.values():
+        monkeypatch.setattr(lr, "episode_over", lambda t, d, m=lr.module: judged.append((m, t, d)) or [])
+    sim = FieldSimulation(scenario="p1_ball_alone", seed=1)
+    brain.reset()
+    assert judged == []  # no step since the last judgment: nothing to judge
+    nearest, last = math.inf, None
+    for _ in range(90):
+        p = sim.perceptions()[ME]
+        sim.step({ME: brain.step(p, sim.state)})
+        est = brain.tracker.estimate
+        if est is not None and not est.lost:
+            nearest = min(nearest, math.hypot(est.x, est.y))
+        last = p.sim_time
+    brain.reset()  # the field server starts the next episode: the last one is judged once, by every learner
+    assert sorted(m for m, _, _ in judged) == sorted(brain.learners)
+    assert all(t == last and d == pytest.approx(nearest) for _, t, d in judged) and math.isfinite(nearest)
+    brain.end_episode()
+    assert len(judged) == len(brain.learners)
+    brain.close()

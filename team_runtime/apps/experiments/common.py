@@ -314,7 +314,8 @@ def run_episode(sim, brain, start: Start, noise_seed: int, *, learner: tuple[str
     """Play one episode from ``start`` until the ball is reached or ``max_s`` simulated seconds.
 
     Collision events of the referee that name the learner are counted and
-    passed to the brain (``brain.collided``), as the agent process does.
+    passed to the brain (``brain.collided``), as the agent process does; at
+    the end the brain's learners judge the episode (``brain.end_episode``).
     ``observer(brain, command)``, if given, is called after every brain step.
     """
     place_start(sim, start, noise_seed)
@@ -350,6 +351,8 @@ def run_episode(sim, brain, start: Start, noise_seed: int, *, learner: tuple[str
         if d <= reach_m:
             ep.reached, ep.time_s = True, sim.sim_time
             break
+    if hasattr(brain, "end_episode"):  # a learner judges the episode now, not when the next one starts
+        brain.end_episode()
     return ep
 
 

@@ -24,7 +24,9 @@ set of ``[fig10]``):
 3. Learning by own experience: the brain in ``learn`` mode on fresh draws of
    the same situation (§3.3: novel scenes adapted by the potential field,
    Eq. 2; adapted cases whose efficiency η, Eq. 3-4, passes the threshold
-   retained; a collision abandons the candidate).
+   retained; a collision abandons the candidate; credit assignment forgets
+   the own cases retrieved just before a collision, and those that drove
+   an episode that never reached the ball, :mod:`robot_agent.experience`).
 4. The casebase *after*: the evaluation draws again, same noise seeds, in
    ``play`` mode: a paired before/after comparison.
 
@@ -325,6 +327,7 @@ def run_seed(args: argparse.Namespace) -> int:
                          f"last episode {'reached' if ep.reached else 'not reached'}, {ep.collisions} collisions")
         events = brain.learners["seek_ball"].events
         reasons = Counter(e.reason for e in events)
+        forgotten_by = Counter(e.failure for e in events if e.reason == "forgotten")
         etas = [e.eta for e in events if e.reason in ("retained", "low_eta")]
         learn_stats = brain.stats()
     finally:
@@ -399,7 +402,7 @@ def run_seed(args: argparse.Namespace) -> int:
     rows.append(["cases retained by own experience", "not given", f"{own}", f"of {reasons.get('retained', 0) + reasons.get('low_eta', 0)} judged"])
     print()
     print(table(rows, ["quantity", "paper 1 §4.2, Fig. 11", f"ours (seed {args.seed}, {n_eval} draws)", "range"]))
-    notes = differences(res, reasons, etas, eta_threshold, own, blocking, n_eval, eta_terms)
+    notes = differences(res, reasons, etas, eta_threshold, own, blocking, n_eval, eta_terms, forgotten_by)
     print()
     for n in notes:
         print(f"- {n}")
@@ -413,7 +416,7 @@ def run_seed(args: argparse.Namespace) -> int:
         "training": {"starts": len(starts), "demonstrations": len(tr.episodes), "cases_recorded": tr.recorded,
                      "cases_before": tr.after_vote, "skipped_blocking_draws": skipped},
         "evaluation": {"draws": [s.to_dict() for s in evals], "noise_seeds": noise, "draws_with_rival_on_the_path": blocking},
-        "learning": {"episodes": learning, "candidates": dict(reasons),
+        "learning": {"episodes": learning, "candidates": dict(reasons), "forgotten_by": dict(forgotten_by),
                      "retrieval_distance_percentiles": dict(zip(("p10", "p50", "p90", "p99", "max"),
                                                                 (np.percentile(learn_distances, [10, 50, 90, 99, 100]).tolist()
                                                                  if learn_distances else [None] * 5))), "retained": own, "cases_after": size_after,
@@ -430,7 +433,7 @@ def run_seed(args: argparse.Namespace) -> int:
     return 0
 
 
-def differences(res, reasons, etas, threshold, own, blocking, n_eval, eta_terms=None) -> list[str]:
+def differences(res, reasons, etas, threshold, own, blocking, n_eval, eta_terms=None, forgotten_by=None) -> list[str]:
     b, a = res["before"], res["after"]
     notes = [
         f"{blocking} of {n_eval} evaluation draws have the rival on the learner's straight path to the ball "
@@ -467,10 +470,18 @@ def differences(res, reasons, etas, threshold, own, blocking, n_eval, eta_terms=
             f"the improvement margin above the eta of the retrieved case's own motion on the same frames; judged candidates' "
             f"eta mean {e['mean']:.2f}, max {e['max']:.2f}); {reasons.get('no_gain', 0)} gained nothing over their case, "
             f"{reasons.get('low_eta', 0)} stayed below the threshold, {reasons.get('collision', 0)} were abandoned by a collision, "
-            f"and {reasons.get('forgotten', 0)} retained cases were forgotten again (retrieved shortly before a collision). "
+            f"and {reasons.get('forgotten', 0)} retained cases were forgotten again ({why_forgotten(forgotten_by or {})}). "
             "Eq. 4 is read with sizes as sqrt(area) and directness scaled by the walking speed (robot_agent/cbr/efficiency.py)."
             + terms + " The paper does not publish its threshold.")
     return notes
+
+
+def why_forgotten(by: dict) -> str:
+    """``{"collision": 3, "episode": 2}`` -> "3 retrieved shortly before a collision, 2 used in an episode that never reached the ball"."""
+    what = {"collision": "retrieved shortly before a collision", "target_lost": "driving when the ball left the view",
+            "episode": "used in an episode that never reached the ball"}
+    parts = [f"{n} {what.get(k, k)}" for k, n in sorted(by.items(), key=lambda kv: -kv[1]) if n]
+    return ", ".join(parts) or "none"
 
 
 if __name__ == "__main__":  # pragma: no cover
@@ -479,3 +490,4 @@ if __name__ == "__main__":  # pragma: no cover
     ap = argparse.ArgumentParser(prog="python -m team_runtime.apps.experiments.fig11")
     add_arguments(ap)
     sys.exit(main(ap.parse_args()))
+
