@@ -475,6 +475,7 @@ def main(args: argparse.Namespace) -> int:
     # ---- report
     reached = [e for e in play_eps if e.reached]
     retained = sum(learn_stats.get("brain", {}).get("retained_own_experience", {}).values())
+    forgotten = sum(learn_stats.get("brain", {}).get("forgotten_own_experience", {}).values())
     retained_match = sum(sum(s.get("brain", {}).get("retained_own_experience", {}).values()) for s in match_stats.values())
     rtt = field_stats_play.get("command_rtt_ms", {}) or {}
     summary = {
@@ -488,6 +489,7 @@ def main(args: argparse.Namespace) -> int:
             "mean_time_s": (sum(e.time_s for e in reached) / len(reached)) if reached else None,
             "collisions": sum(e.collisions for e in play_eps),
             "cases_retained_own_experience": retained,
+            "cases_forgotten_own_experience": forgotten,  # by credit assignment, after being retained
             "per_episode": [{"scenario": e.scenario, "seed": e.seed, "reached": e.reached, "time_s": e.time_s, "collisions": e.collisions} for e in play_eps],
         },
         "match": {"simulated_s": args.match_s, "score_blue": score[0], "score_red": score[1], "collisions": match_collisions,
@@ -530,7 +532,8 @@ def _print_summary(s: dict[str, Any]) -> None:
     rows = [
         ("cases recorded by demonstration (4 Hz)", _fmt(d["cases_recorded"])),
         ("cases after discretization + majority vote", _fmt(d["cases_after_vote"])),
-        ("cases retained by own experience (autonomous)", _fmt(a["cases_retained_own_experience"])),
+        ("cases retained by own experience (autonomous)",
+         f"{_fmt(a['cases_retained_own_experience'])}, {_fmt(a.get('cases_forgotten_own_experience'))} forgotten again"),
         ("cases retained by own experience (match, blue)", _fmt(m["cases_retained_own_experience"])),
         ("ball reached (autonomous episodes)", f"{a['reached']}/{a['episodes']} ({_fmt(100 * a['reached_share'] if a['reached_share'] is not None else None, ' %', 0)})"),
         ("mean time to the ball", _fmt(a["mean_time_s"], " s", 1)),

@@ -24,6 +24,8 @@ def test_demo_quick_runs_every_phase_and_writes_its_report(tmp_path):
     d, a, m, lat = s["demonstration"], s["autonomous"], s["match"], s["latency"]
     assert d["cases_recorded"] > 0 and 0 < d["cases_after_vote"] <= d["cases_recorded"]
     assert a["episodes"] == 3 and 0 <= a["reached"] <= 3 and len(a["per_episode"]) == 3
+    assert 0 <= a["cases_forgotten_own_experience"] <= a["cases_retained_own_experience"]  # only what this run retained
+    assert "forgotten again" in r.stdout
     assert m["score_blue"] >= 0 and m["score_red"] >= 0 and m["collisions"] >= 0
     assert 0 < lat["retrieval_ms_p50"] <= lat["retrieval_ms_p99"]
     assert 0 < lat["command_rtt_ms_p50"] <= lat["command_rtt_ms_p99"]
