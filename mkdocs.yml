@@ -35,9 +35,8 @@ nav:
   - Benchmarks: benchmarks.md
   - Design: design.md
 
-# docs/notes/ holds short notes to be merged into the pages; gen_cli.py is the hook below.
+# gen_cli.py is the hook below, not a page.
 exclude_docs: |
-  notes/
   gen_cli.py
 
 validation:

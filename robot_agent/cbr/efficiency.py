@@ -39,7 +39,7 @@ Our reading (the three 1/3 factors are Eq. 3's mean)::
 The gains live in ``cbr.toml`` ``[efficiency]``.  :func:`efficiency_of`
 evaluates Eq. 4 from a case instance and an output motion, with three
 choices where the paper is silent (our design, measured in
-``docs/notes/fig11.md``):
+``docs/papers.md`` (Fig. 11)):
 
 * **size is the object's apparent linear size** ``sqrt(area)`` (normalized
   area -> normalized closeness, proportional to 1/distance; the same proxy

@@ -72,7 +72,7 @@ def test_losing_the_target_forgets_the_own_case_that_drove_just_before():
     cb = Casebase(SB)
     own = cb.add(Case("seek_ball", inst(0.9), Solution.move(0.0, 1.0, 0.0), efficiency=0.8, provenance=Provenance.OWN_EXPERIENCE))
     lr = ExperienceLearner("seek_ball", cb, AIBO)
-    lr.blame_target_lost = True  # off in the shipped cbr.toml (measured, docs/notes/fig11.md)
+    lr.blame_target_lost = True  # off in the shipped cbr.toml (measured, docs/papers.md, Fig. 11)
     lr.step(1.0, output(cb, inst(0.9)), MotionVector(0.0, 1.0, 0.0))
     lr.lost_target(1.4)
     assert own not in cb.ids() and lr.forgotten == 1
