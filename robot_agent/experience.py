@@ -10,8 +10,8 @@ simulated time; the mean η decides: above the retain threshold the case is
 added to the module's casebase — persisted at once when the casebase is
 store-backed (:func:`robot_agent.cbr.retain`).
 
-Two steps where the paper is silent (our design; ``cbr.toml`` ``[retain]``,
-measured in ``docs/notes/fig11.md``):
+Three steps where the paper is silent (our design; ``cbr.toml`` ``[retain]``,
+measured in ``docs/papers.md`` (Fig. 11)):
 
 * **relative judgment**: on the same frames the learner also evaluates η of
   the retrieved case's own, unadapted motion.  The candidate is retained only
