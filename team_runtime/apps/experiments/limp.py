@@ -560,7 +560,7 @@ def over_seeds(args: argparse.Namespace, seeds: list[int]) -> int:
     ]
     for n in notes:
         print(f"- {n}")
-    png = plot_seeds(out, seeds, per_seed, pooled)
+    png = plot_seeds(out, seeds, per_seed, pooled, seed_means)
     summary = {"experiment": NAME, "seeds": seeds, "paper": PAPER, "pooled": pooled, "per_seed": per_seed,
                "over_seed_means": seed_means, "targets": tg, "differences": notes, "plots": [str(png)],
                "runs": [str(out / f"seed-{sd}" / "limp.json") for sd in seeds]}
@@ -569,16 +569,17 @@ def over_seeds(args: argparse.Namespace, seeds: list[int]) -> int:
     return 0
 
 
-def plot_seeds(out: Path, seeds: list[int], per_seed: dict[str, list[dict[str, Any]]], pooled: dict[str, Any]) -> Path:
-    """The paired time differences of each seed and of all draws, with their 95 % intervals."""
+def plot_seeds(out: Path, seeds: list[int], per_seed: dict[str, list[dict[str, Any]]], pooled: dict[str, Any],
+               seed_means: dict[str, Any]) -> Path:
+    """The paired time differences of each seed, of all draws and of the seeds' means, with their 95 % intervals."""
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11.0, 3.8), sharey=True)
-    labels = [f"seed {sd}" for sd in seeds] + ["all draws"]
+    labels = [f"seed {sd}" for sd in seeds] + ["all draws", "seeds' means"]
     for ax, (key, title) in zip(axes, (("a_minus_c", "(a) - (c): limping robot, own cases vs sound robot"),
                                        ("b_minus_a", "(b) - (a): sound robot's cases vs own, limping robot"))):
-        stats = [p["time_censored_s"] for p in per_seed[key]] + [pooled["paired"][key]["time_censored_s"]]
+        stats = [p["time_censored_s"] for p in per_seed[key]] + [pooled["paired"][key]["time_censored_s"], seed_means[key]]
         for y, st in enumerate(stats):
-            color = "k" if y == len(stats) - 1 else "tab:blue"
+            color = "k" if y >= len(seeds) else "tab:blue"
             ci = st.get("ci95")
             if ci:
                 ax.plot(ci, [y, y], color=color, lw=2)
