@@ -245,6 +245,8 @@ RANGE_CASES = [
      "[robots #1]: x: range [0.5, -2.3] must be finite with lo <= hi"),
     ("cbr", "robot_agent/cbr/config/cbr.toml", "distance_full = 0.06", "distance_full = 0.005",
      "[adapt]: distance_full must be > distance_exact"),
+    ("cbr", "robot_agent/cbr/config/cbr.toml", "target_reached_m = 0.36", "target_reached_m = -0.36",
+     "[retain].target_reached_m = -0.36: must be float > 0.0"),
     ("discretization", "robot_agent/cbr/config/discretization.toml", "clipped = [0.5]", "clipped = [0.5, 0.25]",
      "[coarse]: clipped edges must be strictly increasing"),
     ("behaviours", "robot_agent/cbr/config/behaviours.toml", "area_max = { ball = 0.25,", "area_max = { ball = 1.5,",
