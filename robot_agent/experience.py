@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from team_runtime.specs import RobotSpec
@@ -113,7 +114,8 @@ class ExperienceLearner:
         #: own-experience cases of the casebase (the only ones credit assignment may forget)
         self.own_ids: set[int] = {c.id for c in casebase if c.provenance is Provenance.OWN_EXPERIENCE and c.id is not None}
         self._recent: deque[tuple[float, int]] = deque()  #: (sim time, case id) of own cases retrieved lately
-        self.judges_episodes = cfg.blame_failed_episode  #: whether an episode that never reached the ball forgets
+        #: whether an episode that never reached the ball forgets the own cases that drove the robot in it
+        self.judges_episodes = cfg.blame_failed_episode
         self.target_reached = cfg.target_reached
         self._episode: dict[int, float] = {}  #: own case id -> when it was last retrieved or retained this episode
 
@@ -148,8 +150,11 @@ class ExperienceLearner:
         if not self.judges_episodes or nearest_ball <= self.target_reached:
             return []
         what = f"an episode that never reached the ball (nearest estimate {nearest_ball:.2f} m, reached: {self.target_reached:g} m)"
-        return self._forget(used, sim_time, what, "episode", lambda t: f"own-experience case last used at t = {t:.2f} s in {what}, "
-                                                            f"ended at t = {sim_time:.2f} s")
+
+        def why(t: float) -> str:
+            return f"own-experience case last used at t = {t:.2f} s in {what}, ended at t = {sim_time:.2f} s"
+
+        return self._forget(used, sim_time, what, "episode", why)
 
     def _blame(self, sim_time: float, what: str, failure: str) -> list[int]:
         blamed: dict[int, float] = {}
@@ -157,10 +162,14 @@ class ExperienceLearner:
             if 0.0 <= sim_time - t <= self.blame_window:
                 blamed[cid] = t  # the latest retrieval of each case
         self._recent.clear()
-        return self._forget(blamed, sim_time, what, failure, lambda t: f"own-experience case retrieved {sim_time - t:.2f} s before "
-                                                              f"{what} at t = {sim_time:.2f} s (blame window {self.blame_window:g} s)")
 
-    def _forget(self, blamed: dict[int, float], sim_time: float, what: str, failure: str, why) -> list[int]:
+        def why(t: float) -> str:
+            return (f"own-experience case retrieved {sim_time - t:.2f} s before {what} at t = {sim_time:.2f} s "
+                    f"(blame window {self.blame_window:g} s)")
+
+        return self._forget(blamed, sim_time, what, failure, why)
+
+    def _forget(self, blamed: dict[int, float], sim_time: float, what: str, failure: str, why: Callable[[float], str]) -> list[int]:
         """Forget the own cases of ``blamed`` (case id -> when last used); ``why(t)`` is each one's logged reason."""
         out = []
         for cid, t in sorted(blamed.items()):
@@ -221,4 +230,3 @@ class ExperienceLearner:
             self.own_ids.add(d.case_id)
             self._episode[d.case_id] = sim_time
         return ExperienceEvent(self.module, sim_time, d.retained, d.eta, d.case_id, "retained" if d.retained else "low_eta", base)
-

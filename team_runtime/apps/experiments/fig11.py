@@ -490,4 +490,3 @@ if __name__ == "__main__":  # pragma: no cover
     ap = argparse.ArgumentParser(prog="python -m team_runtime.apps.experiments.fig11")
     add_arguments(ap)
     sys.exit(main(ap.parse_args()))
-
