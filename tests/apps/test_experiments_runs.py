@@ -128,6 +128,16 @@ def test_fig11_pools_paired_statistics_over_seeds(tmp_path):
     assert c["paired_change"]["n"] == 2 and c["paired_change"]["ci95"] is not None
     assert r["reached"]["before"] == [x["before"]["reached"] for x in per]
     assert png_ok(str(tmp_path / "fig11_seeds.png"))
+    # the issue's targets, judged again from the seeds' own results (thresholds: experiments.toml [fig11])
+    t, runs = r["targets"], [json.loads((tmp_path / f"seed_{s}" / "fig11.json").read_text()) for s in (5, 6)]
+    before = sum(sum(e["collisions"] for e in x["before"]["per_episode"]) for x in per)
+    after = sum(sum(e["collisions"] for e in x["after"]["per_episode"]) for x in per)
+    assert t["collisions_after_at_most_ratio_of_before"] == (before > 0 and after / before <= 0.6)
+    assert t["reached_after_not_below_before_every_seed"] == all(x["after"]["reached"] >= x["before"]["reached"] for x in per)
+    shares = [x["after"]["own_experience_retrieval_share"]["mean"] or 0.0 for x in per]
+    assert t["own_cases_answering_per_seed"] == [u["learning"]["retained"] >= 2 and sh >= 0.10 for u, sh in zip(runs, shares)]
+    assert t["all_met"] == all(t[k] for k in ("collisions_after_at_most_ratio_of_before", "reached_after_not_below_before_every_seed",
+                                              "time_to_ball_not_longer", "own_cases_answering_every_seed"))
 
 
 def test_growth_quick_result_is_complete_and_sane(tmp_path):

@@ -161,6 +161,11 @@ def main(args: argparse.Namespace) -> int:
     if not seeds or len(set(seeds)) != len(seeds):
         print("experiment fig11: --seeds needs distinct seeds")
         return 2
+    try:
+        cfg = load_config(NAME, args.config)
+    except ExperimentError as exc:
+        print(f"experiment fig11: {exc}")
+        return 2
     out = Path(args.out)
     runs = []
     for sd in seeds:
@@ -171,10 +176,27 @@ def main(args: argparse.Namespace) -> int:
         import json
 
         runs.append(json.loads((out / f"seed_{sd}" / "fig11.json").read_text()))
-    return pool(out, runs)
+    return pool(out, runs, cfg)
 
 
-def pool(out: Path, runs: list[dict[str, Any]]) -> int:
+def targets(res: dict[str, Any], cfg: dict[str, Any]) -> dict[str, Any]:
+    """Issue 10's Fig. 11 targets judged on the pooled results (``experiments.toml`` ``[fig11]`` target_*)."""
+    ratio = res["collisions_per_episode"]["pooled_ratio"]
+    own, share = res["own_experience"]["retained"], res["own_experience"]["after_retrieval_share_per_seed"]
+    n_own, min_share = int(cfg["target_own_cases"]), float(cfg["target_own_share"])
+    own_ok = [k >= n_own and sh >= min_share for k, sh in zip(own, share)]
+    out = {
+        "collisions_after_at_most_ratio_of_before": ratio is not None and ratio <= float(cfg["target_collision_ratio"]),
+        "reached_after_not_below_before_every_seed": res["reached"]["after_not_below_before_every_seed"],
+        "time_to_ball_not_longer": res["time_to_ball_censored_s"]["paired_change"]["mean"] <= 0.0,
+        "own_cases_answering_every_seed": all(own_ok),
+        "own_cases_answering_per_seed": own_ok,
+    }
+    out["all_met"] = all(v for k, v in out.items() if k != "own_cases_answering_per_seed")
+    return out
+
+
+def pool(out: Path, runs: list[dict[str, Any]], cfg: dict[str, Any]) -> int:
     """Paired statistics over seeds (each seed: the same draws and noise before and after)."""
     def per(phase: str, f) -> list[float]:
         return [f(r["results"][phase]) for r in runs]
@@ -200,8 +222,10 @@ def pool(out: Path, runs: list[dict[str, Any]]) -> int:
         "reached": {"before": reach_b, "after": reach_a, "paired_change": paired(reach_b, reach_a),
                     "after_not_below_before_every_seed": all(a >= b for a, b in zip(reach_a, reach_b))},
         "time_to_ball_censored_s": {"before": mean_ci95(tcen_b), "after": mean_ci95(tcen_a), "paired_change": paired(tcen_b, tcen_a)},
-        "own_experience": {"retained": own, "forgotten": forgotten, "after_retrieval_share": mean_ci95(share)},
+        "own_experience": {"retained": own, "forgotten": forgotten, "after_retrieval_share": mean_ci95(share),
+                           "after_retrieval_share_per_seed": share},
     }
+    tg = res["targets"] = targets(res, cfg)
     rows = []
     cp = res["collisions_per_episode"]
     def ci(m):
@@ -218,6 +242,16 @@ def pool(out: Path, runs: list[dict[str, Any]]) -> int:
     rows.append(["share of after-retrievals answered by them", "not given", ci(res["own_experience"]["after_retrieval_share"])])
     print()
     print(table(rows, ["over seeds " + ",".join(map(str, res["seeds"])) + " (mean [95 % CI])", "paper 1 §4.2, Fig. 11", "ours"]))
+    verdict = {True: "met", False: "NOT MET"}
+    per_seed = ", ".join(f"seed {r['seed']}: {verdict[ok]}" for r, ok in zip(runs, tg["own_cases_answering_per_seed"]))
+    print()
+    print(f"targets (issue 10; experiments.toml [fig11] target_*):\n"
+          f"  pooled collisions after <= {float(cfg['target_collision_ratio']):g} of before: {verdict[tg['collisions_after_at_most_ratio_of_before']]}\n"
+          f"  reached after >= before on every seed: {verdict[tg['reached_after_not_below_before_every_seed']]}\n"
+          f"  time to the ball not longer (paired mean): {verdict[tg['time_to_ball_not_longer']]}\n"
+          f"  >= {int(cfg['target_own_cases'])} own cases answering >= {float(cfg['target_own_share']):.0%} of the after-retrievals "
+          f"on every seed: {verdict[tg['own_cases_answering_every_seed']]} "
+          f"({per_seed})")
     plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13.0, 4.2))
     idx = np.arange(len(runs))

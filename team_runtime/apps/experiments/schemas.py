@@ -8,7 +8,7 @@ Units are in the key names.
 
 from __future__ import annotations
 
-from team_runtime.config import NonNegative, Positive, PositiveInt, Schema
+from team_runtime.config import Fraction, NonNegative, Positive, PositiveInt, Schema
 
 Situations = list[tuple[str, int]]  #: (scenario name, number of situations)
 
@@ -42,6 +42,9 @@ class Fig11File(Schema):
     learn_episodes: PositiveInt
     eval_seeds: PositiveInt
     episode_s: Positive
+    target_collision_ratio: Positive  #: target: pooled collisions after / before at most this
+    target_own_cases: PositiveInt  #: target: own-experience cases kept, on every seed, at least
+    target_own_share: Fraction  #: ... answering at least this share of the after-retrievals
     quick_learn_episodes: PositiveInt | None = None
     quick_eval_seeds: PositiveInt | None = None
     quick_episode_s: Positive | None = None
