@@ -134,6 +134,9 @@ def test_fig11_pools_paired_statistics_over_seeds(tmp_path):
     after = sum(sum(e["collisions"] for e in x["after"]["per_episode"]) for x in per)
     assert t["collisions_after_at_most_ratio_of_before"] == (before > 0 and after / before <= 0.6)
     assert t["reached_after_not_below_before_every_seed"] == all(x["after"]["reached"] >= x["before"]["reached"] for x in per)
+    tb, ta = ([x[ph]["time_to_ball_censored_s"]["mean"] for x in per] for ph in ("before", "after"))
+    d = sum(a - b for a, b in zip(ta, tb)) / len(ta)  # the paired mean change
+    assert t["time_to_ball_not_longer"] == (d <= 0.0) or abs(d) < 1e-9  # (a tie may round either way)
     shares = [x["after"]["own_experience_retrieval_share"]["mean"] or 0.0 for x in per]
     assert t["own_cases_answering_per_seed"] == [u["learning"]["retained"] >= 2 and sh >= 0.10 for u, sh in zip(runs, shares)]
     assert t["all_met"] == all(t[k] for k in ("collisions_after_at_most_ratio_of_before", "reached_after_not_below_before_every_seed",
