@@ -88,7 +88,7 @@ def test_acl_confines_each_team_to_its_own_keys():
 
 def _json5_block(text: str) -> str:
     """The JSON of a JSON5 file written as JSON plus // comments."""
-    return re.sub(r"^\s*//.*$", "", text, flags=re.M)
+    return re.sub(r"^\s*//.*$", "", text, flags=re.MULTILINE)
 
 
 @pytest.mark.parametrize("name", ["router-a.json5", "router-b.json5"])

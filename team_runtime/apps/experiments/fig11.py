@@ -37,6 +37,7 @@ collisions and time to the ball per draw) into ``--out``.
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 from collections import Counter
 from pathlib import Path
@@ -173,8 +174,6 @@ def main(args: argparse.Namespace) -> int:
         rc = run_seed(sub)
         if rc:
             return rc
-        import json
-
         runs.append(json.loads((out / f"seed_{sd}" / "fig11.json").read_text()))
     return pool(out, runs, cfg)
 
