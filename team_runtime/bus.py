@@ -340,7 +340,7 @@ class ZenohBus:
     """A :class:`Bus` on a real Zenoh session."""
 
     def __init__(self, config: BusConfig):
-        # read by Zenoh when the process's first session starts its runtime: before zenoh.open
+        # read by Zenoh when the process's first Zenoh session starts its runtime: before zenoh.open
         os.environ.setdefault("ZENOH_RUNTIME", ZENOH_RUNTIME)
         import zenoh
 

@@ -279,7 +279,7 @@ bus.close()
 
 
 def test_zenoh_runs_on_one_thread_unless_the_user_says_otherwise(procs, free_port):
-    """A bus session hands Zenoh's runtimes to one worker (ZENOH_RUNTIME), which runs fewer threads
+    """A Zenoh bus hands Zenoh's runtimes to one worker (ZENOH_RUNTIME), which runs fewer threads
     than Zenoh's own defaults ("()"); a ZENOH_RUNTIME of the user's own is kept."""
     from team_runtime.bus import ZENOH_RUNTIME
 
@@ -292,7 +292,7 @@ def test_zenoh_runs_on_one_thread_unless_the_user_says_otherwise(procs, free_por
         out, err = p.communicate(timeout=60)
         assert p.returncode == 0, err
         value, n, delivered = out.strip().splitlines()[-1].split("|")
-        assert delivered == "True"  # the session works
+        assert delivered == "True"  # the Zenoh session works
         assert value == (ZENOH_RUNTIME if user_value is None else user_value)
         threads[value] = int(n)
     assert threads[ZENOH_RUNTIME] < threads["()"], threads
