@@ -19,9 +19,13 @@ hide each other):
 
 For each: simulated seconds per wall second with cameras, and the baseline
 measured in the same run, interleaved, on the same match: physics, robot
-models, referee and truth alone (no camera frames); the fastest of several
-rounds counts (the machine is shared).  Target (docs/design.md "Targets"): >= 50 x real time
-with cameras.  The last line is JSON.
+models, referee and truth alone (no camera frames); and, as a third
+configuration, the same camera frames from the numpy reference
+(``CameraRig.frame_numpy``) instead of the compiled kernel
+(``field_server/kernels/_camera.c``).  The fastest of several rounds counts (the
+machine is shared).  Targets (docs/design.md "Targets", issue 12): >= 50 x
+real time with cameras; with cameras >= 0.5 of the no-camera baseline.  The
+last line is JSON.
 
     .venv/bin/python bench/field.py [--seconds 10] [--rounds 5] [--seed 1]
 """
@@ -42,6 +46,7 @@ from team_runtime.messages import Command, Kick  # noqa: E402
 from team_runtime.specs import load_pitch, load_robot  # noqa: E402
 
 TARGET_X_REALTIME = 50.0  #: docs/design.md, "Targets": field server alone, 5 v 5, cameras on
+TARGET_RATIO = 0.5  #: issue 12: with cameras >= this share of the no-camera baseline, same run
 
 
 def _go(sim: FieldSimulation, r, tx: float, ty: float, bx: float, by: float, kick_ok: bool, tick: int) -> Command:
@@ -93,11 +98,16 @@ def roles(sim: FieldSimulation) -> dict:
 POLICIES = {"roles": roles, "chase": chase}
 
 
-def run(seconds: float, seed: int, cameras: bool, policy: str = "roles") -> tuple[float, float, float, int]:
-    """Play ``seconds`` of a scripted match; return (simulated s, wall s, CPU s, camera objects) of the timed calls."""
+def run(seconds: float, seed: int, cameras: bool, policy: str = "roles", compiled: bool = True) -> tuple[float, float, float, int]:
+    """Play ``seconds`` of a scripted match; return (simulated s, wall s, CPU s, camera objects) of the timed calls.
+
+    ``compiled=False`` takes the camera frames from the numpy reference
+    (``CameraRig.frame_numpy``) instead of the compiled kernel.
+    """
     nao = load_robot("nao")
     robots = [(t, n, nao) for t in ("blue", "red") for n in range(1, 6)]
     sim = FieldSimulation(load_pitch("spl"), robots=robots, seed=seed)
+    sim.rig.compiled = compiled and sim.rig.compiled
     ticks = int(round(seconds * sim.frame_rate))
     wall = cpu = 0.0
     objects = 0
@@ -120,21 +130,27 @@ def run(seconds: float, seed: int, cameras: bool, policy: str = "roles") -> tupl
 
 
 def measure(policy: str, rounds: int, seconds: float, seed: int) -> dict:
-    base_runs, cam_runs = [], []
-    for _ in range(rounds):  # interleaved: both configurations see the same machine load
+    base_runs, cam_runs, ref_runs = [], [], []
+    for _ in range(rounds):  # interleaved: the configurations see the same machine load
         base_runs.append(run(seconds, seed, False, policy))
         cam_runs.append(run(seconds, seed, True, policy))
+        ref_runs.append(run(seconds, seed, True, policy, compiled=False))
     sim_b, wall_b, cpu_b, _ = min(base_runs, key=lambda r: r[1])
     sim_c, wall_c, cpu_c, objs = min(cam_runs, key=lambda r: r[1])
+    sim_r, wall_r, _, _ = min(ref_runs, key=lambda r: r[1])
     ticks = sim_c * 30.0
+    cam_us = (wall_c - wall_b * sim_c / sim_b) / ticks * 1e6
+    ref_us = (wall_r - wall_b * sim_r / sim_b) / (sim_r * 30.0) * 1e6
     return {
+        "x_realtime_cameras_numpy": sim_r / wall_r,
+        "camera_us_per_tick_numpy": ref_us,
         "x_realtime_cameras": sim_c / wall_c,
         "x_realtime_baseline_no_cameras": sim_b / wall_b,
         "x_cpu_cameras": sim_c / cpu_c,
         "x_cpu_baseline_no_cameras": sim_b / cpu_b,
         "ms_per_sim_s_cameras": wall_c / sim_c * 1e3,
         "ms_per_sim_s_baseline": wall_b / sim_b * 1e3,
-        "camera_us_per_tick": (wall_c - wall_b * sim_c / sim_b) / ticks * 1e6,
+        "camera_us_per_tick": cam_us,
         "camera_objects_per_tick": objs / ticks,
         "simulated_s": sim_c,
     }
@@ -156,12 +172,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {name:5s}  baseline (physics, robots, referee, truth): {r['x_realtime_baseline_no_cameras']:7.1f} x real time ({r['ms_per_sim_s_baseline']:5.2f} ms / simulated s)")
         print(f"         + ten camera frames per tick           : {r['x_realtime_cameras']:7.1f} x real time ({r['ms_per_sim_s_cameras']:5.2f} ms / simulated s)"
               f"  cameras {r['camera_us_per_tick']:.0f} us / tick, {r['camera_objects_per_tick']:.1f} objects / tick; ratio {r['x_realtime_cameras'] / r['x_realtime_baseline_no_cameras']:.2f}")
+        print(f"         + the numpy reference's frames         : {r['x_realtime_cameras_numpy']:7.1f} x real time"
+              f"  cameras {r['camera_us_per_tick_numpy']:.0f} us / tick: the compiled kernel {r['camera_us_per_tick_numpy'] / max(r['camera_us_per_tick'], 1e-9):.1f} x cheaper")
     head = res["roles"]
     met = head["x_realtime_cameras"] >= TARGET_X_REALTIME
     print(f"  target >= {TARGET_X_REALTIME:g} x real time with cameras (roles match): {'met' if met else 'NOT met'}"
           f"; worst case (chase): {res['chase']['x_realtime_cameras']:.1f} x")
+    ratios = {name: r["x_realtime_cameras"] / r["x_realtime_baseline_no_cameras"] for name, r in res.items()}
+    ratio_met = min(ratios.values()) >= TARGET_RATIO
+    print(f"  target >= {TARGET_RATIO:g} of the no-camera baseline (both matches): {'met' if ratio_met else 'NOT met'}"
+          f" ({', '.join(f'{k} {v:.2f}' for k, v in ratios.items())})")
     out = {"bench": "field", "robots": 10, "rounds": args.rounds, "load_average": [round(load0, 2), round(load1, 2)],
-           "target_x_realtime": TARGET_X_REALTIME, "target_met": met}
+           "target_x_realtime": TARGET_X_REALTIME, "target_met": met, "target_ratio": TARGET_RATIO, "target_ratio_met": ratio_met}
     for name, r in res.items():
         out[name] = {k: round(v, 3) for k, v in r.items()}
         out[name]["ratio_cameras_to_baseline"] = round(r["x_realtime_cameras"] / r["x_realtime_baseline_no_cameras"], 3)

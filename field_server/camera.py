@@ -45,10 +45,10 @@ per-object miss probability.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -58,6 +58,19 @@ from team_runtime.messages import ObjectKind
 from .config import CameraConfig
 from .pitch import Landmark
 from .robots import RobotEntry
+
+try:  # the compiled frame (field_server/kernels/_camera.c, built by ``pip install -e .``)
+    from .kernels._camera import detect as _detect
+    from .kernels._camera import finish as _finish
+except ImportError:  # pragma: no cover - a checkout used without installing it
+    _detect = _finish = None
+    logging.getLogger(__name__).warning(
+        "field_server.kernels._camera is not built (run `pip install -e .` in the checkout): "
+        "camera frames use the numpy reference, about 5-10x slower"
+    )
+
+#: Whether the compiled camera frame is available (``CameraRig.frame`` falls back to the numpy reference).
+HAVE_KERNEL = _detect is not None
 
 # object classes (columns of the object table) and output kinds
 C_BALL, C_ROBOT, C_GOAL, C_BEACON = 0, 1, 2, 3
@@ -177,6 +190,27 @@ class CameraRig:
         self._min_area_q = (self.min_area / self._kuv)[:, None]
         self._self_mask = np.zeros((n, self.m), dtype=bool)
         self._self_mask[np.arange(n), 1 + np.arange(n)] = True
+        self.compiled = HAVE_KERNEL  #: frame() runs the compiled kernel (False: the numpy reference)
+        # the compiled kernel's tables (field_server/kernels/_camera.c: the V_* and O_* columns) and buffers
+        self._vc = np.ascontiguousarray(np.stack([
+            self.ku, self.kv, self.cam_fwd, self.cam_h, self._half4[0, :, 0], self._half4[2, :, 0],
+            self._min_area_q[:, 0], self._kuv, self._noise_u, self._noise_v,
+        ], axis=1), dtype=float)
+        cyl = np.zeros(self.m)
+        cyl_r = np.zeros(self.m)
+        cyl[self.cyl] = 1.0
+        cyl_r[self.cyl] = self.cyl_r
+        self._oc = np.ascontiguousarray(np.stack([
+            self.half_length, self.half_width, z0, z1, self._ox, self._oy, cyl, cyl_r, self.occluder.astype(float),
+        ], axis=1), dtype=float)
+        self._kind_tab64 = np.ascontiguousarray(self._kind_tab, dtype=np.int64)
+        nm = n * self.m
+        self._bf = np.empty(nm, dtype=np.int64)
+        self._bu, self._bv, self._ba, self._bd = (np.empty(nm) for _ in range(4))
+        self._bclip = np.empty(nm, dtype=np.uint8)
+        self._border = np.empty(nm, dtype=np.int64)
+        self._bstarts = np.empty(n + 1, dtype=np.int64)
+        self._ang = np.empty((3, n))
 
     # ------------------------------------------------------------ geometry
 
@@ -264,8 +298,64 @@ class CameraRig:
         active: np.ndarray,
         rng: np.random.Generator | None,
     ) -> Frame:
-        """Detections of every viewer, sorted by kind then distance (then object column)."""
+        """Detections of every viewer, sorted by kind then distance (then object column).
+
+        The compiled kernel when it is built (:attr:`compiled`), else
+        :meth:`frame_numpy`; the two give bit-identical frames (the tests
+        check it over random rigs and matches).
+        """
+        if self.compiled:
+            return self._frame_compiled(poses, head, ball_xy, active, rng)
+        return self.frame_numpy(poses, head, ball_xy, active, rng)
+
+    def _frame_compiled(self, poses, head, ball_xy, active, rng) -> Frame:
+        """:meth:`frame_numpy` in C (field_server/kernels/_camera.c), the random draws as it makes them."""
         cfg, n, m = self.cfg, self.n, self.m
+        ang = self._ang
+        ang[0] = poses[:, 2]
+        np.add(poses[:, 2], head[:, 0], out=ang[1])
+        ang[2] = head[:, 1]
+        cos, sin = np.cos(ang), np.sin(ang)  # numpy's trigonometry, as the reference's
+        act = np.ascontiguousarray(active, dtype=np.uint8)
+        bf, bu, bv, ba, bd, bclip = self._bf, self._bu, self._bv, self._ba, self._bd, self._bclip
+        cnt = _detect(
+            n, m, self.cfg.near_plane, self.r_ball, float(ball_xy[0]), float(ball_xy[1]), self._vc, self._oc,
+            cos, sin, np.ascontiguousarray(poses, dtype=float), act, bool(active.all()), bf, bu, bv, ba, bd, bclip,
+        )
+        z = keep = None
+        if rng is not None and cnt:
+            z = rng.standard_normal((3, cnt))
+            if cfg.miss_rate > 0.0:
+                keep = (rng.random(cnt) >= cfg.miss_rate).astype(np.uint8)
+        kept = _finish(
+            cnt, m, n, self._vc, self._kind_tab64, z, keep, cfg.area_noise_frac, bf, bu, bv, ba, bd, bclip,
+            self._border, self._bstarts,
+        )
+        order = self._border[:kept]
+        f = bf[order]
+        return Frame(
+            self._bstarts.tolist(),
+            self._kind_tab[f].tolist(),
+            bu[order].tolist(),
+            bv[order].tolist(),
+            ba[order].tolist(),
+            bclip[order].astype(bool).tolist(),
+            self._tag_obj_tab[f].tolist(),
+            bd[order].tolist(),
+            (f % m).tolist(),
+            self._kind_obj_tab[f].tolist(),
+        )
+
+    def frame_numpy(
+        self,
+        poses: np.ndarray,
+        head: np.ndarray,
+        ball_xy: tuple[float, float],
+        active: np.ndarray,
+        rng: np.random.Generator | None,
+    ) -> Frame:
+        """The reference frame in numpy: the formulas of the module docstring, as the compiled kernel reproduces them."""
+        cfg, m = self.cfg, self.m
         P = self.project(poses, head, ball_xy, active)
         box, dist = P["box"], P["dist"]  # in the tangent plane (u = 1/2 - ku Qu, v = 1/2 - kv Qv)
         cb = np.minimum(np.maximum(box, -self._half4), self._half4)  # cut to the frame
