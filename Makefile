@@ -1,6 +1,7 @@
 # The README's two commands: `make run` (set up, then the main job) and
 # `make test` (set up, then the whole test suite). Nothing else is needed on a
-# fresh machine beyond Python >= 3.11.
+# fresh machine beyond Python >= 3.11 with its headers and a C compiler (the camera
+# kernel, field_server/kernels/_camera.c, is built by the install).
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
