@@ -1,7 +1,7 @@
 # The README's two commands: `make run` (set up, then the main job) and
 # `make test` (set up, then the whole test suite). Nothing else is needed on a
-# fresh machine beyond Python >= 3.11 with its headers and a C compiler (the camera
-# kernel, field_server/kernels/_camera.c, is built by the install).
+# fresh machine beyond Python >= 3.11 with its headers and a C compiler (the kernels
+# field_server/kernels/_camera.c and robot_agent/kernels/_fit.c are built by the install).
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: run test test-fast setup browser clean bench
 
-$(STAMP): pyproject.toml setup.py field_server/kernels/_camera.c
+$(STAMP): pyproject.toml setup.py field_server/kernels/_camera.c robot_agent/kernels/_fit.c
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --upgrade --quiet pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
@@ -40,4 +40,4 @@ bench: $(STAMP)
 	for b in bench/*.py; do $(BIN)/python $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) build *.egg-info field_server/kernels/_camera.*.so
+	rm -rf $(VENV) build *.egg-info field_server/kernels/_camera.*.so robot_agent/kernels/_fit.*.so

@@ -33,6 +33,7 @@ Configuration lives in ``robot_agent/vision.toml`` (:func:`load_vision_config`).
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,6 +45,19 @@ from team_runtime import config as _config
 from team_runtime import geometry
 from team_runtime.messages import CameraObject, ObjectKind, Perception
 from team_runtime.specs import CameraSpec, HeadSpec, RobotSpec
+
+try:  # the compiled robot fit (robot_agent/kernels/_fit.c, built by ``pip install -e .``)
+    from .kernels._fit import fit as _kernel_fit
+    from .kernels._fit import grid as _kernel_grid
+except ImportError:  # pragma: no cover - a checkout used without installing it
+    _kernel_fit = _kernel_grid = None
+    logging.getLogger(__name__).warning(
+        "robot_agent.kernels._fit is not built (run `pip install -e .` in the checkout): "
+        "robot fits use the numpy reference, about 5x slower"
+    )
+
+#: Whether the compiled robot fit is available (:func:`robot_from_image` falls back to the numpy reference).
+HAVE_KERNEL = _kernel_fit is not None
 
 __all__ = [
     "ConfigError",
@@ -253,7 +267,7 @@ def robot_from_image(obj: CameraObject, head_pan: float, head_nod: float, robot:
     hit = _FIT_CACHE.get(key)
     if hit is not None and hit[0] is cfg and hit[1] is robot:  # the entry holds them: ids not reused
         return hit[2]
-    out = _fit_robot(obj, head_pan, head_nod, robot, cfg)
+    out = (_fit_robot if HAVE_KERNEL else _fit_robot_numpy)(obj, head_pan, head_nod, robot, cfg)
     if len(_FIT_CACHE) >= _FIT_CACHE_SIZE:
         _FIT_CACHE.pop(next(iter(_FIT_CACHE)))
     _FIT_CACHE[key] = (cfg, robot, out)
@@ -261,9 +275,48 @@ def robot_from_image(obj: CameraObject, head_pan: float, head_nod: float, robot:
 
 
 _GRID: dict[tuple, tuple] = {}  #: the grid's blob-independent arrays of the newest head nod (one entry)
+_TABLE: dict[tuple, tuple] = {}  #: the same for the compiled fit: its table of rows (one entry)
+_NROW, _ROW_XM = 8, 2  #: rows of the compiled fit's table and the row of the mean depth (robot_agent/kernels/_fit.c)
 
 
-def _fit_grid(head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple:
+def _fit_table(head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple:
+    """:func:`_fit_grid_numpy` for the compiled fit: the same rows, as one (8, G) table, for the newest nod."""
+    key = (head_nod, id(robot), id(cfg))
+    hit = _TABLE.get(key)
+    if hit is not None and hit[0] is cfg and hit[1] is robot:
+        return hit[2]
+    cam, body = robot.camera, robot.body
+    ku, kv = geometry.focal_lengths(cam)
+    w2 = cfg.robot_cross_section_fraction * (body.length + body.width) / 4.0  # half width, m
+    a = cfg.robot_range_grid
+    g = len(a)
+    tab = np.empty((_NROW, g))
+    _kernel_grid(a, tab, cam.height, body.height, w2, math.cos(head_nod), math.sin(head_nod), ku, kv, np.log)
+    out = (tab, ku, a, tab[_ROW_XM], cfg.camera_forward_for(robot), np.empty(2 * g), np.empty(2 * g))
+    _TABLE.clear()
+    _TABLE[key] = (cfg, robot, out)
+    return out
+
+
+def _fit_robot(obj: CameraObject, head_pan: float, head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple[float, float] | None:
+    """:func:`_fit_robot_numpy` compiled (robot_agent/kernels/_fit.c): the same candidates, costs and choice, bit for bit."""
+    if not (obj.area > 0.0):
+        return None
+    if obj.clipped and min(obj.u, 1.0 - obj.u) < cfg.robot_edge_margin:
+        return None  # a sliver at the side edge: a far robot mostly in view or a near one mostly out
+    tab, ku, a, xm, forward, scratch, cost = _fit_table(head_nod, robot, cfg)
+    got = _kernel_fit(tab, obj.u, obj.v, math.log(obj.area), obj.clipped, cfg.robot_v_sigma, cfg.robot_log_area_sigma,
+                      _SIDE_EPS, np.log, scratch, cost)
+    if got is None:
+        return None
+    k, uck = got
+    ak = float(a[k])
+    bk = (0.5 - uck) * float(xm[k]) / ku  # left of the head axis
+    cp, sp = math.cos(head_pan), math.sin(head_pan)
+    return (forward + cp * ak - sp * bk, sp * ak + cp * bk)
+
+
+def _fit_grid_numpy(head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple:
     """What :func:`robot_from_image`'s candidates share for one head nod, whatever the blob: the box's
     image rows, visible height, mean depth, half image width, and the log visible area when not cut
     sideways.  Kept for the newest nod: the robots of one frame share it."""
@@ -306,12 +359,13 @@ def _fit_grid(head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple:
 _SIDE_EPS = 1e-9  #: margin around u = 0.5 beyond which an edge hypothesis cannot fit, far above the rounding of uc
 
 
-def _fit_robot(obj: CameraObject, head_pan: float, head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple[float, float] | None:
+def _fit_robot_numpy(obj: CameraObject, head_pan: float, head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple[float, float] | None:
+    """The robot fit in numpy (:func:`robot_from_image`'s reference; :func:`_fit_robot` is it compiled)."""
     if not (obj.area > 0.0):
         return None
     if obj.clipped and min(obj.u, 1.0 - obj.u) < cfg.robot_edge_margin:
         return None  # a sliver at the side edge: a far robot mostly in view or a near one mostly out
-    a, ku, ok, vis_h, xm, hw, mid_v, ok_wide, ok_inside, log_vis0, forward = _fit_grid(head_nod, robot, cfg)
+    a, ku, ok, vis_h, xm, hw, mid_v, ok_wide, ok_inside, log_vis0, forward = _fit_grid_numpy(head_nod, robot, cfg)
     u = obj.u
     sv, sa = cfg.robot_v_sigma, cfg.robot_log_area_sigma
     row = ((mid_v - obj.v) / sv) ** 2
