@@ -304,11 +304,13 @@ class CameraRig:
         :meth:`frame_numpy`; the two give bit-identical frames (the tests
         check it over random rigs and matches).
         """
-        if self.compiled:
+        if self.compiled and self.n:
             return self._frame_compiled(poses, head, ball_xy, active, rng)
         return self.frame_numpy(poses, head, ball_xy, active, rng)
 
-    def _frame_compiled(self, poses, head, ball_xy, active, rng) -> Frame:
+    def _frame_compiled(
+        self, poses: np.ndarray, head: np.ndarray, ball_xy: tuple[float, float], active: np.ndarray, rng: np.random.Generator | None
+    ) -> Frame:
         """:meth:`frame_numpy` in C (field_server/kernels/_camera.c), the random draws as it makes them."""
         cfg, n, m = self.cfg, self.n, self.m
         ang = self._ang
