@@ -74,10 +74,22 @@ typedef struct {
     int held;
 } Buf;
 
-static int take(PyObject *o, Buf *buf, int writable, Py_ssize_t min_bytes, const char *name)
+/* The buffer of ``o``, C-contiguous, of elements of ``kind`` ('d' double, 'q' int64, 'B' uint8) and at least
+ * ``min_bytes`` long; else a ValueError naming the buffer. */
+static int take(PyObject *o, Buf *buf, int writable, char kind, Py_ssize_t min_bytes, const char *name)
 {
-    if (PyObject_GetBuffer(o, &buf->b, (writable ? PyBUF_WRITABLE : 0) | PyBUF_C_CONTIGUOUS) < 0) return -1;
+    if (PyObject_GetBuffer(o, &buf->b, (writable ? PyBUF_WRITABLE : 0) | PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) return -1;
     buf->held = 1;
+    const char *f = buf->b.format ? buf->b.format : "B";
+    if (*f == '<' || *f == '=' || *f == '@') f++;
+    const int ok = kind == 'd' ? (f[0] == 'd' && f[1] == 0)
+                 : kind == 'q' ? ((f[0] == 'q' || f[0] == 'l') && f[1] == 0 && buf->b.itemsize == 8)
+                 : ((f[0] == 'B' || f[0] == '?') && f[1] == 0);
+    if (!ok) {
+        PyErr_Format(PyExc_ValueError, "_camera: buffer %s has elements of format '%s', needs %s", name, buf->b.format,
+                     kind == 'd' ? "float64" : kind == 'q' ? "int64" : "uint8");
+        return -1;
+    }
     if (buf->b.len < min_bytes) {
         PyErr_Format(PyExc_ValueError, "_camera: buffer %s has %zd bytes, needs %zd", name, buf->b.len, min_bytes);
         return -1;
@@ -114,11 +126,11 @@ static PyObject *detect(PyObject *self, PyObject *args)
     Buf b[12];
     memset(b, 0, sizeof b);
     const Py_ssize_t nm = n * m, D = (Py_ssize_t)sizeof(double);
-    if (take(o_vc, &b[0], 0, n * NV * D, "vc") || take(o_oc, &b[1], 0, m * NO * D, "oc") ||
-        take(o_cos, &b[2], 0, 3 * n * D, "cos") || take(o_sin, &b[3], 0, 3 * n * D, "sin") ||
-        take(o_poses, &b[4], 0, 3 * n * D, "poses") || take(o_active, &b[5], 0, n, "active") ||
-        take(o_f, &b[6], 1, nm * 8, "f") || take(o_u, &b[7], 1, nm * D, "u") || take(o_v, &b[8], 1, nm * D, "v") ||
-        take(o_a, &b[9], 1, nm * D, "a") || take(o_d, &b[10], 1, nm * D, "d") || take(o_clip, &b[11], 1, nm, "clip")) {
+    if (take(o_vc, &b[0], 0, 'd', n * NV * D, "vc") || take(o_oc, &b[1], 0, 'd', m * NO * D, "oc") ||
+        take(o_cos, &b[2], 0, 'd', 3 * n * D, "cos") || take(o_sin, &b[3], 0, 'd', 3 * n * D, "sin") ||
+        take(o_poses, &b[4], 0, 'd', 3 * n * D, "poses") || take(o_active, &b[5], 0, 'B', n, "active") ||
+        take(o_f, &b[6], 1, 'q', nm * 8, "f") || take(o_u, &b[7], 1, 'd', nm * D, "u") || take(o_v, &b[8], 1, 'd', nm * D, "v") ||
+        take(o_a, &b[9], 1, 'd', nm * D, "a") || take(o_d, &b[10], 1, 'd', nm * D, "d") || take(o_clip, &b[11], 1, 'B', nm, "clip")) {
         release(b, 12);
         return NULL;
     }
@@ -396,12 +408,12 @@ static PyObject *finish(PyObject *self, PyObject *args)
     Buf b[12];
     memset(b, 0, sizeof b);
     const Py_ssize_t D = (Py_ssize_t)sizeof(double);
-    if (take(o_vc, &b[0], 0, n * NV * D, "vc") || take(o_kind, &b[1], 0, n * m * 8, "kind_tab") ||
-        (o_z != Py_None && take(o_z, &b[2], 0, 3 * cnt * D, "z")) ||
-        (o_keep != Py_None && take(o_keep, &b[3], 0, cnt, "keep")) || take(o_f, &b[4], 1, cnt * 8, "f") ||
-        take(o_u, &b[5], 1, cnt * D, "u") || take(o_v, &b[6], 1, cnt * D, "v") || take(o_a, &b[7], 1, cnt * D, "a") ||
-        take(o_d, &b[8], 1, cnt * D, "d") || take(o_clip, &b[9], 1, cnt, "clip") ||
-        take(o_order, &b[10], 1, cnt * 8, "order") || take(o_starts, &b[11], 1, (n + 1) * 8, "starts")) {
+    if (take(o_vc, &b[0], 0, 'd', n * NV * D, "vc") || take(o_kind, &b[1], 0, 'q', n * m * 8, "kind_tab") ||
+        (o_z != Py_None && take(o_z, &b[2], 0, 'd', 3 * cnt * D, "z")) ||
+        (o_keep != Py_None && take(o_keep, &b[3], 0, 'B', cnt, "keep")) || take(o_f, &b[4], 1, 'q', cnt * 8, "f") ||
+        take(o_u, &b[5], 1, 'd', cnt * D, "u") || take(o_v, &b[6], 1, 'd', cnt * D, "v") || take(o_a, &b[7], 1, 'd', cnt * D, "a") ||
+        take(o_d, &b[8], 1, 'd', cnt * D, "d") || take(o_clip, &b[9], 1, 'B', cnt, "clip") ||
+        take(o_order, &b[10], 1, 'q', cnt * 8, "order") || take(o_starts, &b[11], 1, 'q', (n + 1) * 8, "starts")) {
         release(b, 12);
         return NULL;
     }

@@ -30,6 +30,20 @@ enum { ROW_OK, ROW_VIS_H, ROW_XM, ROW_HW, ROW_MID_V, ROW_OK_WIDE, ROW_OK_INSIDE,
 static inline double np_max(double a, double b) { return (a >= b || a != a) ? a : b; }
 static inline double np_min(double a, double b) { return (a <= b || a != a) ? a : b; }
 
+/* A C-contiguous buffer of float64 (``writable`` or not) of ``o``, else a ValueError naming it. */
+static int take_doubles(PyObject *o, Py_buffer *b, int writable, const char *name)
+{
+    if (PyObject_GetBuffer(o, b, (writable ? PyBUF_WRITABLE : 0) | PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) return -1;
+    const char *f = b->format ? b->format : "B";
+    if (*f == '<' || *f == '=' || *f == '@') f++;
+    if (!(f[0] == 'd' && f[1] == 0)) {
+        PyErr_Format(PyExc_ValueError, "_fit: buffer %s has elements of format '%s', needs float64", name, b->format);
+        PyBuffer_Release(b);
+        return -1;
+    }
+    return 0;
+}
+
 /* log(x) in place on the numpy array ``arr``, by numpy's own ufunc ``log``. */
 static int np_log_inplace(PyObject *log, PyObject *arr)
 {
@@ -46,8 +60,8 @@ static PyObject *grid(PyObject *self, PyObject *args)
     double H, h, w2, cn, sn, ku, kv;
     if (!PyArg_ParseTuple(args, "OOdddddddO", &o_a, &o_tab, &H, &h, &w2, &cn, &sn, &ku, &kv, &log)) return NULL;
     Py_buffer ba, bt;
-    if (PyObject_GetBuffer(o_a, &ba, PyBUF_C_CONTIGUOUS) < 0) return NULL;
-    if (PyObject_GetBuffer(o_tab, &bt, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS) < 0) {
+    if (take_doubles(o_a, &ba, 0, "a") < 0) return NULL;
+    if (take_doubles(o_tab, &bt, 1, "tab") < 0) {
         PyBuffer_Release(&ba);
         return NULL;
     }
@@ -119,13 +133,13 @@ static PyObject *fit(PyObject *self, PyObject *args)
                           &o_cost))
         return NULL;
     Py_buffer bt, bs, bc;
-    if (PyObject_GetBuffer(o_tab, &bt, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (take_doubles(o_tab, &bt, 0, "tab") < 0) return NULL;
     const Py_ssize_t G = bt.len / (Py_ssize_t)sizeof(double) / NROW;
-    if (PyObject_GetBuffer(o_scratch, &bs, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS) < 0) {
+    if (take_doubles(o_scratch, &bs, 1, "scratch") < 0) {
         PyBuffer_Release(&bt);
         return NULL;
     }
-    if (PyObject_GetBuffer(o_cost, &bc, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS) < 0) {
+    if (take_doubles(o_cost, &bc, 1, "cost") < 0) {
         PyBuffer_Release(&bt);
         PyBuffer_Release(&bs);
         return NULL;

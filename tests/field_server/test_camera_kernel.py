@@ -104,3 +104,8 @@ def test_a_wrong_buffer_is_a_named_error():
             0, rig.m, 0.05, 0.05, 0.0, 0.0, rig._vc, rig._oc, np.ones((3, 2)), np.zeros((3, 2)),
             np.zeros((2, 3)), np.ones(2, np.uint8), True, rig._bf, rig._bu, rig._bv, rig._ba, rig._bd, rig._bclip,
         )
+    with pytest.raises(ValueError, match="buffer cos has elements of format 'f', needs float64"):
+        _camera.detect(
+            rig.n, rig.m, 0.05, 0.05, 0.0, 0.0, rig._vc, rig._oc, np.ones((3, 2), np.float32), np.zeros((3, 2)),
+            np.zeros((2, 3)), np.ones(2, np.uint8), True, rig._bf, rig._bu, rig._bv, rig._ba, rig._bd, rig._bclip,
+        )

@@ -45,3 +45,5 @@ def test_the_kernel_names_a_wrong_buffer():
     tab = np.zeros((8, 10))
     with pytest.raises(ValueError, match="scratch"):
         _fit.fit(tab, 0.5, 0.5, -3.0, True, 0.1, 0.3, 1e-9, np.log, np.empty(5), np.empty(20))
+    with pytest.raises(ValueError, match="buffer a has elements of format 'f', needs float64"):
+        _fit.grid(np.ones(10, np.float32), np.empty((8, 10)), 0.3, 0.3, 0.1, 1.0, 0.0, 1.0, 1.0, np.log)
