@@ -257,8 +257,9 @@ def _phase(out: Path, name: str, field_name: str, scenario: str, seed: int, dura
     creds = out / CREDENTIALS_DIR  # made by main unless --insecure
     launcher = Launcher(spec, log_level="WARNING", record=rec, credentials=creds if creds.is_dir() else None, pin_cpus=pin_cpus)
     launcher.start()
-    drv = Driver(field_name, launcher.port, launcher.key_file, launcher.client_config(S.OPERATOR)).__enter__()
-    try:
+    drv = Driver(field_name, launcher.port, launcher.key_file, launcher.client_config(S.OPERATOR))
+    try:  # a signal or an error while connecting or waiting stops what this phase started
+        drv.__enter__()
         drv.wait_ready(len(agents))
     except BaseException:
         drv.__exit__()

@@ -7,6 +7,7 @@ import os
 import queue
 import subprocess
 import sys
+import signal
 import time
 
 import pytest
@@ -296,3 +297,34 @@ def test_zenoh_runs_on_one_thread_unless_the_user_says_otherwise(procs, free_por
         assert value == (ZENOH_RUNTIME if user_value is None else user_value)
         threads[value] = int(n)
     assert threads[ZENOH_RUNTIME] < threads["()"], threads
+
+
+def test_a_signal_during_a_query_is_handled_at_once_not_after_the_query(free_port):
+    """Ctrl-C or SIGTERM while a command waits for replies: the process acts on it within a poll, not at the time-out."""
+    field = ZenohBus(BusConfig.embedded_router(free_port))
+    agent = ZenohBus(BusConfig.client_of(free_port))
+
+    def slow(key: str, payload: bytes | None) -> bytes:
+        time.sleep(1.0)  # a replier that takes its time
+        return b"late"
+
+    class Interrupted(Exception):
+        pass
+
+    def on_alarm(signum, frame):
+        raise Interrupted
+
+    field.queryable("q/slow", slow)
+    old = signal.signal(signal.SIGALRM, on_alarm)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.3)
+        t0 = time.monotonic()
+        with pytest.raises(Interrupted):
+            agent.query("q/slow", timeout=5.0)
+        assert time.monotonic() - t0 < 0.8
+        assert agent.query("q/slow", timeout=5.0) == [("q/slow", b"late")]  # and a query that is let be gets its reply
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, old)
+        agent.close()
+        field.close()
