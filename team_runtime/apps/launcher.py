@@ -345,6 +345,7 @@ class Launcher:
         self.failed: str | None = None  #: an agent that ended for good with a failure
         self._due: dict[str, float] = {}  #: name -> monotonic time of its pending restart
         self._pgid: int | None = None
+        self._terminated: dict[int, float] = {}  #: pid -> monotonic time stop_all sent it SIGTERM
         self._stop = threading.Event()
         self.log = log or (lambda line: print(line, file=sys.stderr, flush=True))
         self.key_file: str | None = None  #: the run's signing key (team_runtime.signing), while the run lasts
@@ -483,16 +484,19 @@ class Launcher:
                 rec.wait(RECORDER_FINISH_S)
             except subprocess.TimeoutExpired:
                 pass
+        # a process keeps the deadline of its first SIGTERM: a stop_all interrupted (Ctrl-C while
+        # it waits) and called again does not give it another grace period
         for name in order:
             p = self.procs[name]
-            if p.poll() is None:
+            if p.poll() is None and p.pid not in self._terminated:
+                self._terminated[p.pid] = time.monotonic()
                 try:
                     os.kill(p.pid, signal.SIGTERM)
                 except ProcessLookupError:
                     pass
-        deadline = time.monotonic() + GRACE_S
         for name in order:
             p = self.procs[name]
+            deadline = self._terminated.get(p.pid, time.monotonic()) + GRACE_S
             try:
                 p.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:

@@ -175,3 +175,39 @@ def test_a_launched_match_runs_each_process_on_its_own_dealt_cpu(tmp_path):
         assert [launcher.cpu_of[n] for n in launcher.procs] == [allowed[i % len(allowed)] for i in range(len(launcher.procs))]
     finally:
         launcher.stop_all()
+
+
+def test_a_stop_interrupted_and_called_again_keeps_the_first_grace_period(tmp_path):
+    """Ctrl-C while stop_all waits, then stop_all again (the demo's clean-up path): still within GRACE_S of the SIGTERM."""
+    import signal
+    import time
+
+    from team_runtime.apps.launcher import GRACE_S, Launcher
+
+    spec = load_match(write(tmp_path, MATCH.format(duration=3, mode="learn")))
+    launcher = Launcher(spec, pin_cpus=False)
+    stubborn = subprocess.Popen([sys.executable, "-c", "import signal, time; signal.signal(signal.SIGTERM, signal.SIG_IGN); "
+                                 "print('up', flush=True); time.sleep(60)"], stdout=subprocess.PIPE, text=True)
+    assert stubborn.stdout.readline().strip() == "up"  # its SIGTERM handler is in place
+    launcher.procs["agent blue/1"] = stubborn
+
+    class Interrupted(Exception):
+        pass
+
+    def on_alarm(signum, frame):
+        raise Interrupted
+
+    old = signal.signal(signal.SIGALRM, on_alarm)
+    t0 = time.monotonic()
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.6 * GRACE_S)
+        with pytest.raises(Interrupted):
+            launcher.stop_all()
+        codes = launcher.stop_all()
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, old)
+        if stubborn.poll() is None:
+            stubborn.kill()
+    assert codes["agent blue/1"] == -signal.SIGKILL  # it ignored SIGTERM: killed at the end of its grace period
+    assert time.monotonic() - t0 < GRACE_S + 0.8
