@@ -38,6 +38,7 @@ DEFAULT_PORT = 7447  #: Zenoh's default TCP port (docs/design.md "Sessions and t
 DEFAULT_HOST = "127.0.0.1"
 CONNECT_TIMEOUT_S = 10.0  #: how long a client keeps trying to reach its router
 CONNECT_ATTEMPT_S = 1.0  #: one attempt of zenoh's own; between attempts the process handles its signals
+OPEN_POLL_S = 0.05  #: while Zenoh opens a session in its helper thread, the caller handles its signals this often, s
 
 #: Zenoh's own threads (its ``ZENOH_RUNTIME`` variable, RON): every internal runtime (receive,
 #: transmit, accept, network) handed over to the application runtime's one worker, so a process
@@ -336,6 +337,45 @@ def _open_error(config: BusConfig, exc: Exception) -> str:
     return f"cannot open a Zenoh {config.mode} session ({where}): {first}"
 
 
+def _open_session(zenoh: Any, conf: Any) -> Any:
+    """``zenoh.open(conf)`` in a helper thread while this one waits in Python, so that a signal (SIGTERM,
+    Ctrl-C) that comes while Zenoh opens is handled at once: Zenoh's own open blocks in native code, where
+    the interpreter cannot run a signal handler, for as long as the router takes to admit the session.
+    A session that opens after its caller gave up is closed."""
+    box: dict[str, Any] = {}
+    lock = threading.Lock()
+    done = threading.Event()
+
+    def run() -> None:
+        try:
+            session = zenoh.open(conf)
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller, which raises it
+            with lock:
+                box["error"] = exc
+        else:
+            with lock:
+                if box.get("abandoned"):
+                    session.close()
+                else:
+                    box["session"] = session
+        done.set()
+
+    threading.Thread(target=run, name="zenoh-open", daemon=True).start()
+    try:
+        while not done.wait(OPEN_POLL_S):
+            pass
+    except BaseException:
+        with lock:
+            box["abandoned"] = True
+            late = box.pop("session", None)
+        if late is not None:
+            late.close()
+        raise
+    if "error" in box:
+        raise box["error"]
+    return box["session"]
+
+
 class ZenohBus:
     """A :class:`Bus` on a real Zenoh session."""
 
@@ -353,7 +393,7 @@ class ZenohBus:
         deadline = time.monotonic() + CONNECT_TIMEOUT_S
         while True:
             try:
-                self._session = zenoh.open(conf)
+                self._session = _open_session(zenoh, conf)
                 break
             except Exception as exc:
                 # a router still starting and a refused login look alike (a time-out): retry until the

@@ -328,3 +328,34 @@ def test_a_signal_during_a_query_is_handled_at_once_not_after_the_query(free_por
         signal.signal(signal.SIGALRM, old)
         agent.close()
         field.close()
+
+
+def test_a_signal_while_a_session_opens_is_handled_at_once(monkeypatch, free_port):
+    """Zenoh's open blocks in native code for as long as the router takes to admit the session; a Ctrl-C then acts at once."""
+    import zenoh
+
+    def slow_open(conf):
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})  # like native code: no handler runs in it
+        try:
+            time.sleep(1.5)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        raise RuntimeError("no router")
+
+    class Interrupted(BaseException):  # as KeyboardInterrupt: not one of the errors a retry absorbs
+        pass
+
+    def on_alarm(signum, frame):
+        raise Interrupted
+
+    monkeypatch.setattr(zenoh, "open", slow_open)
+    old = signal.signal(signal.SIGALRM, on_alarm)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.3)
+        t0 = time.monotonic()
+        with pytest.raises(Interrupted):
+            ZenohBus(BusConfig.client_of(free_port))
+        assert time.monotonic() - t0 < 0.8
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, old)
