@@ -125,6 +125,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     name = argv[0]
     signal.signal(signal.SIGTERM, _terminate)  # a command that starts processes cleans up as on Ctrl-C
+    # Ctrl-C is KeyboardInterrupt even when the command inherited SIGINT ignored (started as a background
+    # job of a script or a CI runner, where Python leaves it ignored): the promise "ends within 5 s of
+    # SIGINT" holds however the command was started, as for `launch`, which handles SIGINT itself
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     _die_with_parent()
     pin_to_cpu()
     sub, module = build_subparser(name)

@@ -19,9 +19,14 @@ BOUND_S = 5.0  #: the promise: every process of the command ends within this aft
 PID = re.compile(r"field server(?::)? pid (\d+)")
 
 
-def start(args, cwd):
-    return subprocess.Popen([sys.executable, "-m", "team_runtime.apps.cli", *args], cwd=cwd, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL,
+def start(args, cwd, sigint_ignored: bool = False):
+    """``team-runtime *args``; with ``sigint_ignored`` it starts with SIGINT ignored, as a background job of a script
+    or a CI runner does (exec keeps an ignored signal ignored)."""
+    cmd = [sys.executable, "-m", "team_runtime.apps.cli", *args]
+    if sigint_ignored:
+        cmd = [sys.executable, "-c", "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+               "os.execv(sys.argv[1], sys.argv[1:])", *cmd]
+    return subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL,
                             env={**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"})
 
 
@@ -75,6 +80,12 @@ def test_demo_ends_and_leaves_no_process(tmp_path, sig, code):
     p = start(["demo", "--quick", "--no-record", "--out", str(tmp_path / "demo")], tmp_path)
     pgid = field_pid(p)
     assert signal_and_check(p, sig, pgid) == code
+
+
+def test_the_demo_ends_on_sigint_even_when_started_with_sigint_ignored(tmp_path):
+    p = start(["demo", "--quick", "--no-record", "--out", str(tmp_path / "demo")], tmp_path, sigint_ignored=True)
+    pgid = field_pid(p)
+    assert signal_and_check(p, signal.SIGINT, pgid) == 130
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
