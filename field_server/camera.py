@@ -321,7 +321,7 @@ class CameraRig:
         act = np.ascontiguousarray(active, dtype=np.uint8)
         bf, bu, bv, ba, bd, bclip = self._bf, self._bu, self._bv, self._ba, self._bd, self._bclip
         cnt = _detect(
-            n, m, self.cfg.near_plane, self.r_ball, float(ball_xy[0]), float(ball_xy[1]), self._vc, self._oc,
+            n, m, cfg.near_plane, self.r_ball, float(ball_xy[0]), float(ball_xy[1]), self._vc, self._oc,
             cos, sin, np.ascontiguousarray(poses, dtype=float), act, bool(active.all()), bf, bu, bv, ba, bd, bclip,
         )
         z = keep = None

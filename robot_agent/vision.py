@@ -279,12 +279,38 @@ _TABLE: dict[tuple, tuple] = {}  #: the same for the compiled fit: its table of 
 _NROW, _ROW_XM = 8, 2  #: rows of the compiled fit's table and the row of the mean depth (robot_agent/kernels/_fit.c)
 
 
+def _per_nod(cache: dict[tuple, tuple], build, head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple:
+    """``build(head_nod, robot, cfg)``, kept in ``cache`` for the newest nod only: the robots of one frame share it."""
+    key = (head_nod, id(robot), id(cfg))
+    hit = cache.get(key)
+    if hit is not None and hit[0] is cfg and hit[1] is robot:  # the entry holds them: ids not reused
+        return hit[2]
+    out = build(head_nod, robot, cfg)
+    cache.clear()
+    cache[key] = (cfg, robot, out)
+    return out
+
+
+def _unfittable(obj: CameraObject, cfg: VisionConfig) -> bool:
+    """A blob no fit is tried on: no area, or a clipped sliver at the side edge (a far robot mostly in view
+    or a near one mostly out)."""
+    return not (obj.area > 0.0) or (obj.clipped and min(obj.u, 1.0 - obj.u) < cfg.robot_edge_margin)
+
+
+def _ground_point(k: int, uck: float, a, xm, ku: float, forward: float, head_pan: float) -> tuple[float, float]:
+    """Robot-frame (x, y) of candidate ``k`` (range ``a[k]``, mean depth ``xm[k]``) whose box centre is at image column ``uck``."""
+    ak = float(a[k])
+    bk = (0.5 - uck) * float(xm[k]) / ku  # left of the head axis
+    cp, sp = math.cos(head_pan), math.sin(head_pan)
+    return (forward + cp * ak - sp * bk, sp * ak + cp * bk)
+
+
 def _fit_table(head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple:
     """:func:`_fit_grid_numpy` for the compiled fit: the same rows, as one (8, G) table, for the newest nod."""
-    key = (head_nod, id(robot), id(cfg))
-    hit = _TABLE.get(key)
-    if hit is not None and hit[0] is cfg and hit[1] is robot:
-        return hit[2]
+    return _per_nod(_TABLE, _build_table, head_nod, robot, cfg)
+
+
+def _build_table(head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple:
     cam, body = robot.camera, robot.body
     ku, kv = geometry.focal_lengths(cam)
     w2 = cfg.robot_cross_section_fraction * (body.length + body.width) / 4.0  # half width, m
@@ -292,38 +318,29 @@ def _fit_table(head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple:
     g = len(a)
     tab = np.empty((_NROW, g))
     _kernel_grid(a, tab, cam.height, body.height, w2, math.cos(head_nod), math.sin(head_nod), ku, kv, np.log)
-    out = (tab, ku, a, tab[_ROW_XM], cfg.camera_forward_for(robot), np.empty(2 * g), np.empty(2 * g))
-    _TABLE.clear()
-    _TABLE[key] = (cfg, robot, out)
-    return out
+    return (tab, ku, a, tab[_ROW_XM], cfg.camera_forward_for(robot), np.empty(2 * g), np.empty(2 * g))
 
 
 def _fit_robot(obj: CameraObject, head_pan: float, head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple[float, float] | None:
     """:func:`_fit_robot_numpy` compiled (robot_agent/kernels/_fit.c): the same candidates, costs and choice, bit for bit."""
-    if not (obj.area > 0.0):
+    if _unfittable(obj, cfg):
         return None
-    if obj.clipped and min(obj.u, 1.0 - obj.u) < cfg.robot_edge_margin:
-        return None  # a sliver at the side edge: a far robot mostly in view or a near one mostly out
     tab, ku, a, xm, forward, scratch, cost = _fit_table(head_nod, robot, cfg)
     got = _kernel_fit(tab, obj.u, obj.v, math.log(obj.area), obj.clipped, cfg.robot_v_sigma, cfg.robot_log_area_sigma,
                       _SIDE_EPS, np.log, scratch, cost)
     if got is None:
         return None
-    k, uck = got
-    ak = float(a[k])
-    bk = (0.5 - uck) * float(xm[k]) / ku  # left of the head axis
-    cp, sp = math.cos(head_pan), math.sin(head_pan)
-    return (forward + cp * ak - sp * bk, sp * ak + cp * bk)
+    return _ground_point(*got, a, xm, ku, forward, head_pan)
 
 
 def _fit_grid_numpy(head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple:
     """What :func:`robot_from_image`'s candidates share for one head nod, whatever the blob: the box's
     image rows, visible height, mean depth, half image width, and the log visible area when not cut
     sideways.  Kept for the newest nod: the robots of one frame share it."""
-    key = (head_nod, id(robot), id(cfg))
-    hit = _GRID.get(key)
-    if hit is not None and hit[0] is cfg and hit[1] is robot:
-        return hit[2]
+    return _per_nod(_GRID, _build_grid, head_nod, robot, cfg)
+
+
+def _build_grid(head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple:
     cam, body = robot.camera, robot.body
     ku, kv = geometry.focal_lengths(cam)
     H, h = cam.height, body.height
@@ -350,10 +367,7 @@ def _fit_grid_numpy(head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tup
     log_vis0 = np.log(np.maximum(np.minimum(width, 1.0) * vis_h, 1e-12))  # not cut sideways
     ok_inside = ok & inside_v  # an unclipped blob's box lies wholly inside the frame
     ok_wide = ok & wide
-    out = (a, ku, ok, vis_h, xm, hw, mid_v, ok_wide, ok_inside, log_vis0, cfg.camera_forward_for(robot))
-    _GRID.clear()
-    _GRID[key] = (cfg, robot, out)
-    return out
+    return (a, ku, ok, vis_h, xm, hw, mid_v, ok_wide, ok_inside, log_vis0, cfg.camera_forward_for(robot))
 
 
 _SIDE_EPS = 1e-9  #: margin around u = 0.5 beyond which an edge hypothesis cannot fit, far above the rounding of uc
@@ -361,10 +375,8 @@ _SIDE_EPS = 1e-9  #: margin around u = 0.5 beyond which an edge hypothesis canno
 
 def _fit_robot_numpy(obj: CameraObject, head_pan: float, head_nod: float, robot: RobotSpec, cfg: VisionConfig) -> tuple[float, float] | None:
     """The robot fit in numpy (:func:`robot_from_image`'s reference; :func:`_fit_robot` is it compiled)."""
-    if not (obj.area > 0.0):
+    if _unfittable(obj, cfg):
         return None
-    if obj.clipped and min(obj.u, 1.0 - obj.u) < cfg.robot_edge_margin:
-        return None  # a sliver at the side edge: a far robot mostly in view or a near one mostly out
     a, ku, ok, vis_h, xm, hw, mid_v, ok_wide, ok_inside, log_vis0, forward = _fit_grid_numpy(head_nod, robot, cfg)
     u = obj.u
     sv, sa = cfg.robot_v_sigma, cfg.robot_log_area_sigma
@@ -404,10 +416,7 @@ def _fit_robot_numpy(obj: CameraObject, head_pan: float, head_nod: float, robot:
     if not math.isfinite(best[0]):
         return None
     _, k, uck = best
-    ak = float(a[k])
-    bk = (0.5 - uck) * float(xm[k]) / ku  # left of the head axis
-    cp, sp = math.cos(head_pan), math.sin(head_pan)
-    return (forward + cp * ak - sp * bk, sp * ak + cp * bk)
+    return _ground_point(k, uck, a, xm, ku, forward, head_pan)
 
 
 # --------------------------------------------------------------------------- pointing

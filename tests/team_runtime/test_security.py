@@ -69,7 +69,10 @@ def _allowed(acl: dict, user: str, message: str, flow: str, key: str) -> bool:
 
 def test_acl_confines_each_team_to_its_own_keys():
     acl, k = S.acl_config("m", ("blue", "red")), K.Keys("m")
-    ok = lambda *a: _allowed(acl, *a)  # noqa: E731
+
+    def ok(*a):
+        return _allowed(acl, *a)
+
     assert ok("blue", "put", "ingress", k.command("blue", 2)) and ok("blue", "put", "ingress", k.team_world("blue", 1))
     assert not ok("red", "put", "ingress", k.command("blue", 2)) and not ok("red", "put", "ingress", k.team_world("blue", 1))
     assert ok("red", "put", "egress", k.perception("red", 1)) and not ok("red", "put", "egress", k.perception("blue", 1))
