@@ -8,7 +8,8 @@ Its session hosts the embedded Zenoh router (``tcp/127.0.0.1:<port>``) unless
 Every tick ``k`` it publishes, in this order::
 
     rc/<field>/clock                         Clock(tick=k, agents)        reliable
-    rc/<field>/robot/<team>/<n>/perception   one per robot (tick=k)       reliable in lockstep, drop in realtime
+    rc/<field>/robot/<team>/<n>/perception   one per robot (tick=k, with   reliable in lockstep, drop in realtime
+                                             the tick's clock)
     rc/<field>/truth                         Truth(tick=k)                reliable in lockstep, drop in realtime
     rc/<field>/referee                       the referee events since k-1 reliable
 
@@ -77,6 +78,8 @@ import threading
 import time
 from collections import Counter, deque
 from typing import Any
+
+from msgspec.structs import replace as replace_struct
 
 from team_runtime import codec
 from team_runtime import messages as M
@@ -474,10 +477,12 @@ class FieldProcess:
         """
         sim, k = self.sim, self.keys
         agents = tuple(M.RobotRef(t, n) for t, n in sorted(r for r in self.coord.participants if r in sim.index)) if self.lockstep else ()
-        self._pub(k.clock(), True).put(codec.encode(sim.clock(self.lockstep, agents)))
+        clock = sim.clock(self.lockstep, agents)
+        self._pub(k.clock(), True).put(codec.encode(clock))
         phases = camera_phases(sim.ids, self.phase_spread)
         self._due = []
-        self._tick_perceptions = sim.perceptions()
+        # each perception carries its tick's clock: an agent needs no clock message (docs/design.md "Time model")
+        self._tick_perceptions = {rid: replace_struct(p, clock=clock) for rid, p in sim.perceptions().items()}
         for (team, n), p in self._tick_perceptions.items():
             f = phases[(team, n)]
             if f > 0.0:

@@ -1,6 +1,8 @@
 """``team-runtime agent``: one robot as its own process (a thin adapter over the brain).
 
-Subscribes to its perception, the clock and its mates' team-world messages;
+Subscribes to its perception, its mates' team-world messages, the referee
+and, until its perceptions carry their tick's clock (``Perception.clock``,
+schema version 3, which the field server embeds), the clock;
 runs the brain (tracker → world model → CBR hierarchy, see
 :mod:`robot_agent.brain`); publishes, every few ticks, its own team-world
 message and then its command (in lockstep exactly one per perception tick).
@@ -12,8 +14,12 @@ number) resp. (tick, arrival).  The team world goes out before the command,
 reliably, so in lockstep it is under way to every mate before the field
 publishes tick k + 1.  In lockstep an agent steps on the perception of tick
 k + 1 once it also has the clock of tick k + 1 (its game state is the one the
-brain gets) and the tick-k messages of every mate that the clock of tick k
-names among the tick's agents (``Clock.agents``); a mate's message that came
+brain gets; the perception's own, or the clock message of that tick from a
+field server that does not embed it) and the tick-k messages of every mate
+that the clock of tick k names among the tick's agents (``Clock.agents``).
+Once a perception has brought its clock the agent closes its clock
+subscription: one message less per tick to receive and wake up for (and
+subscribes again if a perception comes without one).  A mate's message that came
 too late for its tick, or from a robot that tick did not wait for, is dropped
 and counted.  So what a mate published at tick k is seen at tick k + 1,
 whatever the scheduling.  A malformed message is dropped and counted; SIGTERM
@@ -134,6 +140,8 @@ class AgentProcess:
         self._last_sim_time: float | None = None
         self._clock_tick: int | None = None  #: tick of the newest clock message (the field's own count)
         self._clocks: dict[tuple[int, float], M.Clock] = {}  #: the newest clocks by (tick, sim_time), oldest first
+        self._clock_sub = None  #: the clock subscription while perceptions come without their clock (None: closed)
+        self._ahead: int | None = None  #: tick of the last perception dropped as too far ahead (see _accept)
         self._acted_clock: M.Clock | None = None  #: the clock of the tick last stepped on (None: not known)
         self.field_watch = None  #: warns while the field server is not heard (team_runtime.node.FieldWatch)
         self._mate_last: dict[tuple[str, int], int] = {}  #: mate -> tick of its newest team-world message
@@ -146,7 +154,7 @@ class AgentProcess:
         self._answered: tuple[bytes, bytes] | None = None
         self._accepted_tick = 0  #: tick of the last accepted perception
         self.stats = {"dropped_foreign_robot": 0, "dropped_tick_ahead": 0, "perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0,
-                      "team_worlds_dropped": 0, "no_clock": 0, "repeated": 0, "skipped_stale": 0, "telemetry_out": 0, "step_s": deque(maxlen=LATENCY_WINDOW),
+                      "team_worlds_dropped": 0, "no_clock": 0, "clocks_in": 0, "repeated": 0, "skipped_stale": 0, "telemetry_out": 0, "step_s": deque(maxlen=LATENCY_WINDOW),
                       "step_cpu_s": deque(maxlen=LATENCY_WINDOW)}
         self.config = load_agent_config()
         hz = self.config.telemetry_hz if getattr(args, "telemetry_hz", None) is None else args.telemetry_hz
@@ -163,8 +171,9 @@ class AgentProcess:
         """Subscribe to this robot's inputs and declare its publishers on ``node`` (open)."""
         k = node.keys
         self._perception_key, self._clock_key = k.perception(self.team, self.number), k.clock()
-        for expr in (self._perception_key, k.clock(), k.team_worlds(self.team), k.referee()):
+        for expr in (self._perception_key, k.team_worlds(self.team), k.referee()):
             node.subscribe_inbox(expr, self.signer)
+        self._clock_sub = node.subscribe_inbox(self._clock_key, self.signer)
         ck, wk = k.command(self.team, self.number), k.team_world(self.team, self.number)
         self.cmd_pub = signed(node.bus.publisher(ck, reliable=True), ck, self.signer)
         self.world_pub = signed(node.bus.publisher(wk, reliable=True), wk, self.signer)
@@ -233,6 +242,7 @@ class AgentProcess:
                     self._new_episode()
                     newest = None
                 self._last_sim_time = p.sim_time
+                self._perception_clock(p)
                 if newest is None or p.tick > newest.tick:
                     if newest is not None:
                         self.stats["skipped_stale"] += 1
@@ -244,11 +254,8 @@ class AgentProcess:
             elif key.endswith("/clock"):
                 c = self.node.decode(key, payload, M.Clock)
                 if c is not None:
-                    self.state, self.lockstep = c.state, c.lockstep
-                    self._clock_tick = c.tick
-                    self._clocks[(c.tick, c.sim_time)] = c
-                    if len(self._clocks) > CLOCKS_KEPT:
-                        del self._clocks[next(iter(self._clocks))]
+                    self.stats["clocks_in"] += 1  # clock messages taken: none once perceptions carry their clock
+                    self._take_clock(c)
             else:
                 try:
                     info = parse(key)
@@ -267,6 +274,26 @@ class AgentProcess:
             if self.part.on_tick(newest.tick):
                 self._pending, self._pending_payload, self._pending_since = newest, newest_payload, time.monotonic()
         self._try_act()
+
+    def _take_clock(self, c: M.Clock) -> None:
+        """The field's clock of tick ``c.tick``, from a clock message or a perception."""
+        self.state, self.lockstep = c.state, c.lockstep
+        self._clock_tick = c.tick
+        self._clocks[(c.tick, c.sim_time)] = c
+        if len(self._clocks) > CLOCKS_KEPT:
+            del self._clocks[next(iter(self._clocks))]
+
+    def _perception_clock(self, p: M.Perception) -> None:
+        """Take an accepted perception's own clock; without clock messages once perceptions bring theirs."""
+        if p.clock is not None:
+            self._take_clock(p.clock)
+            if self._clock_sub is not None:
+                self._clock_sub.close()
+                self._clock_sub = None
+                self.node.log.debug("perceptions carry their clock: clock subscription closed")
+        elif self._clock_sub is None:  # a field server that does not embed the clock (restarted, another version)
+            self._clock_sub = self.node.subscribe_inbox(self._clock_key, self.signer)
+            self.node.log.info("a perception came without its clock: subscribed to the clock again")
 
     def _roster(self, k: int) -> set[tuple[str, int]] | None:
         """The mates whose commands the field waited for at tick ``k`` (from that tick's clock), None if not known."""
@@ -299,7 +326,7 @@ class AgentProcess:
         return expected - have - self._silent
 
     def _clock_of(self, p: M.Perception) -> M.Clock | None:
-        return self._clocks.get((p.tick, p.sim_time))
+        return p.clock if p.clock is not None else self._clocks.get((p.tick, p.sim_time))
 
     def _try_act(self) -> None:
         p = self._pending
@@ -347,6 +374,10 @@ class AgentProcess:
         :data:`MAX_TICK_AHEAD` ahead of the newest clock tick (before any
         clock: of the last accepted perception) is dropped, so that one forged
         tick cannot make the lockstep participant drop every real tick below it.
+        Without clock messages (perceptions carry their clock) the newest clock
+        is that of the last accepted perception, so a real gap in the field's
+        perceptions (a link that was down) is adopted when the next perception
+        confirms it: a tick at most :data:`MAX_TICK_AHEAD` after the one dropped.
         """
         if p is None:
             return None
@@ -355,8 +386,12 @@ class AgentProcess:
             return None
         ref = self._clock_tick if self._clock_tick is not None else self._accepted_tick
         if p.tick > ref + MAX_TICK_AHEAD:
-            self.stats["dropped_tick_ahead"] += 1
-            return None
+            confirmed = self._clock_sub is None and self._ahead is not None and 0 < p.tick - self._ahead <= MAX_TICK_AHEAD
+            if not confirmed:
+                self._ahead = p.tick
+                self.stats["dropped_tick_ahead"] += 1
+                return None
+        self._ahead = None
         self._accepted_tick = p.tick
         return p
 

@@ -12,11 +12,14 @@ The messages are ``msgspec.Struct`` types with ``array_like=True``, so msgspec
 writes and reads that array directly in C; any MessagePack library reads the
 body (``msgpack.unpackb(payload[2:])``).  The bytes are those of the
 hand-written codec that this one replaced, but for the ``Clock.agents`` field
-that version 2 added (``tests/data/codec_golden.json``).
+that version 2 added and the ``Perception.clock`` field that version 3 added
+(``tests/data/codec_golden.json``).
 
-Versions: this build writes version 2 and reads 1 and 2.  Version 1 is the
-same layout without the trailing ``Clock.agents`` (a version-1 clock decodes
-with ``agents=()``), so recordings made before version 2 still replay.
+Versions: this build writes version 3 and reads 1, 2 and 3.  Version 2 is
+version 3's layout without the trailing ``Perception.clock`` (a version-2
+perception decodes with ``clock=None``); version 1 has neither that nor the
+trailing ``Clock.agents`` (a version-1 clock decodes with ``agents=()``).  So
+recordings made before a version change still replay.
 
 :func:`decode` validates everything it returns: the version and type code,
 the top-level array length (a missing or extra field), each field's type,
@@ -45,9 +48,9 @@ from msgspec import inspect as mi
 
 from . import messages as M
 
-SCHEMA_VERSION = 2  #: the version this build writes
+SCHEMA_VERSION = 3  #: the version this build writes
 #: version -> top-level field count of the messages whose layout differs from this version's (others: as now)
-OLDER_LAYOUTS: dict[int, dict[type, int]] = {1: {M.Clock: 4}}
+OLDER_LAYOUTS: dict[int, dict[type, int]] = {1: {M.Clock: 4, M.Perception: 11}, 2: {M.Perception: 11}}
 READ_VERSIONS = (SCHEMA_VERSION, *OLDER_LAYOUTS)  #: the versions :func:`decode` reads
 
 

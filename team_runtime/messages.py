@@ -183,7 +183,12 @@ class Perception(Message):
     ``odom_dx``, ``odom_dy`` and ``odom_dtheta`` are the robot's own (noisy,
     drifting) odometry since its previous perception, in the robot frame of
     that previous perception.  ``pose`` is a noisy self-localization estimate
-    in the field frame, a stand-in for a localization module.
+    in the field frame, a stand-in for a localization module.  ``clock`` is
+    the clock of the perception's own tick (schema version 3), the one the
+    field server also publishes on ``rc/<field>/clock``: an agent has its
+    tick's game state, mode and lockstep roster with the perception and needs
+    no clock message of its own (docs/design.md "Time model").  A sender that
+    does not embed it writes ``None``; a version-1 or -2 perception has none.
     """
 
     tick: _i(0, MAX_TICK)
@@ -197,6 +202,7 @@ class Perception(Message):
     odom_dtheta: _f("rad", -2 * math.pi, 2 * math.pi)
     pose: _doc(Pose2D, "m, rad", "noisy self-localization estimate")
     objects: _list(CameraObject, MAX_OBJECTS) = ()
+    clock: _doc(Clock | None, "-", "the clock of this tick (version 3); None: not embedded") = None
 
 
 class Command(Message):

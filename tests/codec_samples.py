@@ -69,6 +69,10 @@ def samples() -> list[tuple[str, object]]:
         ("perception_bounds", M.Perception(tick=0, sim_time=0.0, team="r", number=1, head_pan=-PI, head_nod=PI, odom_dx=-10.0, odom_dy=10.0, odom_dtheta=-2 * PI, pose=M.Pose2D(-50.0, 50.0, -4 * PI), objects=(M.CameraObject(M.ObjectKind.GOAL, 0.0, 1.0, 1.0, True, "t" * 64), M.CameraObject(M.ObjectKind.BEACON, 1.0, 0.0, 0.0, False, "beacon_µ_ü")))),
         ("perception_int_floats", M.Perception(tick=7, sim_time=1, team="red", number=3, head_pan=0, head_nod=-1, odom_dx=0, odom_dy=0, odom_dtheta=0, pose=M.Pose2D(1, -2, 0), objects=(M.CameraObject(M.ObjectKind.RIVAL, 0, 1, 0, True),))),
         ("perception_numpy_floats", M.Perception(**{**base, "sim_time": np.float64(0.2), "head_nod": np.float64(-0.25)}, objects=(M.CameraObject(M.ObjectKind.MATE, np.float64(0.75), 0.5, np.float64(0.125)),))),
+        ("perception_with_clock", M.Perception(**base, objects=(M.CameraObject(M.ObjectKind.BALL, 0.5, 0.5, 0.01),),
+                                               clock=M.Clock(3, 0.1, M.GameState.PLAYING, True, (M.RobotRef("blue", 1), M.RobotRef("blue", 2), M.RobotRef("red", 1))))),
+        ("perception_with_realtime_clock", M.Perception(**{**base, "tick": 12345, "sim_time": 411.5}, objects=_objects(5),
+                                                        clock=M.Clock(12345, 411.5, M.GameState.SET, False))),
         ("perception_tiny", M.Perception(tick=1, sim_time=5e-324, team="blue", number=5, head_pan=-0.0, head_nod=1e-300, odom_dx=-1e-17, odom_dy=2.2250738585072014e-308, odom_dtheta=0.1 + 0.2, pose=M.Pose2D(-0.0, 1 / 3, -2 / 3), objects=())),
     ]
     # Command

@@ -1,9 +1,10 @@
 """A stand-in agent for ``bench/match.py``'s floor phases: what a lockstep tick costs without a brain.
 
-``--kind echo``: a bare Zenoh node that subscribes to its perception, the
-clock and the referee and answers every perception at once with a zero
-command, checking and signing as an agent does with ``--field-key`` (the
-transport, signing and scheduling floor of the data flow).
+``--kind echo``: a bare Zenoh node that subscribes to its perception and the
+referee (the perception carries its tick's clock, so an agent takes no clock
+message) and answers every perception at once with a zero command, checking
+and signing as an agent does with ``--field-key`` (the transport, signing and
+scheduling floor of the data flow).
 ``--kind shell``: the real agent process (:class:`robot_agent.process.AgentProcess`:
 decoding, lockstep delivery, team worlds every third tick, statistics) around
 a brain that does nothing (the agent shell's own cost).
@@ -67,7 +68,7 @@ def echo(field: str, team: str, number: int, port: int, key_file: str | None) ->
     with node:
         k = node.keys
         perception = k.perception(team, number)
-        for expr in (perception, k.clock(), k.referee()):
+        for expr in (perception, k.referee()):
             node.subscribe_inbox(expr, signer)
         ck = k.command(team, number)
         pub = signed(node.bus.publisher(ck, reliable=True), ck, signer)

@@ -79,6 +79,38 @@ def test_a_run_of_n_ticks_publishes_exactly_the_n_ticks_it_steps():
     assert seen == list(range(7)) and proc.stats()["total_ticks"] == 7
 
 
+def test_every_perception_carries_the_clock_its_tick_published():
+    net = FakeNetwork()
+    keys = Keys("fk")
+    agent = FakeBus(net)
+    pubs = {n: agent.publisher(keys.command("blue", n), reliable=True) for n in (1, 2)}
+    clocks, perceptions = {}, []
+
+    def on_perception(key, payload):
+        p = codec.decode(payload, M.Perception)
+        perceptions.append(p)
+        pubs[p.number].put(codec.encode(M.Command(p.tick, "blue", p.number, 0.1, 0.0, 0.0, 0.0, 0.0)))
+
+    def on_clock(key, payload):
+        c = codec.decode(payload, M.Clock)
+        clocks[c.tick] = c
+
+    agent.subscribe(keys.clock(), on_clock)
+    for n in (1, 2):
+        agent.subscribe(keys.perception("blue", n), on_perception)
+    proc, th = start(make_args("--field", "fk", "--pitch", "spl", "--robots", "blue/1:nao", "blue/2:nao", "--ticks", "5", "--wait-agents", "2"), net)
+    th.start()
+    tokens = [agent.declare_token(keys.agent_alive("blue", n)) for n in (1, 2)]
+    th.join(30)
+    for t in tokens:
+        t.close()
+    assert proc.stats()["total_ticks"] == 5
+    assert sorted((p.tick, p.number) for p in perceptions) == [(t, n) for t in range(5) for n in (1, 2)]
+    for p in perceptions:
+        assert p.clock == clocks[p.tick] and p.clock.sim_time == p.sim_time
+        assert p.clock.lockstep and [(r.team, r.number) for r in p.clock.agents] == [("blue", 1), ("blue", 2)]
+
+
 def test_a_driver_answers_every_tick_and_resets_or_ends_the_run_at_the_tick_it_chose():
     import json
 

@@ -176,3 +176,70 @@ def test_a_resent_tick_that_was_answered_gets_the_same_command_and_leaves_the_br
     assert commands(agent) == [0, 1, 1] and agent.stats["repeated"] == 1 and "episodes" not in agent.stats
     sent = agent.node.bus.published_on(K.command(*ME))
     assert sent[-1] == sent[-2]
+
+
+# ------------------------------------------------------------ perceptions that carry their clock (schema v3)
+
+
+def own(tick, state=M.GameState.PLAYING, agents=(ME, ("blue", 2), ("red", 1)), lockstep=True, x=0.0):
+    """A perception of ``tick`` with the tick's clock in it, as the field server publishes it."""
+    c = M.Clock(tick, tick / 30, state, lockstep, tuple(M.RobotRef(t, n) for t, n in agents))
+    p = M.Perception(tick, tick / 30, *ME, 0.0, 0.0, 0.0, 0.0, 0.0, M.Pose2D(x, 0.0, 0.0), (), c)
+    return K.perception(*ME), codec.encode(p)
+
+
+def subscribed_to_clock(a) -> bool:
+    return any(expr == K.clock() for expr, _, owner in a.node.bus.network.subscribers if owner is a.node.bus)
+
+
+def test_a_perception_that_carries_its_clock_is_stepped_on_with_that_clock_and_no_clock_message(agent):
+    alone = (ME,)
+    agent._handle_batch([own(0, M.GameState.READY, alone)])
+    agent._handle_batch([own(1, M.GameState.PLAYING, alone)])
+    assert [(t, s) for t, s, _ in agent.brain.steps] == [(0, M.GameState.READY), (1, M.GameState.PLAYING)]
+    assert commands(agent) == [0, 1] and agent.stats["no_clock"] == 0
+
+
+def test_the_clock_subscription_closes_once_perceptions_carry_their_clock_and_comes_back_without_it(agent):
+    assert subscribed_to_clock(agent)
+    agent._handle_batch([clock(0, agents=(ME,)), perception(0)])  # a field server that does not embed the clock
+    assert subscribed_to_clock(agent)
+    agent._handle_batch([own(1, agents=(ME,))])
+    assert not subscribed_to_clock(agent)
+    agent.node.bus.inject(K.clock(), clock(2, agents=(ME,))[1])  # a clock message is not taken any more
+    assert all(key != K.clock() for key, _ in agent.node.drain())
+    agent._handle_batch([perception(2)])  # the field server was replaced by one that does not embed it
+    assert subscribed_to_clock(agent)
+    agent._handle_batch([clock(2, agents=(ME,))])
+    assert [t for t, _, _ in agent.brain.steps] == [0, 1, 2]
+
+
+def test_the_embedded_clocks_roster_says_which_mates_a_tick_waits_for(agent):
+    agent._handle_batch([own(0)])
+    agent._handle_batch([own(1)])  # blue/2 is among tick 0's agents: its tick-0 message is waited for
+    assert [t for t, _, _ in agent.brain.steps] == [0]
+    agent._handle_batch([mate(0, 2)])
+    assert agent.brain.steps[-1][:1] == (1,) and agent.brain.steps[-1][2] == ((0, 2),)
+    agent._handle_batch([own(3, agents=(ME,)), mate(3, 2)])
+    agent._handle_batch([own(4, agents=(ME,))])  # tick 3 waited for nobody but us: blue/2's message is dropped
+    assert [t for t, _, _ in agent.brain.steps] == [0, 1, 3, 4] and agent.brain.steps[-1][2] == ()
+    assert agent.stats["team_worlds_dropped"] == 1
+
+
+def test_without_clock_messages_a_far_tick_is_adopted_only_when_the_next_perception_confirms_it(agent):
+    alone = (ME,)
+    agent._handle_batch([own(0, agents=alone)])
+    far = 40  # beyond MAX_TICK_AHEAD of the last accepted tick
+    for _ in range(3):  # one forged tick, sent again and again, never gets in
+        agent._handle_batch([own(far, agents=alone)])
+    assert [t for t, _, _ in agent.brain.steps] == [0] and agent.stats["dropped_tick_ahead"] == 3
+    agent._handle_batch([own(far + 1, agents=alone)])  # the field's perceptions resume after a gap
+    agent._handle_batch([own(far + 2, agents=alone)])
+    assert [t for t, _, _ in agent.brain.steps] == [0, far + 1, far + 2]
+
+
+def test_with_clock_messages_a_far_tick_stays_dropped_however_often_it_comes(agent):
+    agent._handle_batch([clock(0, agents=(ME,)), perception(0)])
+    for tick in (40, 41, 42):  # a forger cannot walk the agent ahead of the field's clock
+        agent._handle_batch([perception(tick)])
+    assert [t for t, _, _ in agent.brain.steps] == [0] and agent.stats["dropped_tick_ahead"] == 3

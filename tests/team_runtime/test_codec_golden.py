@@ -67,20 +67,52 @@ def test_version_1_payloads_still_decode_to_the_same_messages(row):
     old = bytes.fromhex(row["hex"])
     msg = dict(SAMPLES)[row["name"]]
     assert codec.decode(old) == codec.decode(codec.encode(msg))
-    if isinstance(msg, M.Clock):
-        assert msg.agents == () and codec.encode(msg)[2:] != old[2:]  # the one layout that changed
+    if isinstance(msg, (M.Clock, M.Perception)):  # the two layouts that changed since
+        assert codec.encode(msg)[2:] != old[2:]
+        assert msg.agents == () if isinstance(msg, M.Clock) else msg.clock is None
     else:
         assert codec.encode(msg)[2:] == old[2:]
 
 
+GOLD_V2 = json.loads((GOLDEN.parent / "codec_golden_v2.json").read_text())
+
+
+@pytest.mark.parametrize("row", GOLD_V2["samples"], ids=[r["name"] for r in GOLD_V2["samples"]])
+def test_version_2_payloads_still_decode_to_the_same_messages(row):
+    """Recordings made before version 3 replay: every version-2 sample decodes, a perception with no clock."""
+    assert GOLD_V2["schema_version"] == 2
+    old = bytes.fromhex(row["hex"])
+    msg = dict(SAMPLES)[row["name"]]
+    assert codec.decode(old) == msg
+    assert codec.decode(old, type(msg)) == msg
+    if isinstance(msg, M.Perception):  # the one layout that changed: a trailing nil for the clock
+        assert msg.clock is None
+        body = msgpack.unpackb(codec.encode(msg)[2:])
+        assert body[-1] is None and msgpack.packb(body[:-1]) == old[2:]
+    else:
+        assert codec.encode(msg)[2:] == old[2:]
+
+
+def test_a_perception_must_have_the_field_count_of_its_version():
+    v3 = codec.encode(dict(SAMPLES)["perception_with_clock"])
+    body = msgpack.unpackb(v3[2:])
+    with pytest.raises(codec.DecodeError, match=r"Perception\.clock: missing field"):
+        codec.decode(v3[:2] + msgpack.packb(body[:-1]))
+    with pytest.raises(codec.DecodeError, match="1 unexpected extra field"):
+        codec.decode(bytes((2,)) + v3[1:])
+    bad_clock = body[:-1] + [[body[-1][0], -1.0, *body[-1][2:]]]
+    with pytest.raises(codec.DecodeError, match=r"Perception\.clock\.sim_time"):
+        codec.decode(v3[:2] + msgpack.packb(bad_clock))
+
+
 def test_a_clock_must_have_the_field_count_of_its_version():
-    v2 = codec.encode(M.Clock(1, 0.0, M.GameState.PLAYING, True))
-    body = msgpack.unpackb(v2[2:])
-    v2_short = v2[:2] + msgpack.packb(body[:4])
+    v3 = codec.encode(M.Clock(1, 0.0, M.GameState.PLAYING, True))
+    body = msgpack.unpackb(v3[2:])
+    v3_short = v3[:2] + msgpack.packb(body[:4])
     with pytest.raises(codec.DecodeError, match=r"Clock\.agents: missing field"):
-        codec.decode(v2_short)
-    v1_long = bytes((1,)) + v2[1:]
+        codec.decode(v3_short)
+    v1_long = bytes((1,)) + v3[1:]
     with pytest.raises(codec.DecodeError, match="1 unexpected extra field"):
         codec.decode(v1_long)
-    with pytest.raises(codec.DecodeError, match=r"unknown schema version 3 \(this build reads 1, 2\)"):
-        codec.decode(bytes((3,)) + v2[1:])
+    with pytest.raises(codec.DecodeError, match=r"unknown schema version 4 \(this build reads 1, 2, 3\)"):
+        codec.decode(bytes((4,)) + v3[1:])

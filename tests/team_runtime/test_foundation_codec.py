@@ -132,7 +132,9 @@ _DELETE = object()
         ((10, 0, 0), "cat", "objects[0].kind", "not one of"),
         ((10, 0, 4), 1, "objects[0].clipped", "boolean"),
         ((2,), "Blue Team", "team", "team name"),
-        ((10,), _DELETE, "objects", "missing field"),
+        ((11,), _DELETE, "clock", "missing field"),
+        ((11,), [3, 0.1, "playing", "yes", []], "clock.lockstep", "boolean"),
+        ((11,), [3, math.nan, "playing", True, []], "clock.sim_time", "non-finite"),
     ],
 )
 def test_decode_errors_name_message_and_field(path, value, field, words):
@@ -183,7 +185,7 @@ def test_encode_refuses_non_messages():
         (M.RefereeEvent(tick=1, sim_time=0.0, kind="goal", state=M.GameState.PLAYING), (2,), "cat", "kind", "not one of"),
         (M.RefereeEvent(tick=1, sim_time=0.0, kind="goal", state=M.GameState.PLAYING), (5,), "x" * 513, "detail", "longer than 512"),
         (M.RefereeEvent(tick=1, sim_time=0.0, kind="goal", state=M.GameState.PLAYING), (4,), "Red", "team", "team name"),
-        (_perception(), (11,), 0, "", "1 unexpected extra field"),
+        (_perception(), (12,), 0, "", "1 unexpected extra field"),
         (_perception(), (10, 0, 6), 0, "objects[0]", "1 unexpected extra field"),
         (_perception(), (10,), [[ "ball", 0.5, 0.5, 0.01, False, ""]] * 65, "objects", "more than 64 items"),
         (_perception(), (10, 0, 5), "t" * 65, "objects[0].tag", "longer than 64"),
@@ -226,10 +228,10 @@ def test_any_msgpack_array_header_is_read():
     # msgpack writers may use a 16-bit array header where a fixarray would do
     msg = _perception()
     wire = codec.encode(msg)
-    assert wire[2] == 0x90 | 11
-    assert codec.decode(wire[:2] + b"\xdc\x00\x0b" + wire[3:]) == msg
-    with pytest.raises(codec.DecodeError, match="Perception.objects: missing field"):
-        codec.decode(wire[:2] + b"\xdc\x00\x0a" + msgpack.packb(msgpack.unpackb(wire[2:])[:10])[1:])
+    assert wire[2] == 0x90 | 12
+    assert codec.decode(wire[:2] + b"\xdc\x00\x0c" + wire[3:]) == msg
+    with pytest.raises(codec.DecodeError, match="Perception.clock: missing field"):
+        codec.decode(wire[:2] + b"\xdc\x00\x0b" + msgpack.packb(msgpack.unpackb(wire[2:])[:11])[1:])
 
 
 def test_nested_trailing_defaults_may_be_left_out_by_a_sender():
