@@ -154,7 +154,7 @@ class AgentProcess:
         self._answered: tuple[bytes, bytes] | None = None
         self._accepted_tick = 0  #: tick of the last accepted perception
         self.stats = {"dropped_foreign_robot": 0, "dropped_tick_ahead": 0, "perceptions": 0, "commands": 0, "team_worlds_in": 0, "team_worlds_out": 0,
-                      "team_worlds_dropped": 0, "no_clock": 0, "clocks_in": 0, "repeated": 0, "skipped_stale": 0, "telemetry_out": 0, "step_s": deque(maxlen=LATENCY_WINDOW),
+                      "team_worlds_dropped": 0, "no_clock": 0, "clocks_in": 0, "dropped_clock_mismatch": 0, "repeated": 0, "skipped_stale": 0, "telemetry_out": 0, "step_s": deque(maxlen=LATENCY_WINDOW),
                       "step_cpu_s": deque(maxlen=LATENCY_WINDOW)}
         self.config = load_agent_config()
         hz = self.config.telemetry_hz if getattr(args, "telemetry_hz", None) is None else args.telemetry_hz
@@ -370,7 +370,8 @@ class AgentProcess:
         """``p`` if it is for this robot and its tick is consistent with the field's clock, else None (counted).
 
         A perception naming another robot is never answered (the answer would
-        name that robot on our command key).  A tick more than
+        name that robot on our command key), nor one whose embedded clock is
+        not that of its own tick and time (``dropped_clock_mismatch``).  A tick more than
         :data:`MAX_TICK_AHEAD` ahead of the newest clock tick (before any
         clock: of the last accepted perception) is dropped, so that one forged
         tick cannot make the lockstep participant drop every real tick below it.
@@ -383,6 +384,13 @@ class AgentProcess:
             return None
         if p.team != self.team or p.number != self.number:
             self.stats["dropped_foreign_robot"] += 1
+            return None
+        if p.clock is not None and (p.clock.tick != p.tick or p.clock.sim_time != p.sim_time):
+            self.stats["dropped_clock_mismatch"] += 1  # a perception must carry the clock of its own tick
+            n = self.stats["dropped_clock_mismatch"]
+            if n <= 5 or n % 100 == 0:
+                self.node.log.warning("dropped a perception of tick %d (%.3f s) carrying the clock of tick %d (%.3f s) (%d so far)",
+                                      p.tick, p.sim_time, p.clock.tick, p.clock.sim_time, n)
             return None
         ref = self._clock_tick if self._clock_tick is not None else self._accepted_tick
         if p.tick > ref + MAX_TICK_AHEAD:

@@ -243,3 +243,16 @@ def test_with_clock_messages_a_far_tick_stays_dropped_however_often_it_comes(age
     for tick in (40, 41, 42):  # a forger cannot walk the agent ahead of the field's clock
         agent._handle_batch([perception(tick)])
     assert [t for t, _, _ in agent.brain.steps] == [0] and agent.stats["dropped_tick_ahead"] == 3
+
+
+def test_a_perception_carrying_the_clock_of_another_tick_is_dropped_and_counted(agent, caplog):
+    alone = (ME,)
+    agent._handle_batch([own(0, agents=alone)])
+    c = M.Clock(9000, 300.0, M.GameState.FINISHED, True, ())
+    bad = M.Perception(1, 1 / 30, *ME, 0.0, 0.0, 0.0, 0.0, 0.0, M.Pose2D(0.0, 0.0, 0.0), (), c)
+    agent._handle_batch([(K.perception(*ME), codec.encode(bad))])
+    assert [t for t, _, _ in agent.brain.steps] == [0] and agent.stats["dropped_clock_mismatch"] == 1
+    assert agent.state == M.GameState.PLAYING and agent._clock_tick == 0  # the foreign clock was not taken
+    assert "carrying the clock of tick 9000" in caplog.text
+    agent._handle_batch([own(1, agents=alone)])
+    assert [t for t, _, _ in agent.brain.steps] == [0, 1]
