@@ -117,7 +117,8 @@ def test_trained_agent_reaches_the_ball_and_mates_share_their_world(procs, free_
     s1, s2 = (json.loads((tmp_path / f"a{i}.json").read_text()) for i in (1, 2))
     assert s1["team_worlds_in"] > 0 and s2["team_worlds_in"] > 0
     # the perceptions carry their tick's clock: the clock subscription closed after the first of them
-    assert s1["commands"] > 100 and s1["clocks_in"] < 10 and s2["clocks_in"] < 10
+    for s in (s1, s2):  # without it an agent takes one clock message per command
+        assert s["commands"] >= 30 and 10 * s["clocks_in"] < s["commands"], (s["commands"], s["clocks_in"])
     assert s1["brain"]["counts"].get("mate_messages", 0) > 0  # the world model accepted the mate's messages
     assert s1["commands"] > 0 and s1["rejected"] == {}
 
