@@ -94,8 +94,8 @@ from team_runtime.options import (
     positive_float,
     positive_int,
 )
-from team_runtime.specs import load_pitch, load_robot
 from team_runtime.signing import KeyFileError, add_key_argument, signed, signer_from_args
+from team_runtime.specs import load_pitch, load_robot
 
 from .config import load_config
 from .scenario import ScenarioError, load_scenario

@@ -9,9 +9,10 @@ import json
 
 import pytest
 
-from casebase_samples import SB, fill
 from robot_agent.cbr import Casebase
 from team_runtime.apps import casebase as cli
+
+from casebase_samples import SB, fill
 
 
 def run(argv, capsys):

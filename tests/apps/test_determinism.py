@@ -16,12 +16,13 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ROOT
 from team_runtime import codec
 from team_runtime import messages as M
 from team_runtime.apps.launcher import Launcher, failures, load_match
 from team_runtime.bus import BusConfig, ZenohBus
 from team_runtime.keys import Keys
+
+from conftest import ROOT
 
 pytestmark = [pytest.mark.multiprocess, pytest.mark.slow]
 

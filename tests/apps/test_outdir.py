@@ -7,9 +7,10 @@ import sys
 
 import pytest
 
-from conftest import ROOT
 from team_runtime.apps.outdir import MARKER, prepare
 from team_runtime.options import UsageError
+
+from conftest import ROOT
 
 
 def snapshot(folder):

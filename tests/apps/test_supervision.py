@@ -15,8 +15,9 @@ import time
 import numpy as np
 import pytest
 
-from conftest import ROOT, wait_for
 from team_runtime.apps.launcher import RestartPolicy, load_match
+
+from conftest import ROOT, wait_for
 
 pytestmark = [pytest.mark.multiprocess, pytest.mark.slow]
 
