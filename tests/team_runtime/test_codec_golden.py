@@ -6,11 +6,13 @@ import json
 from enum import Enum
 
 import msgpack
+import msgspec
 import pytest
-from codec_samples import GOLDEN, samples
 
 from team_runtime import codec
 from team_runtime import messages as M
+
+from codec_samples import GOLDEN, samples
 
 GOLD = json.loads(GOLDEN.read_text())
 BY_NAME = {row["name"]: row for row in GOLD["samples"]}
@@ -57,40 +59,27 @@ def test_plain_msgpack_decodes_every_message(name, msg):
     assert body == positional(msg)
 
 
-GOLD_V1 = json.loads((GOLDEN.parent / "codec_golden_v1.json").read_text())
+#: the bytes of each older schema version (written by the build of that version), still read
+OLD_GOLD = {v: json.loads((GOLDEN.parent / f"codec_golden_v{v}.json").read_text()) for v in (1, 2)}
 
 
-@pytest.mark.parametrize("row", GOLD_V1["samples"], ids=[r["name"] for r in GOLD_V1["samples"]])
-def test_version_1_payloads_still_decode_to_the_same_messages(row):
-    """Recordings made before version 2 replay: every version-1 sample decodes, a clock with no agents."""
-    assert GOLD_V1["schema_version"] == 1
+@pytest.mark.parametrize("version,row", [(v, r) for v, g in OLD_GOLD.items() for r in g["samples"]],
+                         ids=[f"v{v}-{r['name']}" for v, g in OLD_GOLD.items() for r in g["samples"]])
+def test_older_payloads_still_decode_to_the_same_messages(version, row):
+    """Recordings made before a version change replay: an older sample decodes to today's message.
+
+    Its body is today's without the trailing fields added since (``codec.OLDER_LAYOUTS``: a version-1
+    clock has no ``agents``, a version-1 or -2 perception no ``clock``), which decode to their defaults.
+    """
+    assert OLD_GOLD[version]["schema_version"] == version
     old = bytes.fromhex(row["hex"])
     msg = dict(SAMPLES)[row["name"]]
-    assert codec.decode(old) == codec.decode(codec.encode(msg))
-    if isinstance(msg, (M.Clock, M.Perception)):  # the two layouts that changed since
-        assert codec.encode(msg)[2:] != old[2:]
-        assert msg.agents == () if isinstance(msg, M.Clock) else msg.clock is None
-    else:
-        assert codec.encode(msg)[2:] == old[2:]
-
-
-GOLD_V2 = json.loads((GOLDEN.parent / "codec_golden_v2.json").read_text())
-
-
-@pytest.mark.parametrize("row", GOLD_V2["samples"], ids=[r["name"] for r in GOLD_V2["samples"]])
-def test_version_2_payloads_still_decode_to_the_same_messages(row):
-    """Recordings made before version 3 replay: every version-2 sample decodes, a perception with no clock."""
-    assert GOLD_V2["schema_version"] == 2
-    old = bytes.fromhex(row["hex"])
-    msg = dict(SAMPLES)[row["name"]]
-    assert codec.decode(old) == msg
-    assert codec.decode(old, type(msg)) == msg
-    if isinstance(msg, M.Perception):  # the one layout that changed: a trailing nil for the clock
-        assert msg.clock is None
-        body = msgpack.unpackb(codec.encode(msg)[2:])
-        assert body[-1] is None and msgpack.packb(body[:-1]) == old[2:]
-    else:
-        assert codec.encode(msg)[2:] == old[2:]
+    assert codec.decode(old) == msg and codec.decode(old, type(msg)) == msg
+    body = msgpack.unpackb(codec.encode(msg)[2:])
+    fields = msgspec.structs.fields(type(msg))
+    n = codec.OLDER_LAYOUTS.get(version, {}).get(type(msg), len(fields))
+    assert msgpack.packb(body[:n]) == old[2:]
+    assert body[n:] == [positional(f.default) for f in fields[n:]]
 
 
 def test_a_perception_must_have_the_field_count_of_its_version():
